@@ -1,0 +1,12 @@
+"""`mavplan upload` (placeholder until its issue lands)."""
+
+from __future__ import annotations
+
+import click
+
+
+@click.command("upload", context_settings={"ignore_unknown_options": True})
+@click.argument("args", nargs=-1, type=click.UNPROCESSED)
+def command(args: tuple[str, ...]) -> None:
+    """Not implemented yet."""
+    raise click.ClickException("mavplan upload is not implemented yet")

@@ -1,0 +1,1 @@
+../../missions/paper-4x12.yaml

@@ -1,0 +1,97 @@
+"""A vehicle's sampled track as MAVLink mission items (SPEC "Outputs").
+
+Order: seq 0 home (the vehicle's start, frame 0, altitude AMSL, current 1);
+NAV_TAKEOFF when ``mission.takeoff``; one NAV_WAYPOINT (frame 3, altitude relative
+to home) per sampled waypoint after the start, with ``param2`` = acceptance
+radius on the waypoints that sit on tasks; then the ``end`` item (RTL, or
+LOITER_UNLIM at the last waypoint, or nothing).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from groundstation.mission_items import Command, Frame, MissionItem
+from planner.scenario import Scenario, Vehicle
+
+TAKEOFF_MIN_PITCH_DEG = 15.0
+
+
+def build_mission(
+    scenario: Scenario,
+    vehicle: Vehicle,
+    waypoints_xy: np.ndarray,
+    task_waypoint_indices: Sequence[int],
+) -> list[MissionItem]:
+    """Mission items for ``vehicle`` flying ``waypoints_xy`` (local m; row 0 is the start).
+
+    ``task_waypoint_indices`` are the rows of ``waypoints_xy`` that lie on tasks;
+    those items get ``param2 = mission.acceptance_radius`` (0 elsewhere). Items
+    are numbered from 0 (home) consecutively.
+    """
+    wps = np.asarray(waypoints_xy, dtype=float).reshape(-1, 2)
+    mission = scenario.mission
+    on_task = set(int(i) for i in task_waypoint_indices)
+    if on_task and (min(on_task) < 0 or max(on_task) >= len(wps)):
+        raise ValueError(f"task waypoint index out of range 0..{len(wps) - 1}")
+    sx, sy = vehicle.position
+    xs = np.concatenate([[sx], wps[:, 0]])
+    ys = np.concatenate([[sy], wps[:, 1]])
+    lats, lons = scenario.frame.to_geodetic(xs, ys)
+    lats, lons = np.atleast_1d(lats), np.atleast_1d(lons)
+    alt = float(mission.altitude)
+
+    items = [
+        MissionItem(
+            seq=0,
+            command=Command.NAV_WAYPOINT,
+            frame=Frame.GLOBAL,
+            current=1,
+            x=float(lats[0]),
+            y=float(lons[0]),
+            z=float(scenario.origin.alt),
+        )
+    ]
+    if mission.takeoff:
+        items.append(
+            MissionItem(
+                seq=len(items),
+                command=Command.NAV_TAKEOFF,
+                param1=TAKEOFF_MIN_PITCH_DEG,
+                x=float(lats[0]),
+                y=float(lons[0]),
+                z=alt,
+            )
+        )
+    for row in range(1, len(wps)):
+        items.append(
+            MissionItem(
+                seq=len(items),
+                command=Command.NAV_WAYPOINT,
+                param2=float(mission.acceptance_radius) if row in on_task else 0.0,
+                x=float(lats[row + 1]),
+                y=float(lons[row + 1]),
+                z=alt,
+            )
+        )
+    if mission.end == "rtl":
+        items.append(
+            MissionItem(seq=len(items), command=Command.NAV_RETURN_TO_LAUNCH, x=0.0, y=0.0, z=0.0)
+        )
+    elif mission.end == "loiter":
+        # A loiter circle tighter than r_min cannot be flown: ask for r_min (param3 > 0
+        # is clockwise); ArduPilot would otherwise use its WP_LOITER_RAD.
+        items.append(
+            MissionItem(
+                seq=len(items),
+                command=Command.NAV_LOITER_UNLIM,
+                param3=float(math.ceil(vehicle.r_min)),
+                x=float(lats[-1]),
+                y=float(lons[-1]),
+                z=alt,
+            )
+        )
+    return items

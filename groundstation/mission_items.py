@@ -1,0 +1,163 @@
+"""Mission items: one value type mirroring MAVLink's MISSION_ITEM_INT.
+
+Latitude and longitude are kept as float degrees (``x``, ``y``) for files and
+reports; on the wire MISSION_ITEM_INT carries them as int32 degE7, which
+:meth:`MissionItem.wire_x` / :meth:`MissionItem.wire_y` give and
+:meth:`MissionItem.same_on_wire` compares with.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from enum import IntEnum
+
+
+class MissionType(IntEnum):
+    MISSION = 0
+    FENCE = 1
+    RALLY = 2
+    ALL = 255  # only for MISSION_CLEAR_ALL
+
+
+class Frame(IntEnum):
+    GLOBAL = 0  # AMSL altitude (home line of .waypoints)
+    LOCAL_NED = 1
+    MISSION = 2
+    GLOBAL_RELATIVE_ALT = 3
+    LOCAL_ENU = 4
+    GLOBAL_INT = 5
+    GLOBAL_RELATIVE_ALT_INT = 6
+    GLOBAL_TERRAIN_ALT = 10
+    GLOBAL_TERRAIN_ALT_INT = 11
+
+
+class Command(IntEnum):
+    NAV_WAYPOINT = 16
+    NAV_LOITER_UNLIM = 17
+    NAV_RETURN_TO_LAUNCH = 20
+    NAV_LAND = 21
+    NAV_TAKEOFF = 22
+    NAV_FENCE_RETURN_POINT = 5000
+    NAV_FENCE_POLYGON_VERTEX_INCLUSION = 5001
+    NAV_FENCE_POLYGON_VERTEX_EXCLUSION = 5002
+    NAV_FENCE_CIRCLE_INCLUSION = 5003
+    NAV_FENCE_CIRCLE_EXCLUSION = 5004
+    NAV_RALLY_POINT = 5100
+
+
+# Frames whose x/y are latitude/longitude (sent as degE7 in MISSION_ITEM_INT).
+GLOBAL_FRAMES = frozenset(
+    {
+        Frame.GLOBAL,
+        Frame.GLOBAL_RELATIVE_ALT,
+        Frame.GLOBAL_INT,
+        Frame.GLOBAL_RELATIVE_ALT_INT,
+        Frame.GLOBAL_TERRAIN_ALT,
+        Frame.GLOBAL_TERRAIN_ALT_INT,
+    }
+)
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One mission item (MISSION_ITEM_INT fields; x/y in degrees for global frames)."""
+
+    seq: int
+    command: int
+    frame: int = Frame.GLOBAL_RELATIVE_ALT
+    current: int = 0
+    autocontinue: int = 1
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    x: float = 0.0  # latitude, deg (global frames) or local x, m
+    y: float = 0.0  # longitude, deg (global frames) or local y, m
+    z: float = 0.0  # altitude, m
+    mission_type: int = MissionType.MISSION
+
+    @property
+    def is_global(self) -> bool:
+        return self.frame in GLOBAL_FRAMES
+
+    @property
+    def wire_x(self) -> int:
+        """x as MISSION_ITEM_INT carries it (degE7 for global frames, else m * 1e4)."""
+        return round(self.x * 1e7) if self.is_global else round(self.x * 1e4)
+
+    @property
+    def wire_y(self) -> int:
+        return round(self.y * 1e7) if self.is_global else round(self.y * 1e4)
+
+    @classmethod
+    def from_wire(
+        cls,
+        *,
+        seq: int,
+        command: int,
+        frame: int,
+        current: int,
+        autocontinue: int,
+        param1: float,
+        param2: float,
+        param3: float,
+        param4: float,
+        x: int,
+        y: int,
+        z: float,
+        mission_type: int = 0,
+    ) -> MissionItem:
+        """Build from MISSION_ITEM_INT field values (x, y as int32)."""
+        scale = 1e7 if frame in GLOBAL_FRAMES else 1e4
+        return cls(
+            seq=seq,
+            command=command,
+            frame=frame,
+            current=current,
+            autocontinue=autocontinue,
+            param1=param1,
+            param2=param2,
+            param3=param3,
+            param4=param4,
+            x=x / scale,
+            y=y / scale,
+            z=z,
+            mission_type=mission_type,
+        )
+
+    def with_seq(self, seq: int) -> MissionItem:
+        return replace(self, seq=seq)
+
+    def same_on_wire(self, other: MissionItem) -> bool:
+        """Equal as MISSION_ITEM_INT would carry both (float32 params, int32 x/y).
+
+        The seq and the current flag are not compared: autopilots renumber and
+        set current themselves.
+        """
+        return (
+            self.command == other.command
+            and self.frame == other.frame
+            and self.autocontinue == other.autocontinue
+            and self.mission_type == other.mission_type
+            and self.wire_x == other.wire_x
+            and self.wire_y == other.wire_y
+            and all(
+                _same_f32(a, b)
+                for a, b in (
+                    (self.param1, other.param1),
+                    (self.param2, other.param2),
+                    (self.param3, other.param3),
+                    (self.param4, other.param4),
+                    (self.z, other.z),
+                )
+            )
+        )
+
+
+def _same_f32(a: float, b: float) -> bool:
+    """Equal after a round trip through float32 (NaN equals NaN)."""
+    import struct
+
+    fa = struct.unpack("<f", struct.pack("<f", a))[0]
+    fb = struct.unpack("<f", struct.pack("<f", b))[0]
+    return fa == fb or (fa != fa and fb != fb)

@@ -1,0 +1,28 @@
+"""Shared fixtures: repository paths and the example scenarios."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from planner.load import load_scenario
+from planner.scenario import Scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSIONS = ROOT / "missions"
+
+
+@pytest.fixture(scope="session")
+def paper_scenario() -> Scenario:
+    return load_scenario(MISSIONS / "paper-4x12.yaml")
+
+
+@pytest.fixture(scope="session")
+def tiny_scenario() -> Scenario:
+    return load_scenario(MISSIONS / "tiny-2x4.yaml")
+
+
+@pytest.fixture(scope="session")
+def geodetic_scenario() -> Scenario:
+    return load_scenario(MISSIONS / "zurich-3x6-geodetic.yaml")
