@@ -11,7 +11,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 import click
 
-from groundstation.commands import COMMANDS
+from groundstation.commands import LazyGroup
 from planner.errors import MavplanError
 
 
@@ -22,7 +22,7 @@ def _version() -> str:
         return "0+unknown"
 
 
-class _Group(click.Group):
+class _Group(LazyGroup):
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
@@ -37,7 +37,3 @@ class _Group(click.Group):
 @click.version_option(_version(), prog_name="mavplan")
 def main() -> None:
     """Multi-UAV mission planning and verified MAVLink mission upload."""
-
-
-for _command in COMMANDS:
-    main.add_command(_command)

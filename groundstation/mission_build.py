@@ -30,7 +30,8 @@ def build_mission(
 
     ``task_waypoint_indices`` are the rows of ``waypoints_xy`` that lie on tasks;
     those items get ``param2 = mission.acceptance_radius`` (0 elsewhere). Items
-    are numbered from 0 (home) consecutively.
+    are numbered from 0 (home) consecutively. Latitude and longitude are rounded to
+    1e-7 degree, the resolution of MISSION_ITEM_INT.
     """
     wps = np.asarray(waypoints_xy, dtype=float).reshape(-1, 2)
     mission = scenario.mission
@@ -41,7 +42,10 @@ def build_mission(
     xs = np.concatenate([[sx], wps[:, 0]])
     ys = np.concatenate([[sy], wps[:, 1]])
     lats, lons = scenario.frame.to_geodetic(xs, ys)
-    lats, lons = np.atleast_1d(lats), np.atleast_1d(lons)
+    # Quantise to what MISSION_ITEM_INT carries (degE7, about 1 cm): the .waypoints file, the
+    # .plan file and a download from the vehicle then all hold exactly the same numbers.
+    lats = np.round(np.atleast_1d(lats) * 1e7) / 1e7
+    lons = np.round(np.atleast_1d(lons) * 1e7) / 1e7
     alt = float(mission.altitude)
 
     items = [

@@ -92,7 +92,9 @@ def plan_document(
         if not items:
             raise MissionFileError("a .plan needs a home position: no items and no home given")
         home = (items[0].x, items[0].y, items[0].z)
-    polygons = [p if isinstance(p, FencePolygon) else FencePolygon(tuple(p)) for p in fence_polygons]
+    polygons = [
+        p if isinstance(p, FencePolygon) else FencePolygon(tuple(p)) for p in fence_polygons
+    ]
     mission_items = [
         {
             "autoContinue": bool(item.autocontinue),
@@ -101,7 +103,15 @@ def plan_document(
             "frame": int(item.frame),
             "params": [
                 _json_num(v)
-                for v in (item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z)
+                for v in (
+                    item.param1,
+                    item.param2,
+                    item.param3,
+                    item.param4,
+                    item.x,
+                    item.y,
+                    item.z,
+                )
             ],
             "type": "SimpleItem",
         }
@@ -180,9 +190,7 @@ def read_plan(path: str | os.PathLike[str]) -> PlanFile:
     try:
         document = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise MissionFileError(
-            f"{source}, line {exc.lineno}: not valid JSON ({exc.msg})"
-        ) from None
+        raise MissionFileError(f"{source}, line {exc.lineno}: not valid JSON ({exc.msg})") from None
     try:
         return parse_plan(document)
     except _PlanKeyError as exc:

@@ -15,8 +15,8 @@ def print_summary(scenario: Scenario, console: Console | None = None) -> None:
     console = console or Console()
     src = f" ({scenario.source})" if scenario.source else ""
     console.print(
-        f"[bold]{scenario.name}[/bold]{src}: OK - {len(scenario.vehicles)} vehicles, "
-        f"{len(scenario.tasks)} tasks, {len(scenario.zones)} no-fly zones, "
+        f"[bold]{scenario.name}[/bold]{src}: OK - {_n(scenario.vehicles, 'vehicle')}, "
+        f"{_n(scenario.tasks, 'task')}, {_n(scenario.zones, 'no-fly zone')}, "
         f"frame {scenario.frame_kind}, safety distance {scenario.safety_distance:g} m"
     )
     table = Table(title="vehicles", title_justify="left")
@@ -49,3 +49,7 @@ def print_summary(scenario: Scenario, console: Console | None = None) -> None:
                 f"{task.service_time:g}",
             )
         console.print(t)
+
+
+def _n(items: tuple, word: str) -> str:
+    return f"{len(items)} {word}{'' if len(items) == 1 else 's'}"

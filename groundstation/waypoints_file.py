@@ -1,4 +1,4 @@
-"""QGC WPL 110 ``.waypoints`` files: the plain-text mission format of QGC, MAVProxy, Mission Planner.
+"""QGC WPL 110 ``.waypoints`` files: the plain-text mission format (QGC, MAVProxy, Mission Planner).
 
 One header line ``QGC WPL 110``, then one tab-separated line per item::
 

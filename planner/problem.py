@@ -110,15 +110,84 @@ class Problem:
             return_home=bool(scenario.mission.return_home),
         )
 
+    def restrict(self, vehicles: np.ndarray, tasks: np.ndarray) -> Problem:
+        """The sub-problem of some vehicles and tasks (indices renumbered in the given order)."""
+        v, t = np.asarray(vehicles, dtype=np.intp), np.asarray(tasks, dtype=np.intp)
+        return Problem(
+            speed=self.speed[v],
+            cost_weight=self.cost_weight[v],
+            range=self.range[v],
+            capable=self.capable[np.ix_(v, t)],
+            score=self.score[t],
+            discount=self.discount[t],
+            window=self.window[t],
+            service=self.service[t],
+            start_dist=self.start_dist[np.ix_(v, t)],
+            task_dist=self.task_dist[np.ix_(t, t)],
+            home_dist=self.home_dist[np.ix_(t, v)],
+            return_home=self.return_home,
+        )
+
     def value_at(self, vehicle: int, tasks: np.ndarray, t: np.ndarray) -> np.ndarray:
         """SPEC value of doing ``tasks`` (array) at times ``t`` (broadcast), ignoring the route.
 
         ``Theta * (G exp(-eps t) - mu t)`` with Theta from capability and window.
         """
         tasks = np.asarray(tasks)
-        t = np.asarray(t, dtype=float)
+        # an unreachable task arrives at t = inf: clip so the arithmetic stays finite (the value
+        # is then <= 0 or outside the window, so no solver takes it)
+        t = np.minimum(np.asarray(t, dtype=float), 1e18)
         win = self.window[tasks]
         theta = self.capable[vehicle, tasks] & (t >= win[..., 0]) & (t <= win[..., 1])
-        with np.errstate(invalid="ignore", over="ignore"):
-            raw = self.score[tasks] * np.exp(-self.discount[tasks] * t) - self.cost_weight[vehicle] * t
+        raw = self.score[tasks] * np.exp(-self.discount[tasks] * t) - self.cost_weight[vehicle] * t
         return np.where(theta, raw, 0.0)
+
+
+def random_problem(
+    rng: np.random.Generator,
+    n_vehicles: int,
+    n_tasks: int,
+    *,
+    size: float = 120_000.0,
+    windows: bool = False,
+    capabilities: bool = False,
+    service: bool = False,
+    return_home: bool = False,
+    range_factor: float | None = None,
+) -> Problem:
+    """A random paper-like problem (Euclidean legs, 200 m/s, scores 70-150, eps 5e-4, mu 0.01).
+
+    For tests and benchmarks. ``windows``: each task gets a random window of
+    15-50 min opening within the first 15 min; ``capabilities``: two kinds,
+    half the tasks need one, each vehicle has each kind with probability 0.6;
+    ``service``: 0-2 min per task; ``range_factor``: range = factor x the
+    square's side.
+    """
+    starts = rng.uniform(0, size, (n_vehicles, 2))
+    tasks = rng.uniform(0, size, (n_tasks, 2))
+    start_dist = np.linalg.norm(starts[:, None] - tasks[None], axis=2)
+    task_dist = np.linalg.norm(tasks[:, None] - tasks[None], axis=2)
+    capable = np.ones((n_vehicles, n_tasks), dtype=bool)
+    if capabilities:
+        has = rng.random((n_vehicles, 2)) < 0.6
+        need = np.where(rng.random(n_tasks) < 0.5, rng.integers(0, 2, n_tasks), -1)
+        capable = np.where(need[None] < 0, True, has[:, np.maximum(need, 0)])
+    window = np.tile([0.0, np.inf], (n_tasks, 1))
+    if windows:
+        opens = rng.uniform(0, 900, n_tasks)
+        window = np.stack([opens, opens + rng.uniform(900, 3000, n_tasks)], axis=1)
+    limit = math.inf if range_factor is None else range_factor * size
+    return Problem(
+        speed=np.full(n_vehicles, 200.0),
+        cost_weight=np.full(n_vehicles, 0.01),
+        range=np.full(n_vehicles, limit),
+        capable=capable,
+        score=rng.uniform(70, 150, n_tasks),
+        discount=np.full(n_tasks, 5e-4),
+        window=window,
+        service=rng.uniform(0, 120, n_tasks) if service else np.zeros(n_tasks),
+        start_dist=start_dist,
+        task_dist=task_dist,
+        home_dist=start_dist.T.copy(),
+        return_home=return_home,
+    )

@@ -1,12 +1,44 @@
-"""`mavplan clear` (placeholder until its issue lands)."""
+"""`mavplan clear CONNECTION`: erase a vehicle's mission, fence, rally points or all three."""
 
 from __future__ import annotations
 
 import click
 
+from groundstation.link import Link, load_signing_key
+from groundstation.mission_items import MissionType
+from groundstation.protocol.timing import Timeouts
+from groundstation.transfer import clear_mission
 
-@click.command("clear", context_settings={"ignore_unknown_options": True})
-@click.argument("args", nargs=-1, type=click.UNPROCESSED)
-def command(args: tuple[str, ...]) -> None:
-    """Not implemented yet."""
-    raise click.ClickException("mavplan clear is not implemented yet")
+TYPES = {
+    "mission": MissionType.MISSION,
+    "fence": MissionType.FENCE,
+    "rally": MissionType.RALLY,
+    "all": MissionType.ALL,
+}
+
+
+@click.command("clear")
+@click.argument("connection")
+@click.option(
+    "--type", "kind", type=click.Choice(list(TYPES)), default="mission", show_default=True
+)
+@click.option("--system-id", type=int, help="Target system (default: the first vehicle heard).")
+@click.option(
+    "--signing-key", metavar="FILE", help="MAVLink 2 signing key (file, hex, passphrase)."
+)
+@click.option("--timeout", type=float, help="Seconds to wait for an answer (default 1.5).")
+@click.option("--retries", type=int, help="Retries after a timeout (default 5).")
+def command(
+    connection: str,
+    kind: str,
+    system_id: int | None,
+    signing_key: str | None,
+    timeout: float | None,
+    retries: int | None,
+) -> None:
+    """Clear a vehicle's list (MISSION_CLEAR_ALL) and wait for its ACK."""
+    with Link(connection, signing_key=load_signing_key(signing_key)) as link:
+        info = clear_mission(
+            link, TYPES[kind], system_id=system_id, timeouts=Timeouts.for_link(timeout, retries)
+        )
+    click.echo(f"vehicle {info.system_id} ({info.autopilot_name}): {kind} cleared")

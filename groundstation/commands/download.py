@@ -1,12 +1,52 @@
-"""`mavplan download` (placeholder until its issue lands)."""
+"""`mavplan download CONNECTION -o FILE`: read a vehicle's mission, fence or rally points."""
 
 from __future__ import annotations
 
 import click
 
+from groundstation.link import Link, load_signing_key
+from groundstation.mission_items import MissionType
+from groundstation.protocol.timing import Timeouts
+from groundstation.transfer import as_file_items, download_mission
+from groundstation.waypoints_file import write_waypoints
 
-@click.command("download", context_settings={"ignore_unknown_options": True})
-@click.argument("args", nargs=-1, type=click.UNPROCESSED)
-def command(args: tuple[str, ...]) -> None:
-    """Not implemented yet."""
-    raise click.ClickException("mavplan download is not implemented yet")
+TYPES = {"mission": MissionType.MISSION, "fence": MissionType.FENCE, "rally": MissionType.RALLY}
+
+
+@click.command("download")
+@click.argument("connection")
+@click.option("-o", "--output", required=True, type=click.Path(), help="The .waypoints to write.")
+@click.option(
+    "--type", "kind", type=click.Choice(list(TYPES)), default="mission", show_default=True
+)
+@click.option("--system-id", type=int, help="Target system (default: the first vehicle heard).")
+@click.option(
+    "--signing-key", metavar="FILE", help="MAVLink 2 signing key (file, hex, passphrase)."
+)
+@click.option("--timeout", type=float, help="Seconds to wait for an answer (default 1.5).")
+@click.option("--retries", type=int, help="Retries after a timeout (default 5).")
+def command(
+    connection: str,
+    output: str,
+    kind: str,
+    system_id: int | None,
+    signing_key: str | None,
+    timeout: float | None,
+    retries: int | None,
+) -> None:
+    """Download a vehicle's list into a QGC WPL 110 file.
+
+    A mission file gets home at line 0 (ArduPilot's seq 0; for other autopilots
+    a home line at the first item's position). Fence and rally lists are
+    written as they are, without a home line.
+    """
+    with Link(connection, signing_key=load_signing_key(signing_key)) as link:
+        items, info = download_mission(
+            link, TYPES[kind], system_id=system_id, timeouts=Timeouts.for_link(timeout, retries)
+        )
+    if TYPES[kind] == MissionType.MISSION:
+        items = as_file_items(items, info)
+    write_waypoints(output, items)
+    click.echo(
+        f"vehicle {info.system_id} ({info.autopilot_name}): {len(items)} {kind} items -> {output}"
+    )

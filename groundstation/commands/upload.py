@@ -1,12 +1,67 @@
-"""`mavplan upload` (placeholder until its issue lands)."""
+"""`mavplan upload DIR_OR_FILE`: every vehicle in parallel, verified, with a summary."""
 
 from __future__ import annotations
 
 import click
+from rich.console import Console
+
+from groundstation.link import load_signing_key
+from groundstation.protocol.timing import Timeouts
+from groundstation.upload import (
+    UploadOptions,
+    parse_to,
+    raise_for_failures,
+    summary_table,
+    targets_from_path,
+    upload_all,
+)
 
 
-@click.command("upload", context_settings={"ignore_unknown_options": True})
-@click.argument("args", nargs=-1, type=click.UNPROCESSED)
-def command(args: tuple[str, ...]) -> None:
-    """Not implemented yet."""
-    raise click.ClickException("mavplan upload is not implemented yet")
+@click.command("upload")
+@click.argument("path", type=click.Path(exists=True))
+@click.option(
+    "--to",
+    "to",
+    multiple=True,
+    metavar="ID=CONNECTION",
+    help="Connection of a vehicle, e.g. 1=udpout:127.0.0.1:14550 (repeat per vehicle).",
+)
+@click.option("--fence", is_flag=True, help="Also upload the no-fly zones as FENCE polygons.")
+@click.option("--start", is_flag=True, help="After verification, set the first item and start.")
+@click.option(
+    "--backend",
+    type=click.Choice(["ours", "mavsdk"]),
+    default="ours",
+    show_default=True,
+    help="Transfer engine: mavplan's own, or MAVSDK's MissionRaw.",
+)
+@click.option(
+    "--signing-key",
+    metavar="FILE",
+    help="MAVLink 2 signing key: a 32-byte file, hex or a passphrase "
+    "(default: $MAVPLAN_SIGNING_KEY).",
+)
+@click.option("--timeout", type=float, help="Seconds to wait for an answer (default 1.5).")
+@click.option("--retries", type=int, help="Retries after a timeout (default 5).")
+def command(
+    path: str,
+    to: tuple[str, ...],
+    fence: bool,
+    start: bool,
+    backend: str,
+    signing_key: str | None,
+    timeout: float | None,
+    retries: int | None,
+) -> None:
+    """Upload a plan directory (or one .waypoints/.plan file) to every vehicle and verify it."""
+    targets = targets_from_path(path, parse_to(to), fence=fence)
+    options = UploadOptions(
+        backend=backend,
+        signing_key=load_signing_key(signing_key),
+        timeouts=Timeouts.for_link(timeout, retries),
+        start=start,
+    )
+    console = Console()
+    outcomes = upload_all(targets, options, console=Console(stderr=True))
+    console.print(summary_table(outcomes))
+    raise_for_failures(outcomes)

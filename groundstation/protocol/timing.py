@@ -9,12 +9,14 @@ from dataclasses import dataclass
 class Timeouts:
     """Per-transfer timing (seconds), the mission protocol's defaults.
 
-    ``ack`` bounds the wait for an answer to a command-like message
+    ``ack`` is the wait for an answer to a command-like message
     (MISSION_COUNT, MISSION_REQUEST_LIST, MISSION_CLEAR_ALL) and for the
-    final MISSION_ACK; ``item`` bounds the wait for the next item or request
-    once items flow. A timeout is retried (the last message is sent again)
-    until ``retries`` consecutive timeouts have passed without progress; any
-    progress resets the count.
+    final MISSION_ACK before it is sent again; ``item`` the same once items
+    flow (the last item or request is sent again). A transfer gives up when
+    it has made no progress for ``ack * (retries + 1)`` seconds (9 s by
+    default): that is ``retries`` resends of a command-like message, and
+    covers a vehicle that re-requests items at its own pace (ArduPilot about
+    every second, MAVSDK every 0.5 s) over a lossy link.
     """
 
     ack: float = 1.5

@@ -1,0 +1,338 @@
+"""Path prediction benchmark: mavplan vs extremitypathfinder and pyvisgraph on the same scenes.
+
+Scenes: the paper scenario (missions/paper-4x12.yaml); 20 random zones with 1000 random pairs;
+30 zones with 220 points (20 vehicles + 200 tasks); 60 zones with 1050 points (50 + 1000). Random
+zones are star-shaped polygons (convex and concave) in a 120 km square, pairwise disjoint so both
+third-party solvers accept them. The comparison runs on raw zones (clearance 0), where every
+solver computes the exact Euclidean shortest path, so lengths must agree; mavplan's clearance
+timings are reported too. The third-party solvers answer one query at a time, so for the big
+scenes they run on a seeded sample of pairs and their matrix time is per-query x pairs.
+
+Run: ``python benchmarks/paths.py`` (seeded; a couple of minutes on 2 cores).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import sys
+import time
+import types
+from pathlib import Path
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._results import median_time, table, write_section  # noqa: E402
+from planner.load import load_scenario  # noqa: E402
+from planner.paths import PathPlanner, scenario_planner  # noqa: E402
+
+# pyvisgraph imports tqdm only for its progress bar; it is not a dependency of ours.
+sys.modules.setdefault("tqdm", types.SimpleNamespace(tqdm=lambda it, **_: it))
+import pyvisgraph  # noqa: E402
+from extremitypathfinder import PolygonEnvironment  # noqa: E402
+
+SIZE = 120_000.0
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def random_zones(rng: np.random.Generator, n: int) -> list[list[tuple[float, float]]]:
+    """``n`` disjoint star-shaped zones (40 % concave), smaller when there are more."""
+    zones: list[list[tuple[float, float]]] = []
+    polys: list[Polygon] = []
+    shrink = math.sqrt(20 / n)
+    while len(zones) < n:
+        centre = rng.uniform(0, SIZE, 2)
+        k = int(rng.integers(3, 9))
+        angle = np.sort(rng.uniform(0, 2 * np.pi, k))
+        radius = rng.uniform(2500, 8000) * shrink
+        radius = radius * (rng.uniform(0.4, 1.0, k) if rng.random() < 0.4 else 1.0)
+        pts = centre + np.column_stack([radius * np.cos(angle), radius * np.sin(angle)])
+        poly = Polygon(pts)
+        if poly.is_valid and all(poly.distance(q) > 500 for q in polys):
+            zones.append([(float(x), float(y)) for x, y in pts])
+            polys.append(poly)
+    return zones
+
+
+def random_points(rng, zones, m: int, clearance: float) -> list[tuple[float, float]]:
+    """``m`` points farther than ``clearance`` (+1 m) from every zone."""
+    raw = shapely.union_all([Polygon(z) for z in zones])
+    out: list[tuple[float, float]] = []
+    while len(out) < m:
+        cand = rng.uniform(0, SIZE, (m, 2))
+        far = shapely.distance(raw, shapely.points(cand)) > clearance + 1.0
+        out += [(float(x), float(y)) for x, y in cand[far]]
+    return out[:m]
+
+
+class Extremity:
+    """extremitypathfinder: zones as holes in a boundary box."""
+
+    name = "extremitypathfinder"
+
+    def __init__(self, zones) -> None:
+        self.env = PolygonEnvironment()
+        holes = [
+            np.asarray(shapely.orient_polygons(Polygon(z), exterior_cw=True).exterior.coords)[:-1]
+            for z in zones
+        ]
+        lo, hi = -0.5 * SIZE, 1.5 * SIZE
+        self.env.store([(lo, lo), (hi, lo), (hi, hi), (lo, hi)], holes, validate=False)
+
+    def length(self, a, b) -> float:
+        _, length = self.env.find_shortest_path(a, b)
+        return math.inf if length is None else float(length)
+
+
+class VisGraph:
+    """pyvisgraph: full visibility graph, Dijkstra per query."""
+
+    name = "pyvisgraph"
+
+    def __init__(self, zones) -> None:
+        self.graph = pyvisgraph.VisGraph()
+        polys = [[pyvisgraph.Point(x, y) for x, y in z] for z in zones]
+        self.graph.build(polys, workers=1, status=False)
+
+    def length(self, a, b) -> float:
+        path = self.graph.shortest_path(pyvisgraph.Point(*a), pyvisgraph.Point(*b))
+        return float(sum(math.hypot(q.x - p.x, q.y - p.y) for p, q in zip(path, path[1:])))
+
+
+def timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def query_times(length_fn, pairs) -> tuple[list[float], list[float]]:
+    lengths, times = [], []
+    for a, b in pairs:
+        value, dt = timed(lambda a=a, b=b: length_fn(a, b))
+        lengths.append(value)
+        times.append(dt)
+    return lengths, times
+
+
+def scene_rows(name, zones, points, pairs, n_sample, clearance, rng, repeats):
+    """Rows of the comparison table for one scene, plus the max relative length difference."""
+    rows = []
+    n_pts = len(points)
+    n_pairs = n_pts * (n_pts - 1) // 2
+
+    def build():
+        planner = PathPlanner(zones)
+        planner._base.all_pairs  # node-to-node Dijkstra belongs to the graph build
+        return planner
+
+    planner = build()
+    t_build = median_time(build, repeats)
+    t_matrix = median_time(lambda: planner.cost_matrix(points), repeats)
+    costs = planner.cost_matrix(points)
+    ours, q_ours = query_times(lambda a, b: planner.route(a, b).length, pairs)
+    rows.append(
+        [
+            name,
+            "mavplan (d=0)",
+            len(planner.obstacles.nodes),
+            t_build * 1e3,
+            statistics.median(q_ours) * 1e3,
+            t_matrix * 1e3,
+            (t_build + t_matrix) * 1e3,
+            "all",
+        ]
+    )
+    sample = [pairs[k] for k in rng.permutation(len(pairs))[:n_sample]]
+    idx = {p: k for k, p in enumerate(points)}
+    diffs: dict[str, float] = {}
+    per_query = {"mavplan (d=0)": statistics.median(q_ours)}
+    for solver in (Extremity, VisGraph):
+        if solver is VisGraph and len(zones) > 40:
+            sample_s = sample[: max(20, n_sample // 3)]  # pure Python: keep it bounded
+        else:
+            sample_s = sample
+        other, t_b = timed(lambda solver=solver: solver(zones))
+        theirs, q = query_times(other.length, sample_s)
+        ref = [costs.lengths[idx[a], idx[b]] for a, b in sample_s]
+        diffs[solver.name] = max(abs(x - y) / y for x, y in zip(theirs, ref, strict=True))
+        per_query[solver.name] = statistics.median(q)
+        rows.append(
+            [
+                name,
+                solver.name,
+                "",
+                t_b * 1e3,
+                statistics.median(q) * 1e3,
+                statistics.median(q) * n_pairs * 1e3,
+                (t_b + statistics.median(q) * n_pairs) * 1e3,
+                f"{len(sample_s)} sampled",
+            ]
+        )
+    if clearance > 0:
+        keep = PathPlanner(zones, clearance, keep_free=points)
+        t_cb = median_time(
+            lambda: PathPlanner(zones, clearance, keep_free=points)._base.all_pairs, repeats
+        )
+        t_cm = median_time(lambda: keep.cost_matrix(points), repeats)
+        rows.append(
+            [
+                name,
+                f"mavplan (d={clearance:g} m)",
+                len(keep.obstacles.nodes),
+                t_cb * 1e3,
+                "",
+                t_cm * 1e3,
+                (t_cb + t_cm) * 1e3,
+                "all",
+            ]
+        )
+    return rows, diffs, per_query
+
+
+def paper_section(repeats: int) -> tuple[list, dict, dict, str]:
+    scenario = load_scenario(ROOT / "missions" / "paper-4x12.yaml")
+    zones = [z.polygon for z in scenario.zones]
+    pts = list(scenario.points)
+    pairs = [(pts[i], pts[j]) for i in range(len(pts)) for j in range(i + 1, len(pts))]
+    rows, diffs, per_query = scene_rows(
+        "paper 4x12", zones, pts, pairs, len(pairs), 0.0, np.random.default_rng(1), repeats
+    )
+    planner = scenario_planner(scenario)
+    t_total = median_time(
+        lambda: scenario_planner(scenario).cost_matrix(scenario.points), repeats * 3
+    )
+    t_matrix = median_time(lambda: planner.cost_matrix(scenario.points), repeats * 3)
+    t_build = median_time(lambda: scenario_planner(scenario)._base.all_pairs, repeats * 3)
+    rows.append(
+        [
+            "paper 4x12",
+            "mavplan (d=3000 m)",
+            len(planner.obstacles.nodes),
+            t_build * 1e3,
+            "",
+            t_matrix * 1e3,
+            t_total * 1e3,
+            "all",
+        ]
+    )
+    # Circumscription excess: default 15 deg steps against near-exact 1 deg steps.
+    fine = PathPlanner(zones, scenario.safety_distance, max_step_deg=1.0, keep_free=pts)
+    coarse = planner.cost_matrix(pts).lengths
+    exact = fine.cost_matrix(pts).lengths
+    off = ~np.eye(len(pts), dtype=bool)
+    excess = (coarse[off] - exact[off]) / exact[off]
+    note = (
+        f"Clearance approximation (paper scene, d = 3000 m): the 15 deg circumscribed arcs make "
+        f"routes longer than with 1 deg steps (~ the exact buffered path) by "
+        f"{excess.mean() * 100:.3f} % on average, {excess.max() * 100:.3f} % at most "
+        f"(bound on the arc parts: tan(s/2)/(s/2) - 1 = 0.57 %)."
+    )
+    return rows, diffs, per_query, note
+
+
+def lambda_section(zones, pairs) -> str:
+    planner = PathPlanner(zones)
+    rows = []
+    base = [planner.search(a, b, 1.0) for a, b in pairs]
+    for lam in (1.0, 1.2, 1.5, 2.0, 3.0):
+        out, t = timed(lambda lam=lam: [planner.search(a, b, lam) for a, b in pairs])
+        ratio = [r.length / b[0].length for (r, _), b in zip(out, base, strict=True) if b[0].length]
+        rows.append(
+            [
+                lam,
+                statistics.mean(e for _, e in out),
+                max(ratio),
+                statistics.mean(ratio),
+                t / len(pairs) * 1e3,
+            ]
+        )
+    return table(
+        ["lambda", "mean expansions", "max length ratio", "mean length ratio", "ms/query"], rows
+    )
+
+
+def main() -> None:
+    t_start = time.perf_counter()
+    repeats = 5
+    all_rows, all_diffs, speedups = [], {}, {}
+
+    rows, diffs, per_query, note = paper_section(repeats)
+    all_rows += rows
+    all_diffs["paper 4x12"] = diffs
+    speedups["paper 4x12"] = per_query
+
+    rng = np.random.default_rng(20260)
+    zones20 = random_zones(rng, 20)
+    pts20 = random_points(rng, zones20, 2000, 1000.0)
+    pairs20 = list(zip(pts20[0::2], pts20[1::2], strict=True))
+    rows, diffs, per_query = scene_rows(
+        "20 zones, 1000 pairs", zones20, pts20, pairs20, 300, 1000.0, rng, 3
+    )
+    all_rows += rows
+    all_diffs["20 zones, 1000 pairs"] = diffs
+    speedups["20 zones, 1000 pairs"] = per_query
+
+    for n_zones, n_vehicles, n_tasks, n_sample in ((30, 20, 200, 200), (60, 50, 1000, 90)):
+        zones = random_zones(rng, n_zones)
+        pts = random_points(rng, zones, n_vehicles + n_tasks, 1000.0)
+        pairs = [(pts[i], pts[j]) for i, j in zip(*np.triu_indices(len(pts), 1), strict=True)]
+        sample = [pairs[k] for k in rng.permutation(len(pairs))[:2000]]
+        name = f"{n_zones} zones, {len(pts)} points"
+        rows, diffs, per_query = scene_rows(
+            name, zones, pts, sample, n_sample, 1000.0, rng, 3 if n_zones < 60 else 2
+        )
+        all_rows += rows
+        all_diffs[name] = diffs
+        speedups[name] = per_query
+
+    lam_table = lambda_section(zones20, pairs20[:300])
+    headers = [
+        "scene",
+        "solver",
+        "graph nodes",
+        "build ms",
+        "query ms (median)",
+        "full matrix ms",
+        "build + matrix ms",
+        "pairs run",
+    ]
+    diff_rows = [
+        [scene, name, f"{value:.2e}"] for scene, d in all_diffs.items() for name, value in d.items()
+    ]
+    speed_rows = [
+        [
+            scene,
+            q["extremitypathfinder"] / q["mavplan (d=0)"],
+            q["pyvisgraph"] / q["mavplan (d=0)"],
+        ]
+        for scene, q in speedups.items()
+    ]
+    body = "\n\n".join(
+        [
+            __doc__.split("Run:")[0].strip(),
+            "Times are medians. mavplan's build includes merging/growing the zones, the "
+            "visibility graph and the node-to-node Dijkstra; its query is one A* "
+            "(`PathPlanner.route`, lambda = 1) including the query points' visibility; its full "
+            "matrix is `PathPlanner.cost_matrix` on the built graph (all P(P-1)/2 pairs and the "
+            "polylines). For the other solvers, full matrix = median query x P(P-1)/2.",
+            table(headers, all_rows),
+            "Max relative length difference against mavplan (raw zones, same pairs):",
+            table(["scene", "solver", "max |diff| / length"], diff_rows),
+            "Per-query speed-up of mavplan's A* (median query time ratio):",
+            table(["scene", "vs extremitypathfinder", "vs pyvisgraph"], speed_rows),
+            note,
+            "Weighted A* (paper eq. (1), f = g + lambda h) on the 20-zone scene, 300 pairs: "
+            "lambda > 1 expands fewer vertices and stays within lambda of the optimum.",
+            lam_table,
+            f"Whole script: {time.perf_counter() - t_start:.0f} s.",
+        ]
+    )
+    write_section("paths", "Path prediction (visibility graph, A*, cost matrix)", body)
+
+
+if __name__ == "__main__":
+    main()

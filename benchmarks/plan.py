@@ -1,0 +1,294 @@
+"""End-to-end planning benchmark: the paper's 4x12 scenario and a seeded 20x200 instance.
+
+Per instance: time per stage (median of repeats), waypoints per vehicle, track length /
+predicted length, flown / predicted objective, and the violations :func:`planner.track.check_track`
+finds (turn radius, clearance, tasks, start heading). Also the whole ``mavplan plan`` command as a
+subprocess (median of 3). Targets (issue 5): paper compute <= 0.3 s, whole command <= 3 s,
+20x200 <= 10 s, flown objective >= 98 % of predicted, zero violations.
+
+Run: ``python benchmarks/plan.py`` (about a minute); writes its section of RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks._results import table, write_section  # noqa: E402
+from planner.errors import MavplanError  # noqa: E402
+from planner.load import load_scenario  # noqa: E402
+from planner.pipeline import plan_scenario  # noqa: E402
+from planner.plan_result import PlanResult  # noqa: E402
+from planner.scenario import MissionSettings, NoFlyZone, Origin, Scenario, Task, Vehicle  # noqa: E402
+from planner.track import check_track, polyline_clearance, zone_polygons  # noqa: E402
+
+PAPER = ROOT / "missions" / "paper-4x12.yaml"
+CLI_TIMEOUT_S = 120
+
+
+def random_scenario(
+    n_vehicles: int = 20,
+    n_tasks: int = 200,
+    n_zones: int = 12,
+    *,
+    seed: int = 0,
+    size: float = 300_000.0,
+    safety: float = 3000.0,
+) -> Scenario:
+    """A seeded instance with the paper's kinematics (200 m/s, 6 deg/s) in a ``size`` square.
+
+    Zones are random convex polygons kept apart by more than twice the safety distance (so
+    no point is enclosed); every start and task is at least 1.2 x ``safety`` from every zone.
+    """
+    rng = np.random.default_rng(seed)
+    zones: list[Polygon] = []
+    while len(zones) < n_zones:
+        cx, cy = rng.uniform(0.1 * size, 0.9 * size, 2)
+        radius = rng.uniform(0.02, 0.05) * size
+        angles = np.sort(rng.uniform(0, 2 * math.pi, rng.integers(4, 9)))
+        r = radius * rng.uniform(0.6, 1.0, len(angles))
+        poly = shapely.convex_hull(
+            shapely.multipoints(np.column_stack([cx + r * np.cos(angles), cy + r * np.sin(angles)]))
+        )
+        if poly.geom_type != "Polygon" or poly.area < 0.2 * math.pi * radius**2:
+            continue
+        if all(poly.distance(z) > 2.5 * safety for z in zones):
+            zones.append(poly)
+    union = shapely.union_all(zones)
+
+    def free_points(n: int) -> np.ndarray:
+        out: list[np.ndarray] = []
+        while len(out) < n:
+            p = rng.uniform(0, size, 2)
+            if shapely.distance(shapely.Point(p), union) >= 1.2 * safety:
+                out.append(p)
+        return np.array(out)
+
+    starts, tasks = free_points(n_vehicles), free_points(n_tasks)
+    vehicles = tuple(
+        Vehicle(
+            id=str(i + 1),
+            position=(float(x), float(y)),
+            speed=200.0,
+            max_turn_rate=6.0,
+            cost_weight=0.01,
+            heading=float(rng.uniform(0, 360)),
+            range=1_500_000.0,
+        )
+        for i, (x, y) in enumerate(starts)
+    )
+    task_values = tuple(
+        Task(
+            id=str(j + 1),
+            position=(float(x), float(y)),
+            score=float(rng.uniform(60, 150)),
+            discount=0.0005,
+        )
+        for j, (x, y) in enumerate(tasks)
+    )
+    no_fly = tuple(
+        NoFlyZone(id=f"Z{k + 1}", polygon=tuple(map(tuple, np.asarray(z.exterior.coords)[:-1])))
+        for k, z in enumerate(zones)
+    )
+    return Scenario(
+        name=f"random-{n_vehicles}x{n_tasks}-seed{seed}",
+        origin=Origin(45.75, 126.63, 150.0),
+        safety_distance=safety,
+        mission=MissionSettings(
+            altitude=1000.0, max_deviation=50.0, acceptance_radius=100.0, end="rtl"
+        ),
+        vehicles=vehicles,
+        tasks=task_values,
+        zones=no_fly,
+    )
+
+
+def violations(scenario: Scenario, result: PlanResult) -> tuple[int, list[str], float]:
+    """Count of check_track problems, their texts, and the waypoint polyline's min clearance."""
+    problems: list[str] = []
+    polys = zone_polygons(scenario.zones)
+    clearance = math.inf
+    for plan in result.vehicles:
+        if not plan.has_tasks:
+            continue
+        problems += check_track(
+            plan.track,
+            r_min=plan.vehicle.r_min,
+            safety_distance=scenario.safety_distance,
+            zones=scenario.zones,
+            task_points=[scenario.tasks[j].position for j in plan.task_indices],
+            start_heading=plan.vehicle.heading_vector,
+        )
+        clearance = min(clearance, polyline_clearance(plan.waypoints, polys))
+    return len(problems), problems, clearance
+
+
+def run_instance(label: str, scenario: Scenario, repeats: int) -> tuple[list, list, list[str]]:
+    results = []
+    for _ in range(repeats):
+        results.append(plan_scenario(scenario, seed=0))
+    result = results[-1]
+    stage = {k: statistics.median(r.timings_s[k] for r in results) for k in result.timings_s}
+    n_bad, problems, clearance = violations(scenario, result)
+    active = [p for p in result.vehicles if p.has_tasks]
+    track = sum(p.track_length for p in active)
+    predicted = sum(p.predicted_length for p in active)
+    wps = [len(p.waypoints) - 1 for p in active]
+    summary = [
+        label,
+        f"{len(scenario.vehicles)}x{len(scenario.tasks)}",
+        stage["paths"],
+        stage["assign"],
+        stage["smooth"],
+        stage["total"],
+        f"{sum(wps)} ({min(wps)}-{max(wps)})" if wps else "0",
+        track / predicted if predicted else math.nan,
+        result.flown_objective / result.predicted_objective,
+        min(
+            (p.flown_objective / p.predicted_objective for p in active if p.predicted_objective),
+            default=math.nan,
+        ),
+        n_bad,
+        f"{clearance:.0f}",
+    ]
+    per_vehicle = [
+        [
+            label,
+            p.vehicle.id,
+            len(p.task_indices),
+            len(p.waypoints) - 1,
+            p.predicted_length / 1000,
+            p.track_length / 1000,
+            p.track_length / p.predicted_length,
+            p.flown_objective / p.predicted_objective if p.predicted_objective else math.nan,
+        ]
+        for p in active
+    ]
+    return summary, per_vehicle, problems
+
+
+def time_cli(args: list[str], repeats: int = 3) -> tuple[float, float]:
+    """Median wall and CPU (user + system) time of ``mavplan ARGS`` as a subprocess.
+
+    ``{out}`` in ARGS becomes a fresh directory. CPU time is reported too because on a
+    shared machine the wall time mostly measures the other processes.
+    """
+    exe = Path(sys.executable).with_name("mavplan")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "groundstation.cli"]
+    times, cpu = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(repeats):
+            out = Path(tmp) / f"out{k}"
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            done = subprocess.run(
+                [*cmd, *(a.replace("{out}", str(out)) for a in args)],
+                capture_output=True,
+                text=True,
+                timeout=CLI_TIMEOUT_S,
+            )
+            times.append(time.perf_counter() - t0)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+            if done.returncode != 0:
+                raise SystemExit(f"mavplan {' '.join(args)} failed: {done.stderr.strip()}")
+            shutil.rmtree(out, ignore_errors=True)
+    return statistics.median(times), statistics.median(cpu)
+
+
+def main() -> None:
+    paper = load_scenario(PAPER)
+    # 300 km: 2.7x the paper's task density; 490 km: the paper's density (12 tasks / 120 km^2).
+    dense = random_scenario(20, 200, seed=0, size=300_000.0)
+    sparse = random_scenario(20, 200, seed=0, size=490_000.0)
+    rows, vehicles, problems = [], [], []
+    instances = (("paper", paper, 3), ("random-300km", dense, 1), ("random-490km", sparse, 1))
+    failures = []
+    for label, scenario, repeats in instances:
+        try:
+            summary, per_vehicle, bad = run_instance(label, scenario, repeats)
+        except MavplanError as exc:  # reported in the results, not hidden
+            failures.append(f"- {label}: **failed**: {exc}")
+            continue
+        rows.append(summary)
+        vehicles += per_vehicle
+        problems += bad
+    cli, cli_cpu = time_cli(["plan", str(PAPER), "--out", "{out}"])
+    startup, _ = time_cli(["--version"])
+    load = os.getloadavg()[0]
+    body = [
+        "Compute times are `timings_s` of `plan_scenario` (median of 3 for the paper, 1 run for "
+        "20x200); the random instances are `random_scenario(20, 200, seed=0, size=...)` of this "
+        "script (12 convex zones, paper kinematics, range 1500 km) in a 300 km square (2.7x the "
+        "paper's task density) and a 490 km square (the paper's density). Violations are what "
+        "`planner.track.check_track` finds on every track; clearance is the smallest distance "
+        "of any waypoint polyline to a raw zone (m; safety distance 3000 m).",
+        "",
+        table(
+            [
+                "instance",
+                "size",
+                "paths s",
+                "assign s",
+                "smooth s",
+                "total s",
+                "waypoints (min-max)",
+                "track/predicted",
+                "flown/predicted obj",
+                "worst vehicle flown/pred",
+                "violations",
+                "wp clearance m",
+            ],
+            rows,
+        ),
+        "",
+        f"Whole `mavplan plan missions/paper-4x12.yaml --out DIR` (subprocess, median of 3): "
+        f"**{cli:.2f} s** wall, {cli_cpu:.2f} s CPU (target <= 3 s; load average {load:.1f} on "
+        f"{os.cpu_count()} cores during the run); `mavplan --version` (interpreter start and "
+        f"the CLI's imports) takes {startup:.2f} s. The rest: importing numpy/scipy/shapely/"
+        "pyproj/pydantic (about 0.7 s), planning (`total` above), importing matplotlib and "
+        "drawing plan.png (about 1 s).",
+        "",
+        "Targets: paper total <= 0.3 s, 20x200 total <= 10 s, flown/predicted >= 0.98, "
+        "zero violations.",
+        "",
+        "Per vehicle, paper scenario:",
+        "",
+        table(
+            [
+                "instance",
+                "vehicle",
+                "tasks",
+                "waypoints",
+                "predicted km",
+                "track km",
+                "track/pred",
+                "flown/pred obj",
+            ],
+            [v for v in vehicles if v[0] == "paper"],
+        ),
+    ]
+    if failures:
+        body += ["", "Instances that could not be planned:", "", *failures]
+    if problems:
+        body += ["", "Violations:", "", *(f"- {p}" for p in problems[:20])]
+    write_section("plan", "End-to-end plan (`mavplan plan`)", "\n".join(body))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,312 @@
+"""Mission upload time: mavplan vs MAVSDK MissionRaw vs MAVProxy `wp load`, one sitl_mock run.
+
+Every client uploads the same 1000-item mission (a .waypoints file: home plus
+999 waypoints; the simulated autopilots are ArduPilot-like, so all 1000 lines
+go up) to the same simulated vehicle, one client at a time, in one run:
+
+1. loopback: median of a few uploads each (mavplan also with its verification
+   download, which the others do not do);
+2. a bad link, 10% loss and 20 ms delay each way (a relay between client and
+   vehicle): one upload each; mavplan's must also verify;
+3. 1 vs 10 vehicles in parallel (`upload_all`, verified), on loopback and on
+   a 20 ms-each-way link.
+
+Targets: mavplan <= MAVSDK on loopback; the lossy upload completes and
+verifies; 10 vehicles <= 1.5x one. The simulated vehicles run in a separate
+process (`mavplan sitl`), so the clients do not share its interpreter.
+
+    python benchmarks/transfer.py [--items 1000] [--repeats 3] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import queue
+import re
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+os.environ["MAVLINK20"] = "1"
+
+from benchmarks._results import table, write_section  # noqa: E402
+from groundstation.link import Link  # noqa: E402
+from groundstation.transfer import items_for_autopilot, upload_mission  # noqa: E402
+from groundstation.upload import UploadOptions, UploadTarget, upload_all  # noqa: E402
+from groundstation.waypoints_file import read_waypoints, write_waypoints  # noqa: E402
+from tests.transfer_helpers import LossyProxy, file_items  # noqa: E402
+
+BIN = Path(sys.executable).parent
+LOSS, DELAY = 0.10, 0.020
+
+
+def free_base_port(n: int) -> int:
+    """A base port with ``n`` consecutive free UDP ports after it."""
+    for _ in range(200):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind(("127.0.0.1", 0))
+            base = probe.getsockname()[1]
+        if base + n >= 65535:
+            continue
+        socks = []
+        try:
+            for k in range(n):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", base + k))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free port range")
+
+
+@contextlib.contextmanager
+def sitl(n: int):
+    """`mavplan sitl --vehicles n` in a subprocess; yields its base port."""
+    base = free_base_port(n)
+    proc = subprocess.Popen(
+        [str(BIN / "mavplan"), "sitl", "--vehicles", str(n), "--base-port", str(base)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        with Link(f"udpout:127.0.0.1:{base + n - 1}") as probe:
+            probe.wait_heartbeat(timeout=15)
+        yield base
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+def mavplan_upload(conn: str, items, repeats: int, verify: bool, timeouts=None) -> list[float]:
+    times = []
+    with Link(conn) as link:
+        link.wait_heartbeat(timeout=10)
+        for _ in range(repeats):
+            r = upload_mission(link, items, verify=verify, timeouts=timeouts)
+            times.append(r.seconds if verify else r.upload_seconds)
+    return times
+
+
+def mavsdk_upload(conn_port: int, items, repeats: int) -> list[float]:
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.mission_raw import MissionRaw
+
+    from groundstation.mavsdk_backend import _to_mavsdk
+
+    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        drone.add_any_connection(f"udpout://127.0.0.1:{conn_port}")
+        system = drone.first_autopilot(10.0)
+        raw = MissionRaw(system)
+        mission = _to_mavsdk(items)
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            raw.upload_mission(mission)
+            times.append(time.perf_counter() - t0)
+        return times
+    finally:
+        drone.destroy()
+
+
+def mavproxy_upload(port: int, path: Path, limit: float) -> tuple[float, float]:
+    """(MAVProxy's own 'Loaded N waypoints in X s', wall time start -> ACK line)."""
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as state:
+        proc = subprocess.Popen(
+            [
+                str(BIN / "mavproxy.py"),
+                f"--master=udpout:127.0.0.1:{port}",
+                "--daemon",
+                "--no-state",
+                "--target-system=1",
+                "--target-component=1",
+                f"--cmd=wp load {path}",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            cwd=state,
+        )
+        own = float("nan")
+        lines: queue.Queue[str | None] = queue.Queue()
+
+        def pump() -> None:
+            assert proc.stdout is not None
+            for text in proc.stdout:
+                lines.put(text)
+            lines.put(None)
+
+        threading.Thread(target=pump, daemon=True).start()
+        try:
+            deadline = time.monotonic() + limit
+            while (left := deadline - time.monotonic()) > 0:
+                try:
+                    line = lines.get(timeout=left)
+                except queue.Empty:
+                    break
+                if line is None:
+                    break
+                m = re.search(r"Loaded \d+ waypoints in ([\d.]+)s", line)
+                if m:
+                    own = float(m.group(1))
+                if "MISSION_ACK" in line:
+                    if "ACCEPTED" not in line:
+                        raise RuntimeError(f"MAVProxy: {line.strip()}")
+                    return own, time.perf_counter() - t0
+            raise RuntimeError(f"MAVProxy: no MISSION_ACK within {limit:g} s")
+        finally:
+            proc.kill()
+            proc.wait()
+
+
+def parallel(base: int, n: int, items, via_proxy: bool) -> float:
+    proxies = []
+    try:
+        targets = []
+        for k in range(1, n + 1):
+            port = base + k - 1
+            if via_proxy:
+                proxy = LossyProxy(port, delay=DELAY, seed=k)
+                proxies.append(proxy)
+                port = proxy.port
+            targets.append(UploadTarget(str(k), f"udpout:127.0.0.1:{port}", tuple(items)))
+        t0 = time.perf_counter()
+        outcomes = upload_all(targets, UploadOptions(), show_progress=False)
+        elapsed = time.perf_counter() - t0
+        bad = [o.error for o in outcomes if not o.ok]
+        if bad:
+            raise RuntimeError(f"parallel upload failed: {bad[0]}")
+        return elapsed
+    finally:
+        for p in proxies:
+            p.close()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--items", type=int, default=1000)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="bad-link uploads with 200 items")
+    args = ap.parse_args()
+    bad_items = 200 if args.quick else args.items
+    delayed_items = 200  # 10 vehicles x 2 transfers x 40 ms round trips: keep the run short
+    limit = 180.0  # s, for a client on the bad link
+
+    work = Path(tempfile.mkdtemp(prefix="mavplan-bench-"))
+    path = work / "mission.waypoints"
+    write_waypoints(path, file_items(args.items - 1))
+    lines = read_waypoints(path)
+    bad_path = work / "bad.waypoints"
+    write_waypoints(bad_path, lines[:bad_items])
+    bad_lines = read_waypoints(bad_path)
+    delayed_lines = lines[:delayed_items]
+
+    from groundstation.link import ARDUPILOT, VehicleInfo
+
+    wire, _ = items_for_autopilot(lines, VehicleInfo(1, 1, ARDUPILOT, 1))
+    wire_bad, _ = items_for_autopilot(bad_lines, VehicleInfo(1, 1, ARDUPILOT, 1))
+    rows, notes = [], []
+    with sitl(10) as base:
+        conn = f"udpout:127.0.0.1:{base}"
+        print("loopback ...", flush=True)
+        ours = mavplan_upload(conn, lines, args.repeats, verify=False)
+        ours_v = mavplan_upload(conn, lines, args.repeats, verify=True)
+        sdk = mavsdk_upload(base, wire, args.repeats)
+        mp = [mavproxy_upload(base, path, 60) for _ in range(args.repeats)]
+        med = statistics.median
+        rows += [
+            ["loopback", "mavplan (upload only)", args.items, med(ours), "yes"],
+            ["loopback", "mavplan (upload + verify)", args.items, med(ours_v), "yes"],
+            ["loopback", "MAVSDK MissionRaw", args.items, med(sdk), "yes"],
+            [
+                "loopback",
+                "MAVProxy wp load (its own timer)",
+                args.items,
+                med(m[0] for m in mp),
+                "yes",
+            ],
+            [
+                "loopback",
+                "MAVProxy wp load (process start to ACK)",
+                args.items,
+                med(m[1] for m in mp),
+                "yes",
+            ],
+        ]
+        ratio_sdk = med(ours) / med(sdk)
+
+        print(f"bad link ({LOSS:.0%} loss, {DELAY * 1e3:.0f} ms each way) ...", flush=True)
+        bad = {}
+        for name, run in (
+            (
+                "mavplan (upload + verify)",
+                lambda port: mavplan_upload(f"udpout:127.0.0.1:{port}", bad_lines, 1, True)[0],
+            ),
+            ("MAVSDK MissionRaw", lambda port: mavsdk_upload(port, wire_bad, 1)[0]),
+            (
+                "MAVProxy wp load (its own timer)",
+                lambda port: mavproxy_upload(port, bad_path, limit)[0],
+            ),
+        ):
+            with LossyProxy(base + 1, loss=LOSS, delay=DELAY, seed=11) as proxy:
+                try:
+                    t = run(proxy.port)
+                    bad[name] = t
+                    rows.append(["10% loss, 20 ms", name, bad_items, t, "yes"])
+                except Exception as exc:  # a client failing here is a result, not a crash
+                    why = getattr(getattr(exc, "result", None), "name", None) or str(exc)
+                    rows.append(["10% loss, 20 ms", name, bad_items, float("nan"), f"no: {why}"])
+            time.sleep(1.0)  # let the vehicle forget the last client's upload
+
+        print("parallel ...", flush=True)
+        par = {}
+        for label, via in (("loopback", False), ("20 ms each way", True)):
+            n_items = lines if not via else delayed_lines
+            one = parallel(base, 1, n_items, via)
+            ten = parallel(base, 10, n_items, via)
+            par[label] = (one, ten)
+            rows.append([label, "mavplan 1 vehicle (upload + verify)", len(n_items), one, "yes"])
+            rows.append([label, "mavplan 10 vehicles in parallel", len(n_items), ten, "yes"])
+
+    body = table(["link", "client", "items", "time s", "completed"], rows)
+    ours_bad = bad.get("mavplan (upload + verify)", float("nan"))
+    lo_one, lo_ten = par["loopback"]
+    d_one, d_ten = par["20 ms each way"]
+    notes = [
+        f"- mavplan / MAVSDK upload time on loopback: **{ratio_sdk:.2f}** (target <= 1).",
+        f"- bad link: mavplan {'completed and verified' if ours_bad == ours_bad else 'FAILED'}"
+        f" ({ours_bad:.1f} s including the verification download).",
+        f"- 10 vehicles / 1 vehicle: loopback **{lo_ten / lo_one:.2f}x**, "
+        f"20 ms each way **{d_ten / d_one:.2f}x** (target <= 1.5x).",
+        "- On loopback the transfer is CPU-bound (every item is a Python parse + pack on both "
+        "sides, and the machine has 2 cores shared by the client and the simulator), so 10 "
+        "vehicles cost about 10x the CPU of one; on a real link the time is round trips, and "
+        "there 10 vehicles take about as long as one.",
+        "- MAVProxy's own timer starts at its MISSION_COUNT; its wall time includes ~1 s of "
+        "start-up. MAVSDK and MAVProxy do not verify; mavplan's 'upload + verify' rows include "
+        "a full download and compare.",
+        f"- Bad-link rows use {bad_items} items, the 20 ms parallel rows {delayed_items}; the "
+        "relay adds loss and delay in both directions. A client that fails is shown as such.",
+    ]
+    write_section("transfer", "Mission transfer", body + "\n\n" + "\n".join(notes))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,456 @@
+"""pymavlink transport: drives protocol engines over one MAVLink connection.
+
+A :class:`Link` owns one ``mavutil.mavlink_connection`` (``udpin:``,
+``udpout:``, ``tcp:``, a serial device) and one thread that reads it, feeds
+every received message to the transfer running for its source system, polls
+timeouts, sends what the engines return and a GCS HEARTBEAT at 1 Hz. Several
+vehicles (system ids) can share one link; a transfer per vehicle at a time
+(a second is refused with TransferBusy). Callers block in :meth:`Link.run`
+until their transfer ends.
+
+We speak MAVLink 2 as system 255, component 190 (MAV_COMP_ID_MISSIONPLANNER).
+With a signing key every message we send is signed and any unsigned or
+wrongly signed message received is dropped by pymavlink before we see it.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+os.environ["MAVLINK20"] = "1"
+
+import contextlib
+
+from pymavlink import mavutil
+
+from groundstation.protocol.engine import (
+    GCS_COMPONENT_ID,
+    GCS_SYSTEM_ID,
+    Transfer,
+    VehicleSession,
+    mavlink,
+)
+from groundstation.protocol.results import (
+    CommandFailed,
+    LinkError,
+    VehicleNotFound,
+)
+
+ARDUPILOT = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA  # 3
+AUTOPILOT_NAMES = {
+    mavlink.MAV_AUTOPILOT_GENERIC: "generic",
+    ARDUPILOT: "ArduPilot",
+    mavlink.MAV_AUTOPILOT_PX4: "PX4",
+}
+_NOT_A_VEHICLE = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER}
+
+ProgressCallback = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class VehicleInfo:
+    """What a vehicle's HEARTBEAT told us."""
+
+    system_id: int
+    component_id: int
+    autopilot: int
+    vehicle_type: int
+
+    @property
+    def is_ardupilot(self) -> bool:
+        return self.autopilot == ARDUPILOT
+
+    @property
+    def autopilot_name(self) -> str:
+        return AUTOPILOT_NAMES.get(self.autopilot, f"autopilot {self.autopilot}")
+
+
+@dataclass
+class _Vehicle:
+    session: VehicleSession
+    info: VehicleInfo | None = None
+    heard: threading.Event = field(default_factory=threading.Event)
+    transfer: Transfer | None = None
+    finished: threading.Event = field(default_factory=threading.Event)
+    on_progress: ProgressCallback | None = None
+    cancel_reason: str | None = None
+    command_acks: dict[int, Any] = field(default_factory=dict)
+    command_event: threading.Event = field(default_factory=threading.Event)
+
+
+def load_signing_key(source: str | bytes | None) -> bytes | None:
+    """A 32-byte MAVLink 2 signing key from a key file, hex, or a passphrase.
+
+    ``source`` is a path to a file holding 32 raw bytes (or hex text, or a
+    passphrase), 64 hex digits, or any other text: a passphrase, hashed with
+    SHA-256 as MAVProxy's ``signing setup`` does. None reads the
+    MAVPLAN_SIGNING_KEY environment variable; returns None if that is unset too.
+    """
+    import hashlib
+    from pathlib import Path
+
+    if source is None:
+        source = os.environ.get("MAVPLAN_SIGNING_KEY")
+        if not source:
+            return None
+    if isinstance(source, bytes):
+        return source if len(source) == 32 else hashlib.sha256(source).digest()
+    path = Path(source)
+    if path.is_file():
+        raw = path.read_bytes()
+        if len(raw) == 32:
+            return raw
+        text = raw.decode(errors="replace").strip()
+    else:
+        text = source.strip()
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    return hashlib.sha256(text.encode()).digest()
+
+
+class Link:
+    """One MAVLink connection and the thread that serves every transfer on it."""
+
+    def __init__(
+        self,
+        connection: str,
+        *,
+        signing_key: bytes | None = None,
+        source_system: int = GCS_SYSTEM_ID,
+        source_component: int = GCS_COMPONENT_ID,
+        baud: int = 57600,
+        heartbeat_interval: float = 1.0,
+    ) -> None:
+        self.connection = connection
+        self.source_system = source_system
+        self.source_component = source_component
+        self.heartbeat_interval = heartbeat_interval
+        try:
+            self.conn = mavutil.mavlink_connection(
+                connection,
+                baud=baud,
+                source_system=source_system,
+                source_component=source_component,
+                autoreconnect=False,
+                dialect="common",
+            )
+        except Exception as exc:  # pymavlink raises bare OSError/serial errors
+            raise LinkError(f"cannot open connection {connection!r}: {exc}") from None
+        if signing_key is not None:
+            self.conn.setup_signing(
+                signing_key, sign_outgoing=True, allow_unsigned_callback=_reject_unsigned
+            )
+        self._vehicles: dict[int, _Vehicle] = {}
+        self._lock = threading.Lock()  # guards _vehicles and sends
+        self._heard_any = threading.Event()
+        self._interrupted: str | None = None
+        self._stop = threading.Event()
+        self._next_heartbeat = 0.0
+        self._thread = threading.Thread(
+            target=self._serve, name=f"mavlink {connection}", daemon=True
+        )
+        self._thread.start()
+
+    # -- lifecycle -----------------------------------------------------------
+
+    def close(self) -> None:
+        """Cancel what is running, stop the thread, close the connection."""
+        self.cancel_all("because the link closed")
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        with contextlib.suppress(Exception):
+            self.conn.close()
+
+    def __enter__(self) -> Link:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- vehicles --------------------------------------------------------------
+
+    def wait_heartbeat(self, system_id: int | None = None, timeout: float = 10.0) -> VehicleInfo:
+        """Block until a vehicle (``system_id``, or the first one heard) sends HEARTBEAT."""
+        deadline = time.monotonic() + timeout
+        while True:
+            with self._lock:
+                heard = [
+                    v.info
+                    for sid, v in self._vehicles.items()
+                    if v.info is not None and (system_id is None or sid == system_id)
+                ]
+            if heard:
+                return heard[0]
+            if self._interrupted:
+                raise LinkError(f"{self.connection}: stopped {self._interrupted}")
+            left = deadline - time.monotonic()
+            if left <= 0:
+                who = "any vehicle" if system_id is None else f"system {system_id}"
+                raise VehicleNotFound(
+                    f"no HEARTBEAT from {who} on {self.connection} within {timeout:g} s "
+                    "(is the vehicle running, is the connection string right"
+                    f"{', is the signing key right' if self.conn.mav.signing.secret_key else ''}?)"
+                )
+            self._heard_any.wait(min(left, 0.05))
+            self._heard_any.clear()
+
+    def vehicles(self) -> list[VehicleInfo]:
+        with self._lock:
+            return [v.info for v in self._vehicles.values() if v.info is not None]
+
+    def _vehicle(self, system_id: int) -> _Vehicle:
+        v = self._vehicles.get(system_id)
+        if v is None:
+            v = self._vehicles[system_id] = _Vehicle(VehicleSession(system_id, str(system_id)))
+        return v
+
+    # -- transfers -----------------------------------------------------------------
+
+    def run(
+        self,
+        transfer: Transfer,
+        on_progress: ProgressCallback | None = None,
+        wait_limit: float | None = None,
+    ) -> Any:
+        """Run ``transfer`` to its end; returns its result or raises its error.
+
+        Raises TransferBusy at once if the vehicle is in another transfer.
+        KeyboardInterrupt while waiting cancels the transfer (the vehicle is sent
+        OPERATION_CANCELLED) and is raised again.
+        """
+        if self._interrupted:
+            raise LinkError(f"{self.connection}: stopped {self._interrupted}")
+        with self._lock:
+            v = self._vehicle(transfer.target_system)
+            v.session.vehicle = transfer.vehicle
+            v.session.begin(transfer)
+            v.transfer = transfer
+            v.finished.clear()
+            v.on_progress = on_progress
+            v.cancel_reason = None
+            self._send_all(transfer.start(time.monotonic()))
+        limit = None if wait_limit is None else time.monotonic() + wait_limit
+        try:
+            while not v.finished.wait(0.05):
+                if limit is not None and time.monotonic() > limit:
+                    self.cancel(transfer.target_system, "because it took too long")
+        except KeyboardInterrupt:
+            self.cancel(transfer.target_system, "by Ctrl-C")
+            v.finished.wait(1.0)
+            raise
+        return transfer.outcome()
+
+    def cancel(self, system_id: int, reason: str = "by the operator") -> None:
+        """Cancel the transfer running with ``system_id`` (sends OPERATION_CANCELLED)."""
+        with self._lock:
+            v = self._vehicles.get(system_id)
+            if v is None or v.transfer is None or v.transfer.done:
+                return
+            self._send_all(v.transfer.cancel(time.monotonic(), reason))
+            self._finish(v)
+
+    def interrupt(self, reason: str = "by the operator") -> None:
+        """Cancel every transfer and refuse new ones (waits for a HEARTBEAT end too)."""
+        self._interrupted = reason
+        self.cancel_all(reason)
+
+    def cancel_all(self, reason: str = "by the operator") -> None:
+        with self._lock:
+            sids = list(self._vehicles)
+        for sid in sids:
+            self.cancel(sid, reason)
+
+    # -- commands --------------------------------------------------------------------
+
+    def command_long(
+        self,
+        info: VehicleInfo,
+        command: int,
+        params: tuple[float, ...] = (),
+        timeout: float = 1.5,
+        retries: int = 3,
+    ) -> int:
+        """Send COMMAND_LONG and wait for its COMMAND_ACK; returns MAV_RESULT, raises if none."""
+        p = (list(params) + [0.0] * 7)[:7]
+        v = self._vehicles[info.system_id]
+        for attempt in range(retries + 1):
+            with self._lock:
+                v.command_acks.pop(command, None)
+                v.command_event.clear()
+                self._send_all(
+                    [
+                        mavlink.MAVLink_command_long_message(
+                            info.system_id, info.component_id, command, attempt, *p
+                        )
+                    ]
+                )
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline:
+                v.command_event.wait(0.02)
+                with self._lock:
+                    ack = v.command_acks.get(command)
+                if ack is not None:
+                    return int(ack.result)
+        raise CommandFailed(
+            f"vehicle {info.system_id}: no COMMAND_ACK for command {command} "
+            f"after {retries + 1} tries"
+        )
+
+    def send(self, msg: Any) -> None:
+        """Send one message now (signed if the link signs)."""
+        with self._lock:
+            self._send_all([msg])
+
+    # -- the thread --------------------------------------------------------------------
+
+    def _send_all(self, msgs: list[Any]) -> None:
+        for m in msgs:
+            self.conn.mav.send(m)
+
+    def _finish(self, v: _Vehicle) -> None:
+        t = v.transfer
+        if v.on_progress is not None and t is not None:
+            with contextlib.suppress(Exception):
+                v.on_progress(*t.progress)
+        v.finished.set()
+
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._serve_once()
+            except Exception as exc:  # a bug here must not leave callers waiting forever
+                self._fail_all(exc)
+
+    def _serve_once(self) -> None:
+        now = time.monotonic()
+        if now >= self._next_heartbeat:
+            self._next_heartbeat = now + self.heartbeat_interval
+            with self._lock:
+                self._send_heartbeat()
+        try:
+            msg = self.conn.recv_msg()
+        except Exception:
+            msg = None  # a bad signature, a garbled packet, ICMP unreachable: dropped
+        if msg is not None:
+            self._dispatch(msg, time.monotonic())
+        # timeouts are checked after every message too: a busy link must not starve them
+        self._poll(time.monotonic())
+        if msg is not None:
+            return
+        wait = self._next_heartbeat - time.monotonic()
+        with self._lock:
+            for v in self._vehicles.values():
+                t = v.transfer
+                if t is not None and not t.done and t.deadline is not None:
+                    wait = min(wait, t.deadline - time.monotonic())
+        try:
+            self.conn.select(max(0.0, min(wait, 0.05)))
+        except Exception:
+            time.sleep(0.01)
+
+    def _fail_all(self, exc: Exception) -> None:
+        with self._lock:
+            for v in self._vehicles.values():
+                t = v.transfer
+                if t is not None and not t.done:
+                    with contextlib.suppress(Exception):
+                        self._send_all(t.cancel(time.monotonic(), f"by an internal error ({exc})"))
+                    self._finish(v)
+        time.sleep(0.01)
+
+    def _send_heartbeat(self) -> None:
+        # udpin before the vehicle is known has nowhere to send yet: OSError is fine
+        with contextlib.suppress(OSError):
+            self.conn.mav.heartbeat_send(
+                mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
+            )
+
+    def _dispatch(self, msg: Any, now: float) -> None:
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            return
+        sid = msg.get_srcSystem()
+        with self._lock:
+            if kind == "HEARTBEAT":
+                if msg.type in _NOT_A_VEHICLE or sid == self.source_system:
+                    return
+                v = self._vehicle(sid)
+                if v.info is None:
+                    v.info = VehicleInfo(sid, msg.get_srcComponent(), msg.autopilot, msg.type)
+                    self._heard_any.set()
+                return
+            v = self._vehicles.get(sid)
+            if v is None:
+                return
+            if kind == "COMMAND_ACK":
+                v.command_acks[msg.command] = msg
+                v.command_event.set()
+                return
+            t = v.transfer
+            if t is None or t.done:
+                return
+            before = t.progress
+            self._send_all(t.receive(msg, now))
+            if t.done:
+                self._finish(v)
+            elif v.on_progress is not None and t.progress != before:
+                with contextlib.suppress(Exception):  # a display problem must not stop a transfer
+                    v.on_progress(*t.progress)
+
+    def _poll(self, now: float) -> None:
+        with self._lock:
+            for v in list(self._vehicles.values()):
+                t = v.transfer
+                if t is None or t.done or t.deadline is None or now < t.deadline:
+                    continue
+                self._send_all(t.poll(now))
+                if t.done:
+                    self._finish(v)
+
+
+def _reject_unsigned(mav: Any, msg_id: int) -> bool:
+    return False
+
+
+class LinkPool:
+    """One :class:`Link` per connection string, shared by the vehicles behind it."""
+
+    def __init__(self, signing_key: bytes | None = None) -> None:
+        self.signing_key = signing_key
+        self._links: dict[str, Link] = {}
+        self._lock = threading.Lock()
+        self._interrupted: str | None = None
+
+    def get(self, connection: str) -> Link:
+        with self._lock:
+            if self._interrupted:
+                raise LinkError(f"{connection}: not opened, stopped {self._interrupted}")
+            link = self._links.get(connection)
+            if link is None:
+                link = self._links[connection] = Link(connection, signing_key=self.signing_key)
+            return link
+
+    def interrupt(self, reason: str = "by the operator") -> None:
+        """Cancel every transfer on every link (OPERATION_CANCELLED) and start no new ones."""
+        self._interrupted = reason
+        for link in list(self._links.values()):
+            link.interrupt(reason)
+
+    def close(self) -> None:
+        for link in list(self._links.values()):
+            link.close()
+        self._links.clear()
+
+    def __enter__(self) -> LinkPool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,205 @@
+"""`--backend mavsdk`: the same verified upload, through MAVSDK's MissionRaw plugin.
+
+For operators who prefer MAVSDK's transfer code. MAVSDK 4 runs in-process
+(no mavsdk_server): a ground-station Mavsdk instance connects, finds the
+autopilot, uploads with ``MissionRaw.upload_mission`` (``upload_geofence``
+for the fence), downloads again and compares with
+:func:`groundstation.transfer.compare_items`, exactly as our own engine is
+verified. The home rule follows MAVSDK's idea of the autopilot.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
+
+from groundstation.link import VehicleInfo
+from groundstation.mission_items import MissionItem, MissionType
+from groundstation.protocol.results import (
+    LinkError,
+    TransferCancelled,
+    TransferError,
+    TransferRejected,
+    TransferTimeout,
+    VehicleNotFound,
+)
+from groundstation.transfer import TransferReport, compare_items, items_for_autopilot
+
+if TYPE_CHECKING:
+    from groundstation.upload import UploadOptions, UploadTarget
+
+
+def mavsdk_url(connection: str) -> str:
+    """A pymavlink connection string as a MAVSDK connection URL.
+
+    ``udpin:H:P`` -> ``udpin://H:P``, ``udpout:H:P`` -> ``udpout://H:P``,
+    ``tcp:H:P`` -> ``tcpout://H:P``, ``/dev/ttyUSB0[,BAUD]`` -> ``serial:///dev/ttyUSB0:BAUD``.
+    """
+    if "://" in connection:
+        return connection
+    scheme, sep, rest = connection.partition(":")
+    if sep and scheme in ("udpin", "udpout", "udp"):
+        host, _, port = rest.rpartition(":")
+        if scheme == "udpin" and host in ("", "0.0.0.0"):
+            host = "0.0.0.0"  # MAVSDK rejects udpin://:PORT
+        return f"{'udpin' if scheme in ('udpin', 'udp') else 'udpout'}://{host}:{port}"
+    if sep and scheme == "tcp":
+        return f"tcpout://{rest}"
+    device, _, baud = connection.partition(",")
+    return f"serial://{device}:{baud or 57600}"
+
+
+def _to_mavsdk(items: Sequence[MissionItem]):
+    from mavsdk.plugins.mission_raw import MissionItem as RawItem
+
+    return [
+        RawItem(
+            seq=it.seq,
+            frame=int(it.frame),
+            command=int(it.command),
+            current=int(it.current),
+            autocontinue=int(it.autocontinue),
+            param1=it.param1,
+            param2=it.param2,
+            param3=it.param3,
+            param4=it.param4,
+            x=it.wire_x,
+            y=it.wire_y,
+            z=it.z,
+            mission_type=int(it.mission_type),
+        )
+        for it in items
+    ]
+
+
+def _from_mavsdk(raw) -> list[MissionItem]:
+    return [
+        MissionItem.from_wire(
+            seq=r.seq,
+            command=r.command,
+            frame=r.frame,
+            current=r.current,
+            autocontinue=r.autocontinue,
+            param1=r.param1,
+            param2=r.param2,
+            param3=r.param3,
+            param4=r.param4,
+            x=r.x,
+            y=r.y,
+            z=r.z,
+            mission_type=r.mission_type,
+        )
+        for r in raw
+    ]
+
+
+_AUTOPILOT = {1: 12, 2: 3}  # mavsdk Autopilot PX4 / ARDUPILOT -> MAV_AUTOPILOT
+
+
+def upload_target_mavsdk(
+    target: UploadTarget,
+    options: UploadOptions,
+    report: Callable[[str, int, int], None],
+) -> tuple[TransferReport, TransferReport | None]:
+    """Upload (and verify) one target's mission, and fence if any, with MAVSDK."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.mission_raw import MissionRaw, MissionRawError
+
+    if options.signing_key is not None:
+        raise LinkError("--backend mavsdk does not support --signing-key here; use --backend ours")
+    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        url = mavsdk_url(target.connection)
+        result = drone.add_any_connection(url)
+        if int(getattr(result, "value", result)) not in (0, 1):  # SUCCESS
+            raise LinkError(f"MAVSDK cannot open {url}: {result}")
+        system = drone.first_autopilot(options.heartbeat_timeout)
+        if system is None:
+            raise VehicleNotFound(
+                f"vehicle {target.vehicle}: MAVSDK found no autopilot on {url} "
+                f"within {options.heartbeat_timeout:g} s"
+            )
+        sysid = int(system.get_system_id())
+        info = VehicleInfo(sysid, 1, _AUTOPILOT.get(int(system.autopilot_type().value), 0), 0)
+        mission_raw = MissionRaw(system)
+        reports = []
+        lists = [(MissionType.MISSION, target.items)]
+        if target.fence is not None:
+            lists.append((MissionType.FENCE, target.fence))
+        for mission_type, file_items in lists:
+            to_send, rule = items_for_autopilot(file_items, info, mission_type)
+            phase = "mission" if mission_type == MissionType.MISSION else "fence"
+            where = {
+                "vehicle": target.vehicle,
+                "system_id": sysid,
+                "mission_type": mission_type,
+            }
+            t0 = time.perf_counter()
+            report(phase, 0, len(to_send))
+            try:
+                if mission_type == MissionType.MISSION:
+                    mission_raw.upload_mission(_to_mavsdk(to_send))
+                else:
+                    mission_raw.upload_geofence(_to_mavsdk(to_send))
+            except MissionRawError as exc:
+                raise _error(exc, operation="upload", **where) from None
+            t_up = time.perf_counter() - t0
+            report(phase, len(to_send), len(to_send))
+            try:
+                raw = (
+                    mission_raw.download_mission()
+                    if mission_type == MissionType.MISSION
+                    else mission_raw.download_geofence()
+                )
+            except MissionRawError as exc:
+                raise _error(exc, operation="download", **where) from None
+            compare_items(
+                to_send,
+                _from_mavsdk(raw),
+                skip_home=mission_type == MissionType.MISSION and info.is_ardupilot,
+                **where,
+            )
+            reports.append(
+                TransferReport(
+                    vehicle=target.vehicle,
+                    system_id=sysid,
+                    autopilot=f"{info.autopilot_name} (MAVSDK)",
+                    mission_type=int(mission_type),
+                    items=len(to_send),
+                    home_rule=rule,
+                    verified=True,
+                    seconds=time.perf_counter() - t0,
+                    upload_seconds=t_up,
+                    resent=0,
+                )
+            )
+        if options.start:
+            first = 1 if info.is_ardupilot else 0
+            report("start", 0, 1)
+            try:
+                mission_raw.set_current_mission_item(first)
+                mission_raw.start_mission()
+            except MissionRawError as exc:
+                raise _error(exc, operation="start", **where_mission(target, sysid)) from None
+        return reports[0], (reports[1] if len(reports) > 1 else None)
+    finally:
+        drone.destroy()
+
+
+def where_mission(target: UploadTarget, sysid: int) -> dict:
+    return {"vehicle": target.vehicle, "system_id": sysid, "mission_type": MissionType.MISSION}
+
+
+def _error(exc, *, operation: str, **where) -> TransferError:
+    """A MAVSDK MissionRawError as the matching TransferError."""
+    name = getattr(getattr(exc, "result", None), "name", str(exc))
+    detail = f"failed in MAVSDK: MissionRaw {name}"
+    if name == "TIMEOUT":
+        return TransferTimeout(
+            f"timed out in MAVSDK (MissionRaw {name})", operation=operation, **where
+        )
+    if name in ("TRANSFER_CANCELLED",):
+        return TransferCancelled(detail, operation=operation, **where)
+    codes = {"NO_SYSTEM": 1, "DENIED": 14, "UNSUPPORTED": 3, "INVALID_ARGUMENT": 5, "BUSY": 14}
+    return TransferRejected(detail, result=codes.get(name, 1), operation=operation, **where)

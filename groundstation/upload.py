@@ -1,0 +1,319 @@
+"""Upload many vehicles at once: verified, with a progress bar each and a summary.
+
+Each vehicle runs in its own worker thread (the transfers spend their time
+waiting for the vehicle, so 10 vehicles take about as long as one); vehicles
+behind the same connection string share one :class:`~groundstation.link.Link`.
+Ctrl-C cancels every transfer still running (OPERATION_CANCELLED to each
+vehicle). :func:`raise_for_failures` turns any failure into one MavplanError
+that names the vehicles and why.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from groundstation.link import LinkPool
+from groundstation.mission_items import MissionItem, MissionType
+from groundstation.protocol.timing import Timeouts
+from groundstation.transfer import TransferReport, start_mission, upload_mission
+from planner.errors import MavplanError
+
+Progress_ = Callable[[str, int, int], None]  # (phase, done, total)
+
+
+class UploadFailed(MavplanError):
+    """At least one vehicle did not end verified."""
+
+
+class UploadInputError(MavplanError):
+    """The upload's input (plan directory, file, --to) is unusable."""
+
+
+@dataclass(frozen=True)
+class UploadTarget:
+    """One vehicle to upload: its file's items (line 0 home) and where to reach it."""
+
+    vehicle: str
+    connection: str
+    items: tuple[MissionItem, ...]
+    system_id: int | None = None
+    fence: tuple[MissionItem, ...] | None = None  # FENCE items to upload too (None: none)
+    source: str = ""
+
+
+@dataclass
+class VehicleOutcome:
+    """What happened to one target."""
+
+    target: UploadTarget
+    mission: TransferReport | None = None
+    fence: TransferReport | None = None
+    started: bool = False
+    error: str | None = None
+    seconds: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None and self.mission is not None and self.mission.verified
+
+
+@dataclass
+class UploadOptions:
+    backend: str = "ours"  # "ours" | "mavsdk"
+    signing_key: bytes | None = None
+    timeouts: Timeouts = field(default_factory=Timeouts)
+    start: bool = False
+    heartbeat_timeout: float = 10.0
+
+
+def upload_all(
+    targets: Sequence[UploadTarget],
+    options: UploadOptions | None = None,
+    *,
+    console: Console | None = None,
+    show_progress: bool = True,
+) -> list[VehicleOutcome]:
+    """Upload every target in parallel, verify each, optionally start; never raises per vehicle.
+
+    A failure of one vehicle is recorded in its outcome (``error``) and does
+    not stop the others. Ctrl-C (KeyboardInterrupt) cancels every transfer
+    still running (each vehicle is sent OPERATION_CANCELLED); the outcomes
+    then say "cancelled by Ctrl-C" and are returned as usual.
+    """
+    options = options or UploadOptions()
+    console = console or Console(stderr=True)
+    outcomes = [VehicleOutcome(t) for t in targets]
+    pool = LinkPool(options.signing_key)
+    progress = Progress(
+        TextColumn("[bold]{task.fields[vehicle]:>6}[/bold] {task.description:<8}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        disable=not show_progress,
+    )
+    tasks = [progress.add_task("waiting", total=None, vehicle=t.vehicle) for t in targets]
+
+    def work(i: int) -> None:
+        task = tasks[i]
+
+        def report(phase: str, done: int, total: int) -> None:
+            progress.update(task, description=phase, completed=done, total=total or None)
+
+        _run_one(outcomes[i], pool, options, report)
+        progress.update(task, description="ok" if outcomes[i].ok else "FAILED")
+
+    with progress, ThreadPoolExecutor(max_workers=max(1, len(targets))) as executor:
+        futures = [executor.submit(work, i) for i in range(len(targets))]
+        try:
+            while not all(f.done() for f in futures):
+                time.sleep(0.05)
+        except KeyboardInterrupt:
+            pool.interrupt("by Ctrl-C")
+            for f in futures:
+                f.result()
+        finally:
+            pool.close()
+    return outcomes
+
+
+def _run_one(
+    outcome: VehicleOutcome, pool: LinkPool, options: UploadOptions, report: Progress_
+) -> None:
+    target = outcome.target
+    t0 = time.perf_counter()
+    try:
+        if options.backend == "mavsdk":
+            from groundstation.mavsdk_backend import upload_target_mavsdk
+
+            outcome.mission, outcome.fence = upload_target_mavsdk(target, options, report)
+            outcome.started = options.start
+        else:
+            link = pool.get(target.connection)
+            outcome.mission = upload_mission(
+                link,
+                target.items,
+                MissionType.MISSION,
+                system_id=target.system_id,
+                vehicle=target.vehicle,
+                timeouts=options.timeouts,
+                on_progress=lambda d, n: report("mission", d, n),
+                on_verify=lambda d, n: report("verify", d, n),
+                heartbeat_timeout=options.heartbeat_timeout,
+            )
+            sysid = outcome.mission.system_id
+            if target.fence is not None:
+                outcome.fence = upload_mission(
+                    link,
+                    target.fence,
+                    MissionType.FENCE,
+                    system_id=sysid,
+                    vehicle=target.vehicle,
+                    timeouts=options.timeouts,
+                    on_progress=lambda d, n: report("fence", d, n),
+                    on_verify=lambda d, n: report("verify", d, n),
+                )
+            if options.start:
+                report("start", 0, 1)
+                start_mission(link, sysid, outcome.mission, vehicle=target.vehicle)
+                outcome.started = True
+    except MavplanError as exc:
+        outcome.error = str(exc)
+    except Exception as exc:  # a bug or an OS error must not take the other vehicles down
+        outcome.error = f"vehicle {target.vehicle}: unexpected {type(exc).__name__}: {exc}"
+    outcome.seconds = time.perf_counter() - t0
+
+
+def summary_table(outcomes: Sequence[VehicleOutcome]) -> Table:
+    """vehicle, connection, autopilot, items, home rule, verified, time, error."""
+    table = Table(title="upload", title_justify="left")
+    for col in (
+        "vehicle",
+        "connection",
+        "autopilot",
+        "items",
+        "home rule",
+        "fence",
+        "verified",
+        "time s",
+        "error",
+    ):
+        table.add_column(col, overflow="fold")
+    for o in outcomes:
+        m = o.mission
+        table.add_row(
+            o.target.vehicle,
+            o.target.connection,
+            m.autopilot if m else "-",
+            str(m.items) if m else str(len(o.target.items)),
+            m.home_rule if m else "-",
+            "-" if o.target.fence is None else (str(o.fence.items) if o.fence else "failed"),
+            ("yes" + (", started" if o.started else "")) if o.ok else "NO",
+            f"{o.seconds:.2f}",
+            o.error or "",
+        )
+    return table
+
+
+def raise_for_failures(outcomes: Sequence[VehicleOutcome]) -> None:
+    """Raise UploadFailed naming every vehicle that did not end verified."""
+    failed = [o for o in outcomes if not o.ok]
+    if not failed:
+        return
+    if len(failed) == 1:
+        raise UploadFailed(f"upload failed: {failed[0].error}")
+    lines = "\n".join(f"  {o.error}" for o in failed)
+    raise UploadFailed(f"upload failed for {len(failed)} of {len(outcomes)} vehicles:\n{lines}")
+
+
+# -- what to upload -----------------------------------------------------------------
+
+
+def targets_from_path(
+    path: str | Path, to: Mapping[str, str], *, fence: bool = False
+) -> list[UploadTarget]:
+    """Targets from a ``mavplan plan`` output directory or one mission file.
+
+    A directory's ``plan.json`` lists the vehicles and their files; a
+    vehicle's connection comes from ``to`` (``--to ID=CONNECTION``), else
+    from plan.json (``connection``, ``system_id`` if recorded). With ``fence``
+    the exclusion polygons of the ``.plan`` beside each file become FENCE
+    items. A single ``.waypoints``/``.plan`` file needs one ``--to`` (``""``
+    as the id accepts a bare CONNECTION).
+    """
+    from groundstation.fence import fence_items
+    from groundstation.plan_file import read_plan
+    from groundstation.waypoints_file import read_waypoints
+
+    path = Path(path)
+
+    def load(file: Path) -> tuple[tuple[MissionItem, ...], tuple[MissionItem, ...] | None]:
+        if file.suffix == ".plan":
+            plan = read_plan(file)
+            items = tuple(plan.items)
+            zones = plan.exclusion_polygons
+        else:
+            items = tuple(read_waypoints(file))
+            beside = file.with_suffix(".plan")
+            zones = read_plan(beside).exclusion_polygons if fence and beside.exists() else None
+            if fence and zones is None:
+                raise UploadInputError(f"{file}: --fence needs {beside.name} beside it")
+        return items, (tuple(fence_items(zones)) if fence else None)
+
+    if path.is_dir():
+        plan_json = path / "plan.json"
+        try:
+            doc = json.loads(plan_json.read_text())
+            entries = doc["vehicles"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise UploadInputError(f"{plan_json}: not a mavplan plan ({exc})") from None
+        unknown = sorted(set(to) - {str(e.get("id")) for e in entries})
+        if unknown:
+            raise UploadInputError(
+                f"--to names vehicle {unknown[0]}, not in {plan_json} "
+                f"(vehicles: {', '.join(str(e.get('id')) for e in entries)})"
+            )
+        targets = []
+        for e in entries:
+            vid = str(e["id"])
+            conn = to.get(vid) or e.get("connection")
+            if not conn:
+                raise UploadInputError(
+                    f"vehicle {vid} has no connection: pass --to {vid}=CONNECTION "
+                    "(e.g. udpout:127.0.0.1:14550)"
+                )
+            items, zones = load(path / e["file"])
+            sysid = e.get("system_id")
+            targets.append(
+                UploadTarget(
+                    vid, conn, items, None if sysid is None else int(sysid), zones, e["file"]
+                )
+            )
+        _shared_links_need_ids(targets)
+        return targets
+    if not path.exists():
+        raise UploadInputError(f"{path}: no such file or directory")
+    if len(to) != 1:
+        raise UploadInputError(f"{path}: one file needs exactly one --to ID=CONNECTION")
+    ((vid, conn),) = to.items()
+    items, zones = load(path)
+    return [UploadTarget(vid or path.stem, conn, items, None, zones, path.name)]
+
+
+def _shared_links_need_ids(targets: list[UploadTarget]) -> None:
+    """Vehicles behind one connection are told apart by system id (the vehicle id if numeric)."""
+    by_conn: dict[str, int] = {}
+    for t in targets:
+        by_conn[t.connection] = by_conn.get(t.connection, 0) + 1
+    for i, t in enumerate(targets):
+        if by_conn[t.connection] > 1 and t.system_id is None:
+            if not t.vehicle.isdigit():
+                raise UploadInputError(
+                    f"vehicles share {t.connection}: vehicle {t.vehicle} needs a numeric "
+                    "system id (system_id in the scenario)"
+                )
+            targets[i] = UploadTarget(
+                t.vehicle, t.connection, t.items, int(t.vehicle), t.fence, t.source
+            )
+
+
+def parse_to(values: Sequence[str]) -> dict[str, str]:
+    """``ID=CONNECTION`` options as a dict (a bare CONNECTION gets the id ``""``)."""
+    out: dict[str, str] = {}
+    for v in values:
+        vid, sep, conn = v.partition("=")
+        if not sep or ":" in vid or "/" in vid:
+            vid, conn = "", v
+        if not conn:
+            raise UploadInputError(f"--to {v!r}: expected ID=CONNECTION")
+        out[vid] = conn
+    return out

@@ -1,0 +1,351 @@
+"""No-fly zones as path-prediction obstacles: merged, grown by the clearance, bounded vertex count.
+
+A path that keeps ``clearance`` d from a polygon is made of straight segments and circular arcs
+of radius d around the polygon's convex vertices (the boundary of its d-buffer). We replace each
+arc by a polygon that *circumscribes* it: the arc from the incoming edge's outward normal to the
+outgoing edge's is split into ``m = ceil(turn / max_step)`` equal steps of angle s, and the grown
+boundary is made of lines tangent to the circle at the step boundaries. Its vertices sit at radius
+``d / cos(s / 2)``, so every straight segment outside the grown polygon keeps at least d from the
+raw zone, while flat parts stay exactly at d. A path wrapping an arc is longer than the exact
+buffered path by the factor ``tan(s/2) / (s/2)`` on the arc parts only (0.57 % for the default
+max_step = 15 deg, 0.25 % for 10 deg); straight parts are exact.
+
+A point at distance >= d from every raw zone can still fall inside the small "cap" between a
+circumscribed vertex and the true arc. :func:`grow` takes such points (``keep_free``) and adds a
+tangent line at their bearing from the zone vertex, so they end up on the grown boundary, never
+inside it: lengths stay exact for them instead of being reported unreachable.
+
+Grown (or, with d = 0, raw) zones are merged with a Shapely union, so overlapping and touching
+zones become one obstacle, possibly with holes (regions enclosed by zones). Only convex vertices
+of the merged rings (obstacle angle < 180 deg) can lie on a shortest path; they are the nodes of
+the visibility graph (:mod:`planner.visibility`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+#: Relative tolerance of every geometric decision (times the scene's coordinate scale).
+REL_TOL = 1e-10
+#: Default maximum angular step of an arc's circumscribed polygon, degrees.
+DEFAULT_MAX_STEP_DEG = 15.0
+
+
+@dataclass(frozen=True, eq=False)
+class Obstacles:
+    """Merged obstacles in array form, ready for vectorised visibility tests.
+
+    Every ring is oriented with the obstacle on its left (exterior rings CCW, holes CW), so the
+    same convexity and tangency rules hold for both. Vertex ``i`` starts edge ``i``, which ends at
+    vertex ``nxt[i]``.
+    """
+
+    geometry: shapely.Geometry  # union of grown zones (empty when there are none)
+    shrunk: shapely.Geometry  # geometry shrunk by a few tolerances: the exact arbiter of visibility
+    raw: shapely.Geometry  # union of the raw zones
+    clearance: float
+    max_step: float  # radians
+    tol: float  # absolute tolerance, m
+    vertices: np.ndarray  # (V, 2)
+    nxt: np.ndarray  # (V,) next vertex on the ring
+    prv: np.ndarray  # (V,) previous vertex on the ring
+    ring: np.ndarray  # (V,) ring index
+    group_start: np.ndarray  # (G+1,) edges grouped in runs of consecutive edges, for pruning
+    group_bbox: np.ndarray  # (G, 4) xmin, ymin, xmax, ymax of each group (tolerance-expanded)
+    nodes: np.ndarray  # (N,) vertex index of each graph node (convex vertices)
+    node_flag: np.ndarray  # (N,) node touches another ring (pinch point, T-junction): exact tests
+    # Convex polygons inside the obstacles (grown convex zones, triangles of concave ones): a
+    # segment passing right through one is blocked without looking at edges.
+    blocker_xy: np.ndarray  # (B, 2) vertices of every blocker, concatenated
+    blocker_start: np.ndarray  # (K+1,)
+    # The vertices of each edge group (its edges' starts and the last edge's end).
+    group_xy: np.ndarray
+    group_xy_start: np.ndarray  # (G+1,)
+
+    @cached_property
+    def node_xy(self) -> np.ndarray:
+        return self.vertices[self.nodes]
+
+    @cached_property
+    def node_prev_rel(self) -> np.ndarray:
+        """Previous ring vertex of each node, relative to the node."""
+        return self.vertices[self.prv[self.nodes]] - self.node_xy
+
+    @cached_property
+    def node_next_rel(self) -> np.ndarray:
+        return self.vertices[self.nxt[self.nodes]] - self.node_xy
+
+    @property
+    def edge_length(self) -> np.ndarray:
+        return np.hypot(*(self.vertices[self.nxt] - self.vertices).T)
+
+
+def _zone_polygon(zone: Sequence[tuple[float, float]]) -> Polygon:
+    poly = shapely.orient_polygons(Polygon(zone))
+    if not poly.is_valid:  # the loader rejects these; stay safe for direct callers
+        poly = shapely.make_valid(poly)
+    return poly
+
+
+def _tangent_polygon(
+    c: np.ndarray, angles: np.ndarray, d: float
+) -> np.ndarray:  # (m+3, 2) fan vertices
+    """The fan at corner ``c``: c, then the circumscribed arc through tangent ``angles``."""
+    mid = 0.5 * (angles[:-1] + angles[1:])
+    radius = d / np.cos(0.5 * np.diff(angles))
+    arc = c + radius[:, None] * np.column_stack([np.cos(mid), np.sin(mid)])
+    first = c + d * np.array([math.cos(angles[0]), math.sin(angles[0])])
+    last = c + d * np.array([math.cos(angles[-1]), math.sin(angles[-1])])
+    return np.vstack([c, first, arc, last])
+
+
+def _grown_pieces(
+    poly: Polygon, d: float, max_step: float, keep_free: np.ndarray
+) -> list[shapely.Geometry]:
+    """Pieces whose union is the circumscribed d-buffer of ``poly``: edge strips and corner fans."""
+    pieces: list[shapely.Geometry] = [poly]
+    rings = [poly.exterior, *poly.interiors]
+    for ring in rings:
+        pts = np.asarray(ring.coords)[:-1]
+        if len(pts) < 3:
+            continue
+        e = np.roll(pts, -1, axis=0) - pts  # edge k: pts[k] -> pts[k+1]
+        length = np.hypot(e[:, 0], e[:, 1])
+        keep = length > 0
+        pts, e, length = pts[keep], e[keep], length[keep]
+        # Obstacle on the left of every ring, so the outward normal points to the right.
+        normal = np.column_stack([e[:, 1], -e[:, 0]]) / length[:, None]
+        nxt = np.roll(pts, -1, axis=0)
+        off = d * normal
+        strips = np.stack([pts, nxt, nxt + off, pts + off], axis=1)
+        pieces.extend(shapely.polygons(strips))
+        n_in = np.roll(normal, 1, axis=0)  # normal of the edge arriving at vertex k
+        turn = np.arctan2(
+            n_in[:, 0] * normal[:, 1] - n_in[:, 1] * normal[:, 0],
+            np.einsum("ij,ij->i", n_in, normal),
+        )
+        # Only points near this ring can fall in one of its caps.
+        near = keep_free
+        if len(near):
+            lo, hi = pts.min(axis=0) - 2 * d, pts.max(axis=0) + 2 * d
+            near = near[np.all((near >= lo) & (near <= hi), axis=1)]
+        for k in np.flatnonzero(turn > 1e-12):  # convex vertices carry an arc
+            a0 = math.atan2(n_in[k, 1], n_in[k, 0])
+            m = max(1, math.ceil(turn[k] / max_step - 1e-9))
+            angles = a0 + turn[k] * np.arange(m + 1) / m
+            if len(near):
+                angles = _with_free_points(pts[k], angles, d, near)
+            pieces.append(Polygon(_tangent_polygon(pts[k], angles, d)))
+    return pieces
+
+
+def _with_free_points(c: np.ndarray, angles: np.ndarray, d: float, free: np.ndarray) -> np.ndarray:
+    """Add a tangent at the bearing of every free point lying in this corner's caps."""
+    rel = free - c
+    r = np.hypot(rel[:, 0], rel[:, 1])
+    theta = np.arctan2(rel[:, 1], rel[:, 0])
+    theta = angles[0] + np.mod(theta - angles[0], 2 * math.pi)
+    reach = d / math.cos(0.5 * float(np.max(np.diff(angles))))
+    inside = (r < reach * (1 + 1e-9)) & (theta > angles[0]) & (theta < angles[-1])
+    extra = theta[inside]
+    if not len(extra):
+        return angles
+    merged = np.unique(np.concatenate([angles, extra]))
+    keep = np.concatenate([[True], np.diff(merged) > 1e-7])
+    keep[-1] = True
+    merged = merged[keep]
+    merged[-1] = angles[-1]
+    return merged
+
+
+def tolerance(zones: Sequence[Sequence[tuple[float, float]]], clearance: float) -> float:
+    """Absolute tolerance of geometric decisions: REL_TOL times the scene's coordinate scale."""
+    coords = [np.abs(np.asarray(z, dtype=float)).max() for z in zones if len(z)]
+    return REL_TOL * max([1.0, clearance, *coords])
+
+
+def grow(
+    zones: Sequence[Sequence[tuple[float, float]]],
+    clearance: float = 0.0,
+    max_step_deg: float = DEFAULT_MAX_STEP_DEG,
+    keep_free: np.ndarray | None = None,
+) -> Obstacles:
+    """Merge ``zones`` grown by ``clearance`` into :class:`Obstacles`.
+
+    With ``clearance == 0`` the obstacles are the raw zones (exact shortest paths). Points in
+    ``keep_free`` that are at least ``clearance`` from every raw zone end up outside (or on) the
+    grown boundary.
+    """
+    if clearance < 0 or not math.isfinite(clearance):
+        raise ValueError(f"clearance must be finite and >= 0, got {clearance}")
+    max_step = math.radians(max_step_deg)
+    polys = [_zone_polygon(z) for z in zones if len(z) >= 3]
+    tol = tolerance(zones, clearance)
+    raw = shapely.unary_union(polys) if polys else shapely.Polygon()
+    free = np.empty((0, 2)) if keep_free is None else np.asarray(keep_free, dtype=float)
+    if clearance > 0 and len(free) and polys:
+        # Only points at least the clearance from every raw zone can be kept free.
+        free = free[shapely.distance(raw, shapely.points(free)) >= clearance - 10 * tol]
+    if clearance > 0:
+        own = [_grown_pieces(poly, clearance, max_step, free) for poly in polys]
+        geometry = shapely.unary_union([p for ps in own for p in ps])
+    else:
+        own = [[] for _ in polys]
+        geometry = raw
+    blockers = _blockers(polys, own)
+    geometry = _clean(_polygonal(shapely.make_valid(geometry)), tol)
+    geometry = shapely.orient_polygons(_polygonal(shapely.make_valid(geometry)))
+    with np.errstate(all="ignore"):  # GEOS trips FP flags on tiny negative buffers; result is fine
+        shrunk = shapely.buffer(geometry, -20 * tol, join_style="mitre")
+    shapely.prepare(shrunk)
+    shapely.prepare(geometry)
+    return _arrays(geometry, shrunk, raw, clearance, max_step, tol, blockers)
+
+
+def _clean_ring(coords: np.ndarray, tol: float) -> np.ndarray | None:
+    pts = coords[:-1]
+    step = np.hypot(*np.diff(np.vstack([pts[-1:], pts]), axis=0).T)
+    pts = pts[step > tol]
+    if len(pts) < 3 or abs(shapely.area(Polygon(pts))) <= tol * max(1.0, float(step.sum())):
+        return None
+    return pts
+
+
+def _clean(geometry: shapely.Geometry, tol: float) -> shapely.Geometry:
+    """Drop repeated vertices (closer than ``tol``) and rings that collapse to slivers."""
+    polys = []
+    for poly in _polygons(geometry):
+        shell = _clean_ring(np.asarray(poly.exterior.coords), tol)
+        if shell is None:
+            continue
+        holes = [_clean_ring(np.asarray(r.coords), tol) for r in poly.interiors]
+        polys.append(Polygon(shell, [h for h in holes if h is not None]))
+    if not polys:
+        return Polygon()
+    return polys[0] if len(polys) == 1 else shapely.MultiPolygon(polys)
+
+
+def _polygonal(geometry: shapely.Geometry) -> shapely.Geometry:
+    """The polygons of ``geometry`` (make_valid may leave collapsed slivers as lines)."""
+    polys = [p for p in shapely.get_parts(geometry) if p.geom_type in ("Polygon", "MultiPolygon")]
+    if len(polys) == 1:
+        return polys[0]
+    return shapely.unary_union(polys) if polys else shapely.Polygon()
+
+
+def _polygons(geometry: shapely.Geometry) -> list[Polygon]:
+    parts = shapely.get_parts(geometry)
+    return [p for p in parts if isinstance(p, Polygon) and not p.is_empty]
+
+
+def _blockers(polys: list[Polygon], pieces: list[list[shapely.Geometry]]) -> list[np.ndarray]:
+    """Convex polygons inside the obstacles: grown convex zones, triangles of concave ones."""
+    out = []
+    for poly, own in zip(polys, pieces, strict=True):
+        if shapely.equals(shapely.convex_hull(poly), poly):
+            hull = (
+                shapely.convex_hull(shapely.multipoints(shapely.get_coordinates(own)))
+                if own
+                else poly
+            )
+            out.append(np.asarray(hull.exterior.coords)[:-1])
+        else:
+            for tri in shapely.get_parts(shapely.constrained_delaunay_triangles(poly)):
+                out.append(np.asarray(tri.exterior.coords)[:-1])
+    return out
+
+
+def _arrays(geometry, shrunk, raw, clearance, max_step, tol, blockers) -> Obstacles:
+    rings = [
+        np.asarray(r.coords)[:-1]
+        for poly in _polygons(geometry)
+        for r in (poly.exterior, *poly.interiors)
+    ]
+    rings = [r for r in rings if len(r) >= 3]
+    sizes = np.array([len(r) for r in rings], dtype=np.int64)
+    vertices = np.vstack(rings) if rings else np.empty((0, 2))
+    start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    ring = np.repeat(np.arange(len(rings)), sizes)
+    local = np.arange(len(vertices)) - start[ring]
+    nxt = start[ring] + (local + 1) % sizes[ring] if len(rings) else np.empty(0, np.int64)
+    prv = start[ring] + (local - 1) % sizes[ring] if len(rings) else np.empty(0, np.int64)
+
+    # Groups of up to 8 consecutive edges of one ring, each with a bounding box, prune the
+    # segment-edge tests to the edges that can possibly meet a segment.
+    group_size = 8
+    gstarts = [
+        s + o for s, n in zip(start[:-1], sizes, strict=True) for o in range(0, n, group_size)
+    ]
+    group_start = np.array([*gstarts, len(vertices)], dtype=np.int64)
+    if len(vertices):
+        last_end = nxt[group_start[1:] - 1]
+        sizes_g = np.diff(group_start) + 1
+        gidx = np.repeat(group_start[:-1] - np.cumsum(sizes_g) + sizes_g, sizes_g) + np.arange(
+            sizes_g.sum()
+        )
+        gidx[np.cumsum(sizes_g) - 1] = last_end
+        group_xy = vertices[gidx]
+        group_xy_start = np.concatenate([[0], np.cumsum(sizes_g)]).astype(np.int64)
+    else:
+        group_xy, group_xy_start = np.empty((0, 2)), np.zeros(1, dtype=np.int64)
+    if len(vertices):
+        a, b = vertices, vertices[nxt]
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        gmin = np.minimum.reduceat(lo, group_start[:-1], axis=0) - tol
+        gmax = np.maximum.reduceat(hi, group_start[:-1], axis=0) + tol
+        group_bbox = np.hstack([gmin, gmax])
+    else:
+        group_bbox = np.empty((0, 4))
+
+    # Convex vertices (left turn with the obstacle on the left) are the graph nodes.
+    if len(vertices):
+        e_in = vertices - vertices[prv]
+        e_out = vertices[nxt] - vertices
+        cross = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
+        norm = np.hypot(*e_in.T) * np.hypot(*e_out.T)
+        nodes = np.flatnonzero(cross > 1e-12 * norm)
+    else:
+        nodes = np.empty(0, np.int64)
+    blocker_sizes = np.array([len(b) for b in blockers], dtype=np.int64)
+    node_flag = _touching_nodes(vertices, ring, nodes, rings, tol)
+    return Obstacles(
+        geometry=geometry,
+        shrunk=shrunk,
+        raw=raw,
+        clearance=clearance,
+        max_step=max_step,
+        tol=tol,
+        vertices=vertices,
+        nxt=np.asarray(nxt, dtype=np.int64),
+        prv=np.asarray(prv, dtype=np.int64),
+        ring=ring,
+        group_start=group_start,
+        group_bbox=group_bbox,
+        nodes=nodes,
+        node_flag=node_flag,
+        blocker_xy=np.vstack(blockers) if blockers else np.empty((0, 2)),
+        blocker_start=np.concatenate([[0], np.cumsum(blocker_sizes)]).astype(np.int64),
+        group_xy=group_xy,
+        group_xy_start=group_xy_start,
+    )
+
+
+def _touching_nodes(vertices, ring, nodes, rings, tol) -> np.ndarray:
+    """Nodes within tolerance of another ring (pinch points, T-junctions): decided exactly."""
+    if not len(nodes) or len(rings) < 2:
+        return np.zeros(len(nodes), dtype=bool)
+    lines = [shapely.LinearRing(r) for r in rings]
+    tree = shapely.STRtree(lines)
+    pts = shapely.points(vertices[nodes])
+    node_i, ring_j = tree.query(pts, predicate="dwithin", distance=10 * tol)
+    other = ring_j != ring[nodes][node_i]
+    flag = np.zeros(len(nodes), dtype=bool)
+    flag[node_i[other]] = True
+    return flag

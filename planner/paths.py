@@ -1,0 +1,322 @@
+"""Path prediction (paper section 2): shortest safe routes and the full cost matrix.
+
+:class:`PathPlanner` grows the no-fly zones by the clearance (:mod:`planner.obstacles`), builds
+one visibility graph over the convex vertices (:mod:`planner.visibility`) and answers
+
+* :meth:`PathPlanner.route`: one query, by the paper's A* (eq. (1), :mod:`planner.astar`);
+* :meth:`PathPlanner.cost_matrix`: every point to every point at once. Dijkstra from every graph
+  node (scipy, all sources in one call) gives node-to-node distances D; each point sees a few
+  nodes (vectorised visibility), and
+
+      d(a, b) = |ab|                                       if b is visible from a,
+              = min over u in vis(a), v in vis(b) of |au| + D[u, v] + |vb|   otherwise,
+
+  evaluated as two array min-plus products. The arg-mins and Dijkstra's predecessors are kept,
+  so :meth:`CostMatrix.route` rebuilds any pair's polyline.
+
+Unreachable pairs (a point enclosed by zones, or inside one, or closer than the clearance to
+one) are ``math.inf`` in the matrix and raise :class:`planner.errors.UnreachableError` from
+``route``; a length is never a guess.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+import shapely
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from planner.astar import astar
+from planner.errors import UnreachableError
+from planner.obstacles import DEFAULT_MAX_STEP_DEG, Obstacles, grow
+from planner.route import Route
+from planner.visibility import graph_edges, point_visibility, visible
+
+if TYPE_CHECKING:
+    from planner.scenario import Scenario
+
+FREE, NEAR, INSIDE = 0, 1, 2  # point status against the obstacles
+
+
+class _Graph:
+    """The visibility graph of one set of obstacles, with lazily computed all-pairs distances."""
+
+    def __init__(self, obs: Obstacles) -> None:
+        self.obs = obs
+        n = len(obs.nodes)
+        i, j, w = graph_edges(obs)
+        rows = np.concatenate([i, j])
+        cols = np.concatenate([j, i])
+        # Coincident nodes (pinch points) are joined by zero-length edges; csgraph drops explicit
+        # zeros, so give them a negligible positive weight. Lengths are summed from coordinates.
+        weights = np.maximum(np.concatenate([w, w]), 1e-300)
+        self.csr = csr_matrix((weights, (rows, cols)), shape=(n, n))
+        self.csr.sort_indices()
+        self.n_edges = len(i)
+
+    @cached_property
+    def all_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Node-to-node shortest distances and Dijkstra predecessors (N x N)."""
+        n = len(self.obs.nodes)
+        if not n:
+            return np.zeros((0, 0)), np.zeros((0, 0), dtype=np.int32)
+        dist, pred = dijkstra(self.csr, directed=False, return_predecessors=True)
+        return dist, pred.astype(np.int32)
+
+    def classify(self, points: np.ndarray) -> np.ndarray:
+        """FREE, NEAR (within tolerance of an obstacle boundary) or INSIDE, per point."""
+        geometry = self.obs.geometry
+        status = np.full(len(points), FREE, dtype=np.int8)
+        if geometry.is_empty or not len(points):
+            return status
+        pts = shapely.points(points)
+        near = shapely.distance(shapely.boundary(geometry), pts) <= 10 * self.obs.tol
+        inside = shapely.contains_xy(geometry, points[:, 0], points[:, 1])
+        status[inside] = INSIDE
+        status[near] = NEAR
+        return status
+
+
+class PathPlanner:
+    """Shortest routes that keep ``clearance`` from every zone (see the module docstring).
+
+    ``zones`` are raw polygons in local metres. Passages narrower than 2 x clearance are closed.
+    With ``clearance == 0`` routes are exact Euclidean shortest paths around the raw zones (they
+    may graze vertices and run along edges, never cross an interior). Arcs around zone corners
+    are circumscribed by polygons with steps of at most ``max_step_deg`` degrees.
+    """
+
+    def __init__(
+        self,
+        zones: Sequence[Sequence[tuple[float, float]]],
+        clearance: float = 0.0,
+        *,
+        max_step_deg: float = DEFAULT_MAX_STEP_DEG,
+        keep_free: Sequence[tuple[float, float]] = (),
+    ) -> None:
+        self.zones = [tuple((float(x), float(y)) for x, y in z) for z in zones]
+        self.clearance = float(clearance)
+        self.max_step_deg = float(max_step_deg)
+        self._keep_free = np.asarray(keep_free, dtype=float).reshape(-1, 2)
+        self._base = self._build(self._keep_free)
+        self._refined: dict[bytes, _Graph] = {}
+
+    def _build(self, keep_free: np.ndarray) -> _Graph:
+        return _Graph(grow(self.zones, self.clearance, self.max_step_deg, keep_free=keep_free))
+
+    @property
+    def obstacles(self) -> Obstacles:
+        return self._base.obs
+
+    def _graph_for(self, points: np.ndarray) -> tuple[_Graph, np.ndarray]:
+        """The graph to use for these query points, and their status.
+
+        A point at least ``clearance`` from every raw zone may still lie in the small cap
+        between a circumscribed vertex and the true arc; then the obstacles are rebuilt with a
+        tangent through it (cached), so its lengths stay exact.
+        """
+        graph = self._base
+        status = graph.classify(points)
+        inside = status == INSIDE
+        if self.clearance > 0 and inside.any():
+            obs = graph.obs
+            raw_dist = shapely.distance(obs.raw, shapely.points(points[inside]))
+            caps = points[inside][raw_dist >= self.clearance - 10 * obs.tol]
+            if len(caps):
+                key = np.ascontiguousarray(np.unique(caps, axis=0)).tobytes()
+                if key not in self._refined:
+                    self._refined[key] = self._build(np.vstack([self._keep_free, caps]))
+                graph = self._refined[key]
+                status = graph.classify(points)
+        return graph, status
+
+    def _inside_message(self, point: np.ndarray) -> str:
+        where = f"({point[0]:.1f}, {point[1]:.1f})"
+        if self.clearance > 0:
+            return f"point {where} is closer than {self.clearance:g} m to a no-fly zone"
+        return f"point {where} lies inside a no-fly zone"
+
+    def route(self, a: tuple[float, float], b: tuple[float, float], lam: float = 1.0) -> Route:
+        """Shortest safe route from ``a`` to ``b`` by A* with weight ``lam`` on h (eq. (1)).
+
+        ``lam == 1`` is exact; ``lam > 1`` expands fewer vertices and returns a route at most
+        ``lam`` times longer than the shortest. Raises UnreachableError when there is none.
+        """
+        return self.search(a, b, lam)[0]
+
+    def search(
+        self, a: tuple[float, float], b: tuple[float, float], lam: float = 1.0
+    ) -> tuple[Route, int]:
+        """:meth:`route` and the number of vertices A* expanded (0 for a straight segment)."""
+        pts = np.array([a, b], dtype=float)
+        graph, status = self._graph_for(pts)
+        for k in (0, 1):
+            if status[k] == INSIDE:
+                raise UnreachableError(self._inside_message(pts[k]))
+        if np.array_equal(pts[0], pts[1]):
+            return Route(pts.copy(), 0.0), 0
+        obs = graph.obs
+        exact = status == NEAR
+        if visible(obs, pts[:1], pts[1:], exact=exact[:1] | exact[1:])[0]:
+            return Route(pts.copy(), float(np.hypot(*(pts[1] - pts[0])))), 0
+        (pi, ni, dist), _ = point_visibility(obs, pts, exact, pairs=False)
+        start = _best(ni[pi == 0], dist[pi == 0])
+        goal = _best(ni[pi == 1], dist[pi == 1])
+        csr = graph.csr
+        found = astar(csr.indptr, csr.indices, csr.data, obs.node_xy, start, goal, pts[1], lam)
+        if found is None:
+            raise UnreachableError(
+                f"no route from ({a[0]:.1f}, {a[1]:.1f}) to ({b[0]:.1f}, {b[1]:.1f}) keeps "
+                f"{self.clearance:g} m from the no-fly zones (one end is enclosed)"
+            )
+        nodes, _, expansions = found
+        poly = np.vstack([pts[:1], obs.node_xy[nodes], pts[1:]])
+        return Route(poly, _polyline_length(poly)), expansions
+
+    def cost_matrix(self, points: Sequence[tuple[float, float]]) -> CostMatrix:
+        """Shortest safe route lengths between every pair of ``points`` (inf if unreachable)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        graph, status = self._graph_for(pts)
+        return _cost_matrix(graph, pts, status)
+
+
+def _best(nodes: np.ndarray, dist: np.ndarray) -> dict[int, float]:
+    out: dict[int, float] = {}
+    for v, d in zip(nodes.tolist(), dist.tolist(), strict=True):
+        if d < out.get(v, math.inf):
+            out[v] = d
+    return out
+
+
+def _polyline_length(poly: np.ndarray) -> float:
+    return float(np.hypot(*np.diff(poly, axis=0).T).sum())
+
+
+@dataclass(frozen=True, eq=False)
+class CostMatrix:
+    """Route lengths between every pair of points; ``route(i, j)`` gives the polyline.
+
+    ``lengths[i, j]`` is math.inf where no safe route exists and 0 on the diagonal; the matrix is
+    symmetric.
+    """
+
+    lengths: np.ndarray
+    points: np.ndarray = field(repr=False)
+    _direct: np.ndarray = field(repr=False)  # (P, P) bool: straight segment
+    _flip: np.ndarray = field(repr=False)  # (P, P) bool: (i, j) is stored as the reverse of (j, i)
+    _m1: np.ndarray = field(repr=False)  # (P, N) shortest distance from point a to node v
+    _vis: tuple = field(repr=False)  # CSR (bounds, node, distance) of the nodes each point sees
+    _dist: np.ndarray = field(repr=False)  # (N, N) node-to-node distances
+    _pred: np.ndarray = field(repr=False)  # (N, N) Dijkstra predecessors
+    _node_xy: np.ndarray = field(repr=False)
+
+    def route(self, i: int, j: int) -> Route:
+        """The route behind ``lengths[i, j]``; raises UnreachableError if it is inf."""
+        length = float(self.lengths[i, j])
+        if not math.isfinite(length):
+            raise UnreachableError(f"no safe route between points {i} and {j}")
+        if i == j:
+            return Route(np.array([self.points[i], self.points[i]]), 0.0)
+        if self._flip[i, j]:
+            return self.route(j, i).reversed()
+        if self._direct[i, j]:
+            return Route(np.array([self.points[i], self.points[j]]), length)
+        # Recover the arg-mins of the two min-plus products for this pair only.
+        bounds, node, dist = self._vis
+        vj, dj = node[bounds[j] : bounds[j + 1]], dist[bounds[j] : bounds[j + 1]]
+        v = int(vj[np.argmin(self._m1[i, vj] + dj)])
+        ui, di = node[bounds[i] : bounds[i + 1]], dist[bounds[i] : bounds[i + 1]]
+        u = int(ui[np.argmin(di + self._dist[ui, v])])
+        chain = [v]
+        while chain[-1] != u:
+            chain.append(int(self._pred[u, chain[-1]]))
+        chain.reverse()
+        poly = np.vstack([self.points[i : i + 1], self._node_xy[chain], self.points[j : j + 1]])
+        return Route(poly, length)
+
+
+def _cost_matrix(graph: _Graph, pts: np.ndarray, status: np.ndarray) -> CostMatrix:
+    obs = graph.obs
+    n_pts, n_nodes = len(pts), len(obs.nodes)
+    exact = status == NEAR
+
+    # Straight segments between usable points, and the nodes each point sees: one call.
+    (pi, ni, dist), (ii, jj) = point_visibility(obs, pts, exact)
+    usable = (status[ii] != INSIDE) & (status[jj] != INSIDE)
+    direct = np.zeros((n_pts, n_pts), dtype=bool)
+    direct[ii[usable], jj[usable]] = True
+    direct |= direct.T
+
+    lengths = np.full((n_pts, n_pts), math.inf)
+    keep = status[pi] != INSIDE
+    order = np.argsort(pi[keep], kind="stable")
+    pi, ni, dist = pi[keep][order], ni[keep][order], dist[keep][order]
+    bounds = np.searchsorted(pi, np.arange(n_pts + 1))
+    dmat, pred = graph.all_pairs
+    m1 = np.full((n_pts, n_nodes), math.inf)
+    if n_nodes:
+        # M1[a, v] = min_{u in vis(a)} |a u| + D[u, v]: shortest distance from point a to node v.
+        for a in range(n_pts):
+            lo, hi = bounds[a], bounds[a + 1]
+            if hi > lo:
+                m1[a] = np.min(dist[lo:hi, None] + dmat[ni[lo:hi]], axis=0)
+        # d(a, b) = min_{v in vis(b)} M1[a, v] + |v b|, one column b at a time.
+        m1t = np.ascontiguousarray(m1.T)
+        for b in range(n_pts):
+            lo, hi = bounds[b], bounds[b + 1]
+            if hi > lo:
+                lengths[:, b] = np.min(m1t[ni[lo:hi]] + dist[lo:hi, None], axis=0)
+    seg = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])
+    lengths[direct] = seg[direct]
+    lengths[status == INSIDE] = math.inf
+    lengths[:, status == INSIDE] = math.inf
+    flip = lengths > lengths.T
+    lengths = np.minimum(lengths, lengths.T)
+    np.fill_diagonal(lengths, 0.0)
+    np.fill_diagonal(flip, False)
+    return CostMatrix(
+        lengths=lengths,
+        points=pts.copy(),
+        _direct=direct,
+        _flip=flip,
+        _m1=m1,
+        _vis=(bounds, ni, dist),
+        _dist=dmat,
+        _pred=pred,
+        _node_xy=obs.node_xy,
+    )
+
+
+def cost_matrix(scenario: Scenario) -> CostMatrix:
+    """The scenario's cost matrix, index order ``scenario.points`` (vehicle starts, then tasks)."""
+    return scenario_planner(scenario).cost_matrix(scenario.points)
+
+
+def scenario_planner(scenario: Scenario) -> PathPlanner:
+    """The scenario's planner; its routes between scenario points equal the cost matrix's."""
+    return PathPlanner(
+        [z.polygon for z in scenario.zones],
+        clearance=scenario.safety_distance,
+        keep_free=scenario.points,
+    )
+
+
+def unreachable_message(scenario: Scenario, costs: CostMatrix) -> str | None:
+    """A one-line explanation naming the tasks no vehicle can reach, or None if all are reachable."""
+    n_veh = len(scenario.vehicles)
+    reach = np.isfinite(costs.lengths[:n_veh, n_veh:]).any(axis=0)
+    bad = [t.id for t, ok in zip(scenario.tasks, reach, strict=True) if not ok]
+    if not bad:
+        return None
+    which = ", ".join(bad)
+    noun = "task" if len(bad) == 1 else "tasks"
+    return (
+        f"{scenario.name}: {noun} {which} cannot be reached from any vehicle start: enclosed by "
+        f"no-fly zones or closer than the safety distance ({scenario.safety_distance:g} m)"
+    )

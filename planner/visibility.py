@@ -1,0 +1,309 @@
+"""Visibility between points and obstacle vertices, tested on whole arrays of segments.
+
+A segment is *visible* when it does not meet the interior of any obstacle: it may touch a vertex
+or run along an edge. :func:`visible_pairs` decides many segments at once:
+
+1. wedge pruning: segments are sorted by (source, bearing). Seen from a source, each obstacle
+   part's convex hull covers a wedge of bearings; only segments in the wedge that reach past the
+   hull's near side can meet that part. A convex part blocks outright a segment strictly inside
+   its wedge that ends beyond all its vertices;
+2. the remaining (segment, part) pairs are pruned by the bounding boxes of groups of 8 edges,
+   then four cross products per segment-edge pair find *proper* crossings, which block;
+3. a segment with no proper crossing but a near-degenerate contact (a vertex within tolerance of
+   the segment, an endpoint on an edge, a flagged endpoint) is decided exactly by Shapely: it is
+   blocked iff it meets the interior of the obstacles shrunk by a few tolerances
+   (``relate_pattern 'T********'``). That covers paths grazing vertices, running along edges, and
+   diagonals through a polygon between two of its own vertices.
+
+Segments leaving a graph node are only candidates if they are *tangent* there (both ring
+neighbours of the convex vertex on one side of the line): no shortest path bends at a vertex
+otherwise, and a tangent segment cannot enter the obstacle at its own vertex. This is what keeps
+the visibility graph small (two tangents per convex obstacle from any point).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import shapely
+
+from planner.obstacles import Obstacles
+
+_CHUNK = 1 << 21  # segment-edge pairs per array pass (memory bound)
+_SMALL = 1 << 15  # segment x group pairs below which every group's box is tested directly
+
+
+def tangent(
+    obs: Obstacles, node: np.ndarray, direction: np.ndarray, length: np.ndarray | None = None
+) -> np.ndarray:
+    """Whether the line through graph node ``node[k]`` along ``direction[k]`` is tangent there.
+
+    Flagged nodes (touching another ring) are always candidates; the exact test decides them.
+    ``length`` is ``|direction|`` if the caller has it.
+    """
+    if length is None:
+        length = np.hypot(direction[:, 0], direction[:, 1])
+    a = obs.node_prev_rel[node]
+    b = obs.node_next_rel[node]
+    dx, dy = direction[:, 0], direction[:, 1]
+    sa = dx * a[:, 1] - dy * a[:, 0]  # |d| times the signed distance of prev from the line
+    sb = dx * b[:, 1] - dy * b[:, 0]
+    near = obs.tol * length
+    return (sa * sb >= 0) | (np.abs(sa) <= near) | (np.abs(sb) <= near) | obs.node_flag[node]
+
+
+def visible(
+    obs: Obstacles, p: np.ndarray, q: np.ndarray, exact: np.ndarray | None = None
+) -> np.ndarray:
+    """Whether each segment ``p[k] -> q[k]`` between free points avoids every obstacle interior."""
+    p = np.asarray(p, dtype=float).reshape(-1, 2)
+    q = np.asarray(q, dtype=float).reshape(-1, 2)
+    k = np.arange(len(p))
+    return visible_pairs(obs, p, q, k, k, exact=exact)
+
+
+def graph_edges(obs: Obstacles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The visibility graph over the convex vertices: edges ``(i, j, length)`` with i < j.
+
+    Only bitangent pairs (tangent at both ends) are tested, which is all a shortest path uses.
+    """
+    n = len(obs.nodes)
+    i, j = np.triu_indices(n, 1)
+    xy = obs.node_xy
+    d = xy[j] - xy[i]
+    length = np.hypot(d[:, 0], d[:, 1])
+    cand = tangent(obs, i, d, length)
+    i, j, d, length = i[cand], j[cand], d[cand], length[cand]
+    cand = tangent(obs, j, d, length)  # tangency of -d is the same test
+    i, j = i[cand], j[cand]
+    nodes = np.arange(n)
+    ok = visible_pairs(obs, xy, xy, i, j, src_node=nodes, tgt_node=nodes)
+    i, j = i[ok], j[ok]
+    return i, j, np.hypot(*(xy[j] - xy[i]).T)
+
+
+def point_visibility(
+    obs: Obstacles, points: np.ndarray, exact: np.ndarray, pairs: bool = True
+) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """Everything the points see, in one vectorised call.
+
+    Returns ``(pi, ni, length)`` for every visible point-node pair (tangent at the node) and,
+    if ``pairs``, ``(i, j)`` with i < j for every pair of points joined by a straight segment.
+    ``exact[k]`` forces the exact test for point k (it lies near an obstacle boundary).
+    """
+    n_pts, n = len(points), len(obs.nodes)
+    xy = obs.node_xy
+    pi, ni = np.divmod(np.arange(n_pts * n), n)
+    cand = tangent(obs, ni, points[pi] - xy[ni]) if n else np.zeros(0, dtype=bool)
+    pi, ni = pi[cand], ni[cand]
+    ii, jj = np.triu_indices(n_pts, 1) if pairs else (np.empty(0, np.int64),) * 2
+    # One call: targets are the points followed by the nodes.
+    targets = np.vstack([points, xy])
+    tgt_node = np.concatenate([np.full(n_pts, -1), np.arange(n)])
+    si = np.concatenate([pi, ii])
+    ti = np.concatenate([ni + n_pts, jj])
+    ex = exact[si] | exact[np.minimum(ti, n_pts - 1)] & (ti < n_pts)
+    ok = visible_pairs(obs, points, targets, si, ti, tgt_node=tgt_node, exact=ex)
+    k = len(pi)
+    pi, ni = pi[ok[:k]], ni[ok[:k]]
+    ii, jj = ii[ok[k:]], jj[ok[k:]]
+    return (pi, ni, np.hypot(*(points[pi] - xy[ni]).T)), (ii, jj)
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles into [-pi, pi)."""
+    return np.mod(angle + np.pi, 2 * np.pi) - np.pi
+
+
+def visible_pairs(
+    obs: Obstacles,
+    src: np.ndarray,
+    tgt: np.ndarray,
+    si: np.ndarray,
+    ti: np.ndarray,
+    src_node: np.ndarray | None = None,
+    tgt_node: np.ndarray | None = None,
+    exact: np.ndarray | None = None,
+) -> np.ndarray:
+    """Whether each segment ``src[si[k]] -> tgt[ti[k]]`` avoids every obstacle interior.
+
+    ``src_node`` / ``tgt_node`` give the graph node an endpoint is (-1 for a free point): the
+    edges at that vertex are skipped (tangency already rules them out). ``exact[k]`` forces the
+    exact test (an endpoint near an obstacle boundary). See the module docstring for the method.
+    """
+    n = len(si)
+    if not n or not len(obs.vertices):
+        return np.ones(n, dtype=bool)
+    src = np.asarray(src, dtype=float)
+    tgt = np.asarray(tgt, dtype=float)
+    p, q = src[si], tgt[ti]
+    rel = q - p
+    r = np.hypot(rel[:, 0], rel[:, 1])
+    phi = np.arctan2(rel[:, 1], rel[:, 0])
+    blocked = np.zeros(n, dtype=bool)
+    ambiguous = np.zeros(n, dtype=bool) if exact is None else exact.copy()
+    none = np.full(n, -1, dtype=np.int64)
+    pv = none if src_node is None else _vertex_of(obs, src_node[si])
+    qv = none if tgt_node is None else _vertex_of(obs, tgt_node[ti])
+    ambiguous |= (pv >= 0) & obs.node_flag[_node_index(src_node, si)]
+    ambiguous |= (qv >= 0) & obs.node_flag[_node_index(tgt_node, ti)]
+
+    n_groups = len(obs.group_bbox)
+    if n * n_groups <= _SMALL:
+        # Few segments: the wedge set-up would cost more than testing every group's box.
+        seg, grp = np.divmod(np.arange(n * n_groups), n_groups)
+        gb = obs.group_bbox[grp]
+        ps, qs = p[seg], q[seg]
+        hit = (
+            (np.minimum(ps[:, 0], qs[:, 0]) <= gb[:, 2])
+            & (np.maximum(ps[:, 0], qs[:, 0]) >= gb[:, 0])
+            & (np.minimum(ps[:, 1], qs[:, 1]) <= gb[:, 3])
+            & (np.maximum(ps[:, 1], qs[:, 1]) >= gb[:, 1])
+        )
+        seg, grp = seg[hit], grp[hit]
+        count = obs.group_start[grp + 1] - obs.group_start[grp]
+        b, amb = _test_pairs(obs, p, q, r, pv, qv, seg, grp, count)
+        return _decide(obs, p, q, r, b, ambiguous | amb)
+
+    # 1. Blockers: a segment strictly through a convex piece of an obstacle is blocked.
+    live = np.arange(n)
+    for seg, row, k, w in _wedge_pairs(obs.blocker_xy, obs.blocker_start, src, si, r, phi, live):
+        definite = (
+            ~w.full[row, k]
+            & (r[seg] > w.rmax[row, k] * (1 + 1e-9) + 10 * obs.tol)
+            & (w.ang > w.dmin[row, k] + 1e-7)
+            & (w.ang < w.dmax[row, k] - 1e-7)
+        )
+        blocked[seg[definite]] = True
+    # 2. Edge groups whose wedge the segment crosses and whose near side it reaches.
+    live = np.flatnonzero(~blocked)
+    for seg, row, grp, w in _wedge_pairs(obs.group_xy, obs.group_xy_start, src, si, r, phi, live):
+        near = r[seg] > w.rmin[row, grp] - 10 * obs.tol
+        seg, grp = seg[near], grp[near]
+        count = obs.group_start[grp + 1] - obs.group_start[grp]
+        ends = np.cumsum(count)
+        cuts = np.searchsorted(ends, np.arange(_CHUNK, ends[-1] if len(ends) else 0, _CHUNK))
+        for s0, s1 in itertools.pairwise([0, *cuts.tolist(), len(seg)]):
+            if s1 > s0:
+                b, amb = _test_pairs(obs, p, q, r, pv, qv, seg[s0:s1], grp[s0:s1], count[s0:s1])
+                blocked |= b
+                ambiguous |= amb
+    return _decide(obs, p, q, r, blocked, ambiguous)
+
+
+def _decide(obs, p, q, r, blocked, ambiguous) -> np.ndarray:
+    """Visibility, deciding exactly the segments whose float tests were degenerate."""
+    ambiguous &= ~blocked & (r > obs.tol)
+    if ambiguous.any():
+        k = np.flatnonzero(ambiguous)
+        lines = shapely.linestrings(np.stack([p[k], q[k]], axis=1))
+        blocked[k] = shapely.relate_pattern(lines, obs.shrunk, "T********")
+    return ~blocked
+
+
+def _node_index(node: np.ndarray | None, idx: np.ndarray) -> np.ndarray:
+    if node is None:
+        return np.zeros(len(idx), dtype=np.int64)
+    return np.maximum(node[idx], 0)
+
+
+class _Wedges:
+    """Per (source, piece): bearing range of the piece's vertices and distance bounds."""
+
+    def __init__(self, a: np.ndarray, xy: np.ndarray, start: np.ndarray) -> None:
+        hv = xy[None, :, :] - a[:, None, :]  # (S, H, 2)
+        beta = np.arctan2(hv[..., 1], hv[..., 0])
+        hs = start[:-1]
+        self.rho = beta[:, hs]  # reference bearing: the piece's first vertex
+        piece = np.repeat(np.arange(len(hs)), np.diff(start))
+        delta = _wrap(beta - self.rho[:, piece])
+        self.dmin = np.minimum.reduceat(delta, hs, axis=1)
+        self.dmax = np.maximum.reduceat(delta, hs, axis=1)
+        r2 = hv[..., 0] ** 2 + hv[..., 1] ** 2
+        self.rmax = np.sqrt(np.maximum.reduceat(r2, hs, axis=1))
+        # Lower bound of the distance to the piece: the distance to its bounding box.
+        lo = np.minimum.reduceat(xy, hs, axis=0)
+        hi = np.maximum.reduceat(xy, hs, axis=0)
+        ax, ay = a[:, None, 0], a[:, None, 1]
+        dx = np.maximum(np.maximum(lo[None, :, 0] - ax, ax - hi[None, :, 0]), 0)
+        dy = np.maximum(np.maximum(lo[None, :, 1] - ay, ay - hi[None, :, 1]), 0)
+        self.rmin = np.hypot(dx, dy)
+        # Source on or inside the piece's box, or the piece around it: every bearing counts.
+        self.full = (self.rmin <= 0) | (self.dmax - self.dmin >= np.pi - 1e-9)
+        self.ang = np.empty(0)
+
+
+def _wedge_pairs(xy, start, src, si, r, phi, live):
+    """Yield (segment, source row, piece, wedges) for segments inside a piece's bearing wedge.
+
+    Segments (restricted to ``live``) are sorted by (source, bearing) once, so each wedge is a
+    range lookup; sources are processed in batches to bound memory.
+    """
+    if not len(live) or len(start) < 2:
+        return
+    key = si[live] * 8.0 + (phi[live] + np.pi)  # bearings in [0, 2 pi) < 8
+    order = np.argsort(key, kind="stable")
+    skeys = key[order]
+    used = np.unique(si[live])
+    batch = max(1, (1 << 20) // max(1, len(xy)))
+    eps = 1e-9  # rad: bearings this close to a wedge's edge are tested, never assumed
+    for b0 in range(0, len(used), batch):
+        sources = used[b0 : b0 + batch]
+        w = _Wedges(src[sources], xy, start)
+        n_pieces = w.rho.shape[1]
+        lo = _wrap(w.rho + w.dmin - eps)
+        hi = lo + np.where(w.full, 2 * np.pi, (w.dmax - w.dmin) + 2 * eps)
+        base = sources[:, None] * 8.0
+        i0 = np.searchsorted(skeys, np.where(w.full, base, base + lo + np.pi), "left")
+        i1 = np.searchsorted(
+            skeys, np.where(w.full, base + 7.0, base + np.minimum(hi, np.pi) + np.pi)
+        )
+        j0 = np.broadcast_to(np.searchsorted(skeys, base, "left"), lo.shape)
+        j1 = np.where(
+            w.full | (hi <= np.pi), j0, np.searchsorted(skeys, base + hi - np.pi, "right")
+        )
+        starts = np.concatenate([i0.ravel(), j0.ravel()])
+        counts = np.concatenate([(i1 - i0).ravel(), (j1 - j0).ravel()])
+        flat = np.repeat(np.tile(np.arange(len(sources) * n_pieces), 2), counts)
+        idx = np.repeat(starts - np.cumsum(counts) + counts, counts) + np.arange(counts.sum())
+        seg = live[order[idx]]
+        row, piece = np.divmod(flat, n_pieces)
+        w.ang = _wrap(phi[seg] - w.rho[row, piece])
+        yield seg, row, piece, w
+
+
+def _test_pairs(obs, p, q, length, p_vertex, q_vertex, seg, grp, count):
+    n = len(p)
+    seg = np.repeat(seg, count)
+    first = np.repeat(obs.group_start[grp], count)
+    offset = np.arange(len(seg)) - np.repeat(np.cumsum(count) - count, count)
+    edge = first + offset
+    a = obs.vertices[edge]
+    b = obs.vertices[obs.nxt[edge]]
+    ps, qs = p[seg], q[seg]
+    d = qs - ps
+    o1 = d[:, 0] * (a[:, 1] - ps[:, 1]) - d[:, 1] * (a[:, 0] - ps[:, 0])
+    o2 = d[:, 0] * (b[:, 1] - ps[:, 1]) - d[:, 1] * (b[:, 0] - ps[:, 0])
+    e = b - a
+    o3 = e[:, 0] * (ps[:, 1] - a[:, 1]) - e[:, 1] * (ps[:, 0] - a[:, 0])
+    o4 = e[:, 0] * (qs[:, 1] - a[:, 1]) - e[:, 1] * (qs[:, 0] - a[:, 0])
+    tol = obs.tol
+    lseg = length[seg] * tol
+    ledge = np.hypot(e[:, 0], e[:, 1]) * tol
+    n12 = (np.abs(o1) <= lseg) | (np.abs(o2) <= lseg)
+    n34 = (np.abs(o3) <= ledge) | (np.abs(o4) <= ledge)
+    # Edges at a node endpoint: tangency already keeps the segment out of that vertex's cone.
+    pv, qv = p_vertex[seg], q_vertex[seg]
+    incident = (edge == pv) | (obs.nxt[edge] == pv) | (edge == qv) | (obs.nxt[edge] == qv)
+    s12 = o1 * o2 < 0
+    s34 = o3 * o4 < 0
+    proper = s12 & s34 & ~n12 & ~n34 & ~incident
+    maybe = (s12 | n12) & (s34 | n34) & (n12 | n34) & ~incident
+    blocked = np.bincount(seg[proper], minlength=n) > 0
+    ambiguous = np.bincount(seg[maybe], minlength=n) > 0
+    return blocked, ambiguous
+
+
+def _vertex_of(obs: Obstacles, node: np.ndarray) -> np.ndarray:
+    return np.where(node >= 0, obs.nodes[np.maximum(node, 0)], -1)

@@ -1,0 +1,154 @@
+"""plan_scenario end to end: consistent with each layer, deterministic, flyable, golden on 4x12."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from planner.errors import PlanningError, UnreachableError
+from planner.objective import objective, objective_from_legs
+from planner.paths import cost_matrix
+from planner.pipeline import STAGES, plan_scenario
+from planner.problem import Problem
+from planner.scenario import NoFlyZone, Scenario
+from planner.track import check_track
+
+# Golden plan of missions/paper-4x12.yaml, solver auto, seed 0 (task ids in visiting order).
+# Checked on plan.png: every task assigned, no two routes cross; each vehicle works the tasks
+# on its side of the map (vehicle 1's long flight east to task 5 is what the exact solver
+# proves best: every other vehicle's detour to 5 costs more). Objective = the exact optimum.
+PAPER_GOLDEN_TASKS = {
+    "1": ("5",),
+    "2": ("2", "11", "9"),
+    "3": ("6", "3", "7", "10"),
+    "4": ("1", "8", "12", "4"),
+}
+PAPER_GOLDEN_OBJECTIVE = 1009.2629352619476
+
+
+@pytest.fixture(scope="module")
+def tiny_plan(tiny_scenario: Scenario):
+    return plan_scenario(tiny_scenario)
+
+
+@pytest.fixture(scope="module")
+def paper_plan(paper_scenario: Scenario):
+    return plan_scenario(paper_scenario, solver="auto", seed=0)
+
+
+def test_stages_are_reported_in_order(tiny_scenario: Scenario) -> None:
+    seen: list[str] = []
+    result = plan_scenario(tiny_scenario, progress=seen.append)
+    assert tuple(seen) == STAGES
+    assert set(result.timings_s) == {*STAGES, "total"}
+    assert result.timings_s["total"] >= sum(result.timings_s[s] for s in STAGES) * 0.99
+
+
+def test_plan_agrees_with_each_layer(tiny_scenario: Scenario, tiny_plan) -> None:
+    problem = Problem.from_scenario(tiny_scenario, cost_matrix(tiny_scenario).lengths)
+    routes = [p.task_indices for p in tiny_plan.vehicles]
+    assert tuple(routes) == tiny_plan.assignment.routes
+    assert tiny_plan.predicted_objective == pytest.approx(objective(problem, routes), rel=1e-12)
+    assert sum(p.predicted_objective for p in tiny_plan.vehicles) == pytest.approx(
+        tiny_plan.predicted_objective, rel=1e-9
+    )
+    assigned = [j for r in routes for j in r]
+    unassigned = {t.id for j, t in enumerate(tiny_scenario.tasks) if j not in assigned}
+    assert set(tiny_plan.unassigned) == unassigned == set(tiny_plan.unassigned_reasons)
+
+
+def test_waypoints_start_at_the_vehicle_and_sit_on_every_task(tiny_scenario, tiny_plan) -> None:
+    for plan in tiny_plan.vehicles:
+        assert np.allclose(plan.waypoints[0], plan.vehicle.position)
+        if not plan.has_tasks:
+            continue
+        on_task = plan.waypoints[list(plan.task_waypoint_indices)]
+        tasks = np.array([tiny_scenario.tasks[j].position for j in plan.task_indices])
+        assert np.allclose(on_task, tasks, atol=1e-6)
+        assert list(plan.task_waypoint_indices) == sorted(plan.task_waypoint_indices)
+        if tiny_scenario.mission.return_home:
+            assert np.allclose(plan.waypoints[-1], plan.vehicle.position, atol=1.0)
+
+
+def test_flown_objective_is_recomputed_from_the_waypoint_polyline(tiny_scenario, tiny_plan):
+    problem = Problem.from_scenario(tiny_scenario, cost_matrix(tiny_scenario).lengths)
+    total = 0.0
+    for i, plan in enumerate(tiny_plan.vehicles):
+        if not plan.has_tasks:
+            assert plan.flown_objective == 0.0
+            continue
+        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(plan.waypoints, axis=0).T))])
+        legs = np.diff(np.concatenate([[0.0], along[list(plan.task_waypoint_indices)]]))
+        flown = objective_from_legs(problem, i, plan.task_indices, legs)
+        assert plan.flown_objective == pytest.approx(flown, rel=1e-12)
+        assert plan.waypoint_length == pytest.approx(along[-1])
+        total += flown
+    assert tiny_plan.flown_objective == pytest.approx(total, rel=1e-12)
+    assert tiny_plan.flown_objective <= tiny_plan.predicted_objective + 1e-9
+
+
+def test_every_track_passes_the_independent_check(tiny_scenario, tiny_plan) -> None:
+    for plan in tiny_plan.vehicles:
+        if not plan.has_tasks:
+            continue
+        problems = check_track(
+            plan.track,
+            r_min=plan.vehicle.r_min,
+            safety_distance=tiny_scenario.safety_distance,
+            zones=tiny_scenario.zones,
+            task_points=[tiny_scenario.tasks[j].position for j in plan.task_indices],
+            start_heading=plan.vehicle.heading_vector,
+        )
+        assert problems == []
+
+
+def test_same_seed_same_plan(tiny_scenario: Scenario, tiny_plan) -> None:
+    again = plan_scenario(tiny_scenario)
+    assert again.assignment.routes == tiny_plan.assignment.routes
+    assert again.flown_objective == tiny_plan.flown_objective
+    for a, b in zip(again.vehicles, tiny_plan.vehicles, strict=True):
+        assert np.array_equal(a.waypoints, b.waypoints)
+
+
+def test_enclosed_task_is_reported_unreachable(tiny_scenario: Scenario) -> None:
+    # Two facing U shapes around task d at (1500, -1500); the 100 m gaps between them close
+    # once the zones grow by the 300 m safety distance.
+    cx, cy = tiny_scenario.task("d").position
+    west = (
+        (-800, -800),
+        (-50, -800),
+        (-50, -600),
+        (-600, -600),
+        (-600, 600),
+        (-50, 600),
+        (-50, 800),
+        (-800, 800),
+    )
+    east = tuple((-x, y) for x, y in reversed(west))
+    zones = tuple(
+        NoFlyZone(name, tuple((cx + x, cy + y) for x, y in shape))
+        for name, shape in (("west", west), ("east", east))
+    )
+    walled = replace(tiny_scenario, zones=tiny_scenario.zones + zones)
+    with pytest.raises(UnreachableError, match=r"task d cannot be reached"):
+        plan_scenario(walled)
+
+
+def test_track_longer_than_range_is_refused(tiny_scenario: Scenario, tiny_plan) -> None:
+    # Vehicle 1's predicted route fits in this range, its flyable (longer) track does not.
+    plan = tiny_plan.vehicle("1")
+    assert plan.predicted_length < plan.track_length
+    limit = (plan.predicted_length + plan.track_length) / 2
+    short = tuple(replace(v, range=limit) for v in tiny_scenario.vehicles)
+    with pytest.raises(PlanningError, match=r"vehicle 1: its flyable track is .* range"):
+        plan_scenario(replace(tiny_scenario, vehicles=short))
+
+
+def test_paper_golden(paper_scenario: Scenario, paper_plan) -> None:
+    tasks = {p.vehicle.id: p.task_ids for p in paper_plan.vehicles}
+    assert tasks == PAPER_GOLDEN_TASKS
+    assert paper_plan.predicted_objective == pytest.approx(PAPER_GOLDEN_OBJECTIVE, rel=1e-6)
+    assert paper_plan.flown_objective >= 0.98 * paper_plan.predicted_objective
+    assert paper_plan.unassigned == ()

@@ -1,0 +1,137 @@
+"""Every injectable fault does what it says, seen from a pymavlink ground station."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import time
+
+import pytest
+
+from sitl_mock.faults import Faults, FaultSpecError, parse_nack, signing_key_from_bytes
+from sitl_mock.fleet import Fleet
+from sitl_mock.vehicle import VehicleConfig
+from tests._sitl_client import Gcs, TransferTimeout, waypoints
+
+
+def fleet_with(**faults) -> Fleet:
+    return Fleet(1, base_port=None, config=VehicleConfig(faults=Faults(**faults)))
+
+
+def test_loss_forces_retries_but_a_robust_client_finishes():
+    items = waypoints(30, step=1e-4)
+    with fleet_with(loss=0.05, seed=3) as fleet, Gcs(fleet.connection(1)) as gcs:
+        assert gcs.hello() is not None
+        assert gcs.upload(items, timeout=60).type == 0
+        got = gcs.download(timeout=30)
+        link = fleet.vehicle(1).link
+        assert link.dropped_in > 0 and link.dropped_out > 0
+    assert all(a.same_on_wire(b) for a, b in zip(got, items, strict=True))
+    assert len(got) == len(items)
+
+
+def test_delay_holds_every_answer():
+    with fleet_with(delay=0.3) as fleet, Gcs(fleet.connection(1)) as gcs:
+        assert gcs.hello(timeout=5) is not None
+        gcs.collect(["MISSION_REQUEST_INT"], 0.4)  # drain
+        t0 = time.monotonic()
+        gcs.m.mav.mission_count_send(1, 1, 2, 0)
+        req = gcs.recv("MISSION_REQUEST_INT", 2.0)
+        assert req is not None and time.monotonic() - t0 >= 0.28
+
+
+def test_duplicate_sends_twice():
+    with fleet_with(duplicate=1.0) as fleet, Gcs(fleet.connection(1)) as gcs:
+        assert gcs.hello() is not None
+        gcs.m.mav.mission_count_send(1, 1, 3, 0)
+        requests = gcs.collect(["MISSION_REQUEST_INT"], 0.5)
+        assert [r.seq for r in requests] == [0, 0]
+        assert requests[0].get_seq() == requests[1].get_seq()  # the same packet twice
+
+
+def test_reorder_swaps_packets_and_upload_still_works():
+    items = waypoints(40, step=1e-4)
+    with fleet_with(reorder=0.5, seed=1) as fleet, Gcs(fleet.connection(1)) as gcs:
+        assert gcs.hello() is not None
+        seqs = [m.get_seq() for m in gcs.collect(["HEARTBEAT", "GLOBAL_POSITION_INT"], 1.3)]
+        assert any(b < a for a, b in itertools.pairwise(seqs)), seqs
+        assert gcs.upload(items, timeout=30).type == 0
+    assert len(fleet.vehicle(1).items()) == 40
+
+
+def test_nack_at_item_k_returns_that_code():
+    with fleet_with(nack=parse_nack("NO_SPACE@3")) as fleet, Gcs(fleet.connection(1)) as gcs:
+        assert gcs.hello() is not None
+        ack = gcs.upload(waypoints(6))
+        assert ack.type == 4
+        assert fleet.vehicle(1).items() == []
+        assert any("item 3" in e.text for e in fleet.events())
+
+
+def test_silent_vehicle_sends_nothing():
+    with fleet_with(silent=True) as fleet, Gcs(fleet.connection(1)) as gcs:
+        assert gcs.hello(timeout=1.2) is None
+        with pytest.raises(TransferTimeout):
+            gcs.download(timeout=0.5)
+
+
+def test_silent_after_n_messages():
+    with fleet_with(silent_after=3) as fleet, Gcs(fleet.connection(1)) as gcs:
+        for _ in range(3):
+            gcs.heartbeat()
+        time.sleep(0.3)
+        assert fleet.vehicle(1).silent
+        gcs.collect(["HEARTBEAT"], 0.2)
+        assert gcs.collect(["HEARTBEAT"], 1.3) == []
+
+
+def test_reboot_forgets_the_mission():
+    with Fleet(1, base_port=None) as fleet, Gcs(fleet.connection(1)) as gcs:
+        assert gcs.hello() is not None
+        assert gcs.upload(waypoints(5)).type == 0
+        fleet.call(lambda v, now: v.reboot(now), 1)
+        assert fleet.vehicle(1).items() == []
+        time.sleep(1.1)  # the reboot downtime
+        assert gcs.download() == []
+
+
+def test_reboot_after_t_seconds():
+    with (
+        fleet_with(reboot_after=0.8, reboot_downtime=0.2) as fleet,
+        Gcs(fleet.connection(1)) as gcs,
+    ):
+        assert gcs.hello() is not None
+        assert gcs.upload(waypoints(5)).type == 0
+        assert fleet.wait_for(lambda f: any(e.kind == "rebooted" for e in f.events()), 3.0)
+        time.sleep(0.3)
+        assert gcs.download() == []
+
+
+KEY = hashlib.sha256(b"mavplan test key").digest()
+
+
+def test_signing_rejects_unsigned_and_wrong_key_and_signs_replies():
+    with fleet_with(signing_key=KEY) as fleet:
+        with Gcs(fleet.connection(1)) as unsigned:
+            assert unsigned.hello(timeout=1.0) is None
+        with Gcs(fleet.connection(1), signing_key=bytes(32)) as wrong:
+            assert wrong.hello(timeout=1.0) is None
+        assert fleet.vehicle(1).items() == [] and fleet.vehicle(1).rejected_unsigned > 0
+        with Gcs(fleet.connection(1), signing_key=KEY) as signed:
+            hb = signed.hello()
+            assert hb is not None and hb._signed
+            assert signed.upload(waypoints(5)).type == 0
+    assert len(fleet.vehicle(1).items()) == 5
+
+
+def test_fault_specs_parse_or_fail_clearly(tmp_path):
+    assert parse_nack("4@3") == (4, 3)
+    assert parse_nack("mav_mission_denied@0") == (14, 0)
+    for bad in ("4", "NOPE@1", "4@x", "0@2"):
+        with pytest.raises(FaultSpecError):
+            parse_nack(bad)
+    with pytest.raises(FaultSpecError, match="probability"):
+        Faults(loss=1.5)
+    assert signing_key_from_bytes(KEY.hex().encode() + b"\n") == KEY
+    assert signing_key_from_bytes(b"secret\n") == hashlib.sha256(b"secret").digest()
+    assert signing_key_from_bytes(KEY) == KEY

@@ -1,0 +1,114 @@
+"""Third-party ground stations against the simulated fleet: MAVSDK 4 and MAVProxy."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from groundstation.mission_items import MissionItem
+from sitl_mock.fleet import Fleet
+from tests._sitl_client import Gcs, waypoints
+
+MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
+
+
+@pytest.fixture
+def fleet():
+    with Fleet(2, base_port=None) as f:
+        yield f
+
+
+def test_mavsdk_mission_raw_upload_and_download_round_trip(fleet):
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.mission_raw import MissionItem as RawItem
+    from mavsdk.plugins.mission_raw import MissionRaw
+
+    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    sdk.add_any_connection(f"udpout://127.0.0.1:{fleet.port(2)}")
+    system = sdk.first_autopilot(10.0)
+    mission = MissionRaw(system)
+    sent = [
+        RawItem(
+            i,
+            0 if i == 0 else 3,
+            16,
+            int(i == 0),
+            1,
+            0.0,
+            20.0,
+            0.0,
+            math.nan,
+            round((47.397742 + i * 1e-3) * 1e7),
+            round((8.545594 - i * 7e-4) * 1e7),
+            120.0 + i,
+            0,
+        )
+        for i in range(60)
+    ]
+    mission.upload_mission(sent)
+    stored = fleet.vehicle(2).items()
+    assert [(it.seq, it.wire_x, it.wire_y, it.z) for it in stored] == [
+        (r.seq, r.x, r.y, r.z) for r in sent
+    ]
+    got = mission.download_mission()
+    assert [(r.seq, r.frame, r.command, r.x, r.y, r.z, r.param2) for r in got] == [
+        (r.seq, r.frame, r.command, r.x, r.y, r.z, r.param2) for r in sent
+    ]
+    assert fleet.vehicle(1).items() == []  # the other vehicle was not touched
+
+
+def _write_waypoints(path: Path, items: list[MissionItem]) -> None:
+    lines = ["QGC WPL 110"]
+    for it in items:
+        lines.append(
+            f"{it.seq}\t{it.current}\t{it.frame}\t{it.command}\t{it.param1:g}\t{it.param2:g}\t"
+            f"{it.param3:g}\t{it.param4:g}\t{it.x:.7f}\t{it.y:.7f}\t{it.z:g}\t{it.autocontinue}"
+        )
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_mavproxy_wp_load_then_read_back_with_pymavlink(fleet, tmp_path):
+    items = waypoints(25)
+    path = tmp_path / "mission.waypoints"
+    _write_waypoints(path, items)
+    cmd = [
+        sys.executable,
+        str(MAVPROXY),
+        f"--master=udpout:127.0.0.1:{fleet.port(1)}",
+        "--daemon",
+        "--no-state",
+        "--target-system=1",
+        "--target-component=1",
+        f"--cmd=wp load {path}",
+    ]
+    proc = subprocess.Popen(
+        cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not any("MISSION_ACK" in ln for ln in lines):
+            time.sleep(0.05)
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+    output = "".join(lines)
+    assert "Sent all 25 waypoints" in output, output
+    assert "ACCEPTED" in output, output
+    with Gcs(fleet.connection(1)) as gcs:
+        assert gcs.hello() is not None
+        got = gcs.download()
+    assert len(got) == len(items)
+    for a, b in zip(got, items, strict=True):
+        # MAVProxy truncates degE7 where we round: one unit (about 1 cm) apart at most.
+        assert abs(a.wire_x - b.wire_x) <= 1 and abs(a.wire_y - b.wire_y) <= 1, (a, b)
+        assert a.same_on_wire(replace(b, x=a.x, y=a.y)), (a, b)

@@ -1,0 +1,74 @@
+"""Property tests: on random scenes every track meets the guarantees, or a clear error says why."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from planner.errors import PlanningError
+from planner.smooth import smooth_route
+from planner.track import check_track
+from tests.smooth_scenes import Scene, random_scene
+
+
+def _smooth(scene: Scene, vehicle_id: str):
+    return smooth_route(
+        scene.legs,
+        vehicle_id=vehicle_id,
+        r_min=scene.r_min,
+        safety_distance=scene.safety,
+        zones=scene.zones,
+        start_heading=scene.heading,
+        return_home=scene.return_home,
+    )
+
+
+def _tasks(scene: Scene) -> np.ndarray:
+    n_tasks = len(scene.stops) - 1 - int(scene.return_home)
+    return scene.stops[1 : 1 + n_tasks]
+
+
+def _outcome(scene: Scene, vehicle_id: str) -> bool:
+    """True when a flyable track came out, False for a PlanningError naming the vehicle."""
+    try:
+        track = _smooth(scene, vehicle_id)
+    except PlanningError as exc:
+        assert str(exc).startswith(f"vehicle {vehicle_id}: "), str(exc)
+        return False
+    tasks = _tasks(scene)
+    assert (
+        check_track(
+            track,
+            r_min=scene.r_min,
+            safety_distance=scene.safety,
+            zones=scene.zones,
+            task_points=tasks,
+            start_heading=scene.heading,
+        )
+        == []
+    )
+    assert np.allclose(track.points[0], scene.stops[0])
+    assert np.allclose(track.points[-1], scene.stops[-1])
+    assert np.allclose(track.points[list(track.task_indices)], tasks, atol=1e-6)
+    return True
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), wide=st.booleans())
+def test_random_scene_gives_a_flyable_track_or_a_clear_error(seed, wide):
+    scene = random_scene(seed, (1.0, 2.5) if wide else (0.2, 1.0))
+    if scene is not None:
+        _outcome(scene, f"v{seed}")
+
+
+def test_almost_every_random_scene_is_smoothed():
+    # Failures are scenes that truly leave no room (a task in a notch between two zones'
+    # margins), but they must stay rare: count them over fixed seeds.
+    results = {}
+    for rmin_factor in ((0.2, 1.0), (1.0, 2.5)):
+        scenes = [random_scene(seed, rmin_factor) for seed in range(200, 230)]
+        ok = [_outcome(s, f"s{i}") for i, s in enumerate(scenes) if s is not None]
+        results[rmin_factor] = sum(ok) / len(ok)
+    assert results[(0.2, 1.0)] >= 0.9, results
+    assert results[(1.0, 2.5)] >= 0.8, results

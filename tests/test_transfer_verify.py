@@ -1,0 +1,80 @@
+"""Verification by comparison on the wire, and the home rule (no sockets)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from groundstation.link import ARDUPILOT, VehicleInfo
+from groundstation.mission_items import Frame, MissionType
+from groundstation.protocol.results import VerificationMismatch
+from groundstation.transfer import as_file_items, compare_items, items_for_autopilot
+from tests.transfer_helpers import file_items
+
+ARDU = VehicleInfo(3, 1, ARDUPILOT, 1)
+PX4 = VehicleInfo(3, 1, 12, 1)
+WHERE = {"vehicle": "3", "system_id": 3, "mission_type": MissionType.MISSION}
+
+
+def test_ardupilot_keeps_home_as_seq_0_others_drop_it():
+    lines = file_items(4)
+    ardu, rule = items_for_autopilot(lines, ARDU)
+    assert (
+        len(ardu) == 5
+        and ardu[0].frame == Frame.GLOBAL
+        and rule == "home kept as seq 0 (ArduPilot)"
+    )
+    px4, rule = items_for_autopilot(lines, PX4)
+    assert len(px4) == 4 and rule == "home line dropped (PX4)"
+    assert [it.seq for it in px4] == [0, 1, 2, 3] and px4[0].same_on_wire(lines[1])
+    assert px4[0].current == 1 and all(it.current == 0 for it in px4[1:])
+    fence, rule = items_for_autopilot(lines[1:], PX4, MissionType.FENCE)
+    assert len(fence) == 4 and all(it.mission_type == MissionType.FENCE for it in fence)
+    assert rule.startswith("no home")
+
+
+def test_identical_lists_verify_and_rounding_within_the_wire_format_is_equal():
+    sent = file_items(5)
+    got = [replace(it, x=it.wire_x / 1e7, y=it.wire_y / 1e7, z=float(f"{it.z:.5f}")) for it in sent]
+    compare_items(sent, got, skip_home=False, **WHERE)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "shown"),
+    [("x", 1e-6, "x"), ("param2", 1.0, "param2"), ("command", 5, "command"), ("z", 0.01, "z")],
+)
+def test_first_differing_item_and_field_are_named(field, value, shown):
+    sent = file_items(5)
+    got = list(sent)
+    got[3] = replace(got[3], **{field: getattr(got[3], field) + value})
+    with pytest.raises(
+        VerificationMismatch,
+        match=rf"vehicle 3 \(sysid 3\): mission upload not "
+        rf"verified: item 3 differs in {shown} \(sent ",
+    ) as err:
+        compare_items(sent, got, skip_home=False, **WHERE)
+    assert err.value.item == 3
+
+
+def test_a_short_list_is_a_mismatch_and_home_may_be_skipped():
+    sent = file_items(5)
+    with pytest.raises(VerificationMismatch, match="sent 6 items but the vehicle holds 5"):
+        compare_items(sent, sent[:5], skip_home=False, **WHERE)
+    moved_home = [replace(sent[0], x=sent[0].x + 0.1), *sent[1:]]
+    compare_items(sent, moved_home, skip_home=True, **WHERE)  # ArduPilot rewrote home
+    with pytest.raises(VerificationMismatch, match="item 0 differs in x"):
+        compare_items(sent, moved_home, skip_home=False, **WHERE)
+
+
+def test_downloaded_items_become_a_file_with_home_at_line_0():
+    lines = file_items(3)
+    ardu, _ = items_for_autopilot(lines, ARDU)
+    assert [a.same_on_wire(b) for a, b in zip(as_file_items(ardu, ARDU), lines, strict=True)] == [
+        True
+    ] * 4
+    px4, _ = items_for_autopilot(lines, PX4)
+    back = as_file_items(px4, PX4)
+    assert len(back) == 4 and back[0].frame == Frame.GLOBAL and back[0].current == 1
+    assert (back[0].x, back[0].y) == (px4[0].x, px4[0].y)
+    assert all(a.same_on_wire(b) for a, b in zip(back[1:], lines[1:], strict=True))
