@@ -13,6 +13,7 @@ Run: ``python benchmarks/paths.py`` (seeded; a couple of minutes on 2 cores).
 
 from __future__ import annotations
 
+import itertools
 import math
 import statistics
 import sys
@@ -26,9 +27,9 @@ from shapely.geometry import Polygon
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._results import median_time, table, write_section  # noqa: E402
-from planner.load import load_scenario  # noqa: E402
-from planner.paths import PathPlanner, scenario_planner  # noqa: E402
+from benchmarks._results import median_time, table, write_section
+from planner.load import load_scenario
+from planner.paths import PathPlanner, scenario_planner
 
 # pyvisgraph imports tqdm only for its progress bar; it is not a dependency of ours.
 sys.modules.setdefault("tqdm", types.SimpleNamespace(tqdm=lambda it, **_: it))
@@ -83,9 +84,9 @@ class Extremity:
         lo, hi = -0.5 * SIZE, 1.5 * SIZE
         self.env.store([(lo, lo), (hi, lo), (hi, hi), (lo, hi)], holes, validate=False)
 
-    def length(self, a, b) -> float:
-        _, length = self.env.find_shortest_path(a, b)
-        return math.inf if length is None else float(length)
+    def path(self, a, b) -> list[tuple[float, float]]:
+        path, _ = self.env.find_shortest_path(a, b)
+        return [tuple(p) for p in path]
 
 
 class VisGraph:
@@ -98,9 +99,13 @@ class VisGraph:
         polys = [[pyvisgraph.Point(x, y) for x, y in z] for z in zones]
         self.graph.build(polys, workers=1, status=False)
 
-    def length(self, a, b) -> float:
+    def path(self, a, b) -> list[tuple[float, float]]:
         path = self.graph.shortest_path(pyvisgraph.Point(*a), pyvisgraph.Point(*b))
-        return float(sum(math.hypot(q.x - p.x, q.y - p.y) for p, q in zip(path, path[1:])))
+        return [(p.x, p.y) for p in path]
+
+
+def polyline_length(path) -> float:
+    return float(sum(math.hypot(q[0] - p[0], q[1] - p[1]) for p, q in itertools.pairwise(path)))
 
 
 def timed(fn):
@@ -109,13 +114,13 @@ def timed(fn):
     return out, time.perf_counter() - t0
 
 
-def query_times(length_fn, pairs) -> tuple[list[float], list[float]]:
-    lengths, times = [], []
+def query_times(fn, pairs) -> tuple[list, list[float]]:
+    out, times = [], []
     for a, b in pairs:
-        value, dt = timed(lambda a=a, b=b: length_fn(a, b))
-        lengths.append(value)
+        value, dt = timed(lambda a=a, b=b: fn(a, b))
+        out.append(value)
         times.append(dt)
-    return lengths, times
+    return out, times
 
 
 def scene_rows(name, zones, points, pairs, n_sample, clearance, rng, repeats):
@@ -125,15 +130,13 @@ def scene_rows(name, zones, points, pairs, n_sample, clearance, rng, repeats):
     n_pairs = n_pts * (n_pts - 1) // 2
 
     def build():
-        planner = PathPlanner(zones)
-        planner._base.all_pairs  # node-to-node Dijkstra belongs to the graph build
-        return planner
+        return PathPlanner(zones).prepare()  # node-to-node Dijkstra belongs to the graph build
 
     planner = build()
     t_build = median_time(build, repeats)
     t_matrix = median_time(lambda: planner.cost_matrix(points), repeats)
     costs = planner.cost_matrix(points)
-    ours, q_ours = query_times(lambda a, b: planner.route(a, b).length, pairs)
+    _, q_ours = query_times(lambda a, b: planner.route(a, b).length, pairs)
     rows.append(
         [
             name,
@@ -148,6 +151,7 @@ def scene_rows(name, zones, points, pairs, n_sample, clearance, rng, repeats):
     )
     sample = [pairs[k] for k in rng.permutation(len(pairs))[:n_sample]]
     idx = {p: k for k, p in enumerate(points)}
+    core = shapely.union_all([Polygon(z) for z in zones]).buffer(-1e-3, join_style="mitre")
     diffs: dict[str, float] = {}
     per_query = {"mavplan (d=0)": statistics.median(q_ours)}
     for solver in (Extremity, VisGraph):
@@ -156,9 +160,19 @@ def scene_rows(name, zones, points, pairs, n_sample, clearance, rng, repeats):
         else:
             sample_s = sample
         other, t_b = timed(lambda solver=solver: solver(zones))
-        theirs, q = query_times(other.length, sample_s)
+        paths, q = query_times(other.path, sample_s)
         ref = [costs.lengths[idx[a], idx[b]] for a, b in sample_s]
-        diffs[solver.name] = max(abs(x - y) / y for x, y in zip(theirs, ref, strict=True))
+        # A path through a zone interior is invalid (shorter than the true shortest path).
+        invalid = [len(p) < 2 or shapely.LineString(p).intersects(core) for p in paths]
+        diff = [
+            (polyline_length(p) - y) / y
+            for p, y, bad in zip(paths, ref, invalid, strict=True)
+            if not bad
+        ]
+        # A valid path shorter than mavplan's would prove mavplan wrong: count them.
+        shorter = sum(d < -1e-9 for d in diff)
+        worst = max(map(abs, diff)) if diff else math.nan
+        diffs[solver.name] = (worst, shorter, sum(invalid), len(paths))
         per_query[solver.name] = statistics.median(q)
         rows.append(
             [
@@ -175,7 +189,7 @@ def scene_rows(name, zones, points, pairs, n_sample, clearance, rng, repeats):
     if clearance > 0:
         keep = PathPlanner(zones, clearance, keep_free=points)
         t_cb = median_time(
-            lambda: PathPlanner(zones, clearance, keep_free=points)._base.all_pairs, repeats
+            lambda: PathPlanner(zones, clearance, keep_free=points).prepare(), repeats
         )
         t_cm = median_time(lambda: keep.cost_matrix(points), repeats)
         rows.append(
@@ -206,7 +220,7 @@ def paper_section(repeats: int) -> tuple[list, dict, dict, str]:
         lambda: scenario_planner(scenario).cost_matrix(scenario.points), repeats * 3
     )
     t_matrix = median_time(lambda: planner.cost_matrix(scenario.points), repeats * 3)
-    t_build = median_time(lambda: scenario_planner(scenario)._base.all_pairs, repeats * 3)
+    t_build = median_time(lambda: scenario_planner(scenario).prepare(), repeats * 3)
     rows.append(
         [
             "paper 4x12",
@@ -237,6 +251,7 @@ def paper_section(repeats: int) -> tuple[list, dict, dict, str]:
 def lambda_section(zones, pairs) -> str:
     planner = PathPlanner(zones)
     rows = []
+    pairs = [(a, b) for a, b in pairs if planner.search(a, b, 1.0)[1] > 0]  # detours only
     base = [planner.search(a, b, 1.0) for a, b in pairs]
     for lam in (1.0, 1.2, 1.5, 2.0, 3.0):
         out, t = timed(lambda lam=lam: [planner.search(a, b, lam) for a, b in pairs])
@@ -301,7 +316,9 @@ def main() -> None:
         "pairs run",
     ]
     diff_rows = [
-        [scene, name, f"{value:.2e}"] for scene, d in all_diffs.items() for name, value in d.items()
+        [scene, name, f"{worst:.2e}", shorter, f"{bad} of {total}"]
+        for scene, d in all_diffs.items()
+        for name, (worst, shorter, bad, total) in d.items()
     ]
     speed_rows = [
         [
@@ -320,13 +337,27 @@ def main() -> None:
             "matrix is `PathPlanner.cost_matrix` on the built graph (all P(P-1)/2 pairs and the "
             "polylines). For the other solvers, full matrix = median query x P(P-1)/2.",
             table(headers, all_rows),
-            "Max relative length difference against mavplan (raw zones, same pairs):",
-            table(["scene", "solver", "max |diff| / length"], diff_rows),
+            "Length agreement with mavplan (raw zones, same pairs). A third-party path that "
+            "crosses a zone interior (deeper than 1 mm) is counted as invalid and left out of "
+            "the difference; mavplan's own paths are checked by the test suite.",
+            table(
+                [
+                    "scene",
+                    "solver",
+                    "max |diff| / length (valid paths)",
+                    "valid paths shorter than mavplan's",
+                    "paths through a zone",
+                ],
+                diff_rows,
+            ),
             "Per-query speed-up of mavplan's A* (median query time ratio):",
             table(["scene", "vs extremitypathfinder", "vs pyvisgraph"], speed_rows),
             note,
-            "Weighted A* (paper eq. (1), f = g + lambda h) on the 20-zone scene, 300 pairs: "
-            "lambda > 1 expands fewer vertices and stays within lambda of the optimum.",
+            "Weighted A* (paper eq. (1), f = g + lambda h) on the 20-zone scene, the pairs among "
+            "the first 300 that need a detour. lambda > 1 is meant to expand fewer vertices; "
+            "the route is never more than lambda times the shortest. With the improved A*'s "
+            "visibility graph the exact search already expands few vertices, so the saving is "
+            "small and the cost is longer routes: lambda = 1 is the default.",
             lam_table,
             f"Whole script: {time.perf_counter() - t_start:.0f} s.",
         ]

@@ -370,7 +370,7 @@ def _write_flown_png(path: Path, scenario, result, plans, flown, rates) -> None:
         wspace=0.18,
         hspace=0.5,
         top=0.92,
-        bottom=0.07,
+        bottom=0.12,
     )
     ax = fig.add_subplot(grid[:, 0])
     colours = draw_plan(ax, scenario, result)
@@ -396,7 +396,9 @@ def _write_flown_png(path: Path, scenario, result, plans, flown, rates) -> None:
             )
     ax.plot([], [], color="grey", linewidth=1.0, linestyle=":", label="RTL (autopilot, straight)")
     ax.set_title(f"{scenario.name}: flown tracks (wide, translucent) over the plan", fontsize=11)
-    ax.legend(loc="center right", fontsize=8)
+    # Below the map, so that it hides no task label.
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower left", bbox_to_anchor=(0.05, 0.0), ncol=5, fontsize=8)
     add_scale_bar(ax)
     for k, (plan, (t, rate), f) in enumerate(zip(plans, rates, flown, strict=True)):
         sub = fig.add_subplot(grid[k, 1])

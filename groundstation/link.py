@@ -25,6 +25,7 @@ from typing import Any
 os.environ["MAVLINK20"] = "1"
 
 import contextlib
+import math
 
 from pymavlink import mavutil
 
@@ -154,6 +155,8 @@ class Link:
         self._interrupted: str | None = None
         self._stop = threading.Event()
         self._next_heartbeat = 0.0
+        self._earliest_deadline = math.inf  # of any running transfer (a cache for the thread)
+        self._datagrams = isinstance(self.conn, mavutil.mavudp)
         self._thread = threading.Thread(
             target=self._serve, name=f"mavlink {connection}", daemon=True
         )
@@ -237,6 +240,7 @@ class Link:
             v.on_progress = on_progress
             v.cancel_reason = None
             self._send_all(transfer.start(time.monotonic()))
+            self._update_deadline()
         limit = None if wait_limit is None else time.monotonic() + wait_limit
         try:
             while not v.finished.wait(0.05):
@@ -335,26 +339,38 @@ class Link:
             self._next_heartbeat = now + self.heartbeat_interval
             with self._lock:
                 self._send_heartbeat()
-        try:
-            msg = self.conn.recv_msg()
-        except Exception:
-            msg = None  # a bad signature, a garbled packet, ICMP unreachable: dropped
+        # A datagram link holds whole messages: wait until one is there, then read it
+        # (one select, one recvfrom per message). A byte stream may hold more parsed
+        # bytes than the socket shows, so it is read until empty first.
+        if self._datagrams:
+            ready = self._select(self._wait_time(now))
+            msg = self._recv() if ready else None
+        else:
+            msg = self._recv()
+            if msg is None:
+                self._select(self._wait_time(now))
         if msg is not None:
             self._dispatch(msg, time.monotonic())
         # timeouts are checked after every message too: a busy link must not starve them
-        self._poll(time.monotonic())
-        if msg is not None:
-            return
-        wait = self._next_heartbeat - time.monotonic()
-        with self._lock:
-            for v in self._vehicles.values():
-                t = v.transfer
-                if t is not None and not t.done and t.deadline is not None:
-                    wait = min(wait, t.deadline - time.monotonic())
+        now = time.monotonic()
+        if now >= self._earliest_deadline:
+            self._poll(now)
+
+    def _recv(self) -> Any:
         try:
-            self.conn.select(max(0.0, min(wait, 0.05)))
+            return self.conn.recv_msg()
+        except Exception:
+            return None  # a bad signature, a garbled packet, ICMP unreachable: dropped
+
+    def _select(self, timeout: float) -> bool:
+        try:
+            return bool(self.conn.select(max(0.0, min(timeout, 0.05))))
         except Exception:
             time.sleep(0.01)
+            return False
+
+    def _wait_time(self, now: float) -> float:
+        return min(self._next_heartbeat, self._earliest_deadline) - now
 
     def _fail_all(self, exc: Exception) -> None:
         with self._lock:
@@ -399,6 +415,8 @@ class Link:
                 return
             before = t.progress
             self._send_all(t.receive(msg, now))
+            if t.deadline is not None and t.deadline < self._earliest_deadline:
+                self._earliest_deadline = t.deadline
             if t.done:
                 self._finish(v)
             elif v.on_progress is not None and t.progress != before:
@@ -414,6 +432,16 @@ class Link:
                 self._send_all(t.poll(now))
                 if t.done:
                     self._finish(v)
+            self._update_deadline()
+
+    def _update_deadline(self) -> None:
+        """Cache the earliest transfer deadline (call with the lock held)."""
+        deadlines = [
+            v.transfer.deadline
+            for v in self._vehicles.values()
+            if v.transfer is not None and not v.transfer.done and v.transfer.deadline is not None
+        ]
+        self._earliest_deadline = min(deadlines, default=math.inf)
 
 
 def _reject_unsigned(mav: Any, msg_id: int) -> bool:

@@ -22,7 +22,7 @@ from dataclasses import dataclass, replace
 
 from groundstation.link import Link, ProgressCallback, VehicleInfo
 from groundstation.mission_items import MissionItem, MissionType
-from groundstation.protocol.engine import Clear, Download, Upload
+from groundstation.protocol.engine import Clear, Download, Upload, mavlink
 from groundstation.protocol.results import VerificationMismatch
 from groundstation.protocol.timing import Timeouts
 
@@ -107,7 +107,7 @@ def upload_mission(
         mission_type=mission_type,
         timeouts=timeouts,
         vehicle=label,
-        send_ahead=info.is_ardupilot,
+        send_ahead=info.autopilot != mavlink.MAV_AUTOPILOT_PX4,  # PX4 ends on an early item
     )
     link.run(up, on_progress)
     t_up = time.perf_counter() - t0

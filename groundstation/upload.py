@@ -23,11 +23,18 @@ from rich.table import Table
 
 from groundstation.link import LinkPool
 from groundstation.mission_items import MissionItem, MissionType
+from groundstation.protocol.results import LinkError, VehicleNotFound
 from groundstation.protocol.timing import Timeouts
-from groundstation.transfer import TransferReport, start_mission, upload_mission
+from groundstation.transfer import (
+    HOME_DROPPED,
+    HOME_KEPT,
+    TransferReport,
+    start_mission,
+    upload_mission,
+)
 from planner.errors import MavplanError
 
-Progress_ = Callable[[str, int, int], None]  # (phase, done, total)
+PhaseProgress = Callable[[str, int, int], None]  # (phase, done, total)
 
 
 class UploadFailed(MavplanError):
@@ -127,7 +134,7 @@ def upload_all(
 
 
 def _run_one(
-    outcome: VehicleOutcome, pool: LinkPool, options: UploadOptions, report: Progress_
+    outcome: VehicleOutcome, pool: LinkPool, options: UploadOptions, report: PhaseProgress
 ) -> None:
     target = outcome.target
     t0 = time.perf_counter()
@@ -166,6 +173,8 @@ def _run_one(
                 report("start", 0, 1)
                 start_mission(link, sysid, outcome.mission, vehicle=target.vehicle)
                 outcome.started = True
+    except (VehicleNotFound, LinkError) as exc:
+        outcome.error = f"vehicle {target.vehicle}: {exc}"
     except MavplanError as exc:
         outcome.error = str(exc)
     except Exception as exc:  # a bug or an OS error must not take the other vehicles down
@@ -174,20 +183,13 @@ def _run_one(
 
 
 def summary_table(outcomes: Sequence[VehicleOutcome]) -> Table:
-    """vehicle, connection, autopilot, items, home rule, verified, time, error."""
+    """vehicle, connection, autopilot, items, home rule, fence, verified, time, error."""
     table = Table(title="upload", title_justify="left")
-    for col in (
-        "vehicle",
-        "connection",
-        "autopilot",
-        "items",
-        "home rule",
-        "fence",
-        "verified",
-        "time s",
-        "error",
-    ):
-        table.add_column(col, overflow="fold")
+    table.add_column("vehicle")
+    table.add_column("connection", no_wrap=True)
+    for col in ("autopilot", "items", "home", "fence", "verified", "time s"):
+        table.add_column(col)
+    table.add_column("error", overflow="fold", ratio=1)
     for o in outcomes:
         m = o.mission
         table.add_row(
@@ -195,13 +197,30 @@ def summary_table(outcomes: Sequence[VehicleOutcome]) -> Table:
             o.target.connection,
             m.autopilot if m else "-",
             str(m.items) if m else str(len(o.target.items)),
-            m.home_rule if m else "-",
+            _short_home(m.home_rule) if m else "-",
             "-" if o.target.fence is None else (str(o.fence.items) if o.fence else "failed"),
             ("yes" + (", started" if o.started else "")) if o.ok else "NO",
             f"{o.seconds:.2f}",
-            o.error or "",
+            _short_error(o.error),
         )
     return table
+
+
+def _short_error(error: str | None, width: int = 48) -> str:
+    """The error in a table cell, cut to ``width`` (the full text follows the table)."""
+    if not error:
+        return ""
+    text = error.split("): ", 1)[-1]  # the vehicle is in the first column already
+    return text if len(text) <= width else text[: width - 1] + "…"
+
+
+def _short_home(rule: str) -> str:
+    """The home rule in a table cell: "seq 0" (kept as seq 0) or "dropped" (line 0 not sent)."""
+    if rule.startswith(HOME_KEPT):
+        return "seq 0"
+    if rule.startswith(HOME_DROPPED):
+        return "dropped"
+    return rule
 
 
 def raise_for_failures(outcomes: Sequence[VehicleOutcome]) -> None:

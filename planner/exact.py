@@ -220,13 +220,15 @@ def _vehicle_routes(
             safe = np.zeros(len(nd), dtype=bool)
         new_group = np.r_[True, group[1:] != group[:-1]]
         gid = np.cumsum(new_group) - 1
-        span = 2.0 * (float(np.max(nv, initial=0.0)) + 2.0)
-        key = np.where(safe, nv, -1.0) + gid * span
-        run = np.maximum.accumulate(key) - gid * span  # best safe value so far in the group
-        prev = np.r_[-np.inf, run[:-1]]
-        prev[new_group] = -np.inf
+        # best safe value so far within each group, as an exact integer running max:
+        # key = group * (U + 1) + (dense rank of v + 1 if safe else 0)
+        rank = np.unique(nv, return_inverse=True)[1].reshape(-1).astype(np.int64) + 1
+        base = gid.astype(np.int64) * (int(rank.max(initial=0)) + 1)
+        run = np.maximum.accumulate(base + np.where(safe, rank, 0)) - base
+        prev = np.r_[0, run[:-1]]
+        prev[new_group] = 0
         same_d = np.r_[False, nd[1:] == nd[:-1]] & ~new_group
-        keep = ~((prev >= nv) | same_d)
+        keep = ~((prev >= rank) | same_d)
         mask, last, dd, vv, parent = nmask[keep], nxt[keep], nd[keep], nv[keep], lab[keep]
     return best, layers, where
 

@@ -5,11 +5,13 @@ State: position p and heading psi; ``dp/dt = V (cos psi, sin psi)``, ``dpsi/dt =
 at the point ``lookahead`` metres further along the polyline than its own projection, with
 lateral acceleration ``2 V^2 sin(eta) / L`` (eta: angle between the velocity and the line
 to that point, L: distance to it), i.e. turn rate ``2 V sin(eta) / L``, clipped to u_max.
-On a circle of radius R inscribed by the waypoints this commands exactly V / R, so a vehicle
-flying waypoints sampled from a flyable track follows the track. Each step integrates the
-constant-turn-rate motion exactly, so the flown radius is never below V / u_max.
+That rate flies exactly the circle through the vehicle and the aim point tangent to the
+velocity, so on waypoints sampled from a flyable track the vehicle follows the track closely
+(measured: within 0.9 max_deviation of the waypoint polyline on the paper scenario at 6 and
+2 deg/s, see tests/test_sample.py). Each step integrates the constant-turn-rate motion
+exactly, so the flown radius is never below V / u_max.
 
-Pure numpy, reusable by the simulated autopilot.
+NumPy only, reusable by the simulated autopilot.
 """
 
 from __future__ import annotations
@@ -54,7 +56,7 @@ def simulate(
 
     ``start_heading`` is a (east, north) vector (default: towards the second waypoint).
     ``lookahead`` defaults to 0.55 times the chord ``2 sqrt(2 r_min max_deviation)`` that
-    waypoints sampled within ``max_deviation`` span on the tightest turns (0.6 r_min when
+    waypoints sampled within ``max_deviation`` span on the tightest turns (0.55 r_min when
     ``max_deviation`` is not given). ``max_time`` bounds the flight (default:
     three times the polyline length at ``speed``).
     """

@@ -55,6 +55,7 @@ from planner.problem import Problem
 
 EXACT_MOVES_TASKS = 40  # exact re-solves in local search pay off on small problems only
 LARGE = 300  # tasks: above this, less local search and fewer LNS iterations
+RELOCATE_NEAREST = 150  # relocate tries, per route, the tasks passing nearest to it
 NEAREST_VEHICLES = 6  # in LNS re-insertion, a task only tries the vehicles passing nearest
 
 
@@ -75,7 +76,8 @@ def relocate_moves(problem: Problem, routes: list[RouteEval], max_moves: int = 1
     A move takes task k out of its route (losing ``removal_losses``) and inserts
     it at its best position in another route (gaining ``insertion_gains``), or
     just drops it, or inserts an unassigned task. Gains are cached per route and
-    recomputed only for the two routes a move changes. True if anything moved.
+    recomputed only for the two routes a move changes; a route only considers the
+    150 tasks nearest to it. True if anything moved.
     """
     n, m = problem.n_vehicles, problem.n_tasks
     gain = np.full((n, m), -np.inf)
@@ -87,6 +89,12 @@ def relocate_moves(problem: Problem, routes: list[RouteEval], max_moves: int = 1
     def refresh(i: int) -> None:
         gain[i] = -np.inf
         cand = np.flatnonzero(able[i] & (owner != i))
+        if len(cand) > RELOCATE_NEAREST:  # far tasks cannot gain: try the nearest ones only
+            r = routes[i].tasks
+            near = problem.start_dist[i, cand]
+            if len(r):
+                near = np.minimum(near, problem.task_dist[r][:, cand].min(axis=0))
+            cand = cand[np.argsort(near, kind="stable")[:RELOCATE_NEAREST]]
         if len(cand):
             gain[i, cand], where[i, cand] = insertion_gains(problem, i, routes[i], cand)
         loss[routes[i].tasks] = removal_losses(problem, i, routes[i])

@@ -136,14 +136,40 @@ def _grown_pieces(
         if len(near):
             lo, hi = pts.min(axis=0) - 2 * d, pts.max(axis=0) + 2 * d
             near = near[np.all((near >= lo) & (near <= hi), axis=1)]
-        for k in np.flatnonzero(turn > 1e-12):  # convex vertices carry an arc
-            a0 = math.atan2(n_in[k, 1], n_in[k, 0])
-            m = max(1, math.ceil(turn[k] / max_step - 1e-9))
-            angles = a0 + turn[k] * np.arange(m + 1) / m
-            if len(near):
-                angles = _with_free_points(pts[k], angles, d, near)
-            pieces.append(Polygon(_tangent_polygon(pts[k], angles, d)))
+        corner = np.flatnonzero(turn > 1e-12)  # convex vertices carry an arc
+        a0 = np.arctan2(n_in[corner, 1], n_in[corner, 0])
+        m = np.maximum(1, np.ceil(turn[corner] / max_step - 1e-9)).astype(np.int64)
+        special = np.zeros(len(corner), dtype=bool)
+        if len(near):
+            reach = d / math.cos(0.5 * max_step) * (1 + 1e-6)
+            gap = np.hypot(*(pts[corner][:, None, :] - near[None, :, :]).transpose(2, 0, 1))
+            special = (gap < reach).any(axis=1)
+        for k in np.flatnonzero(special):  # a free point may sit in a cap: its own tangent
+            angles = a0[k] + turn[corner[k]] * np.arange(m[k] + 1) / m[k]
+            angles = _with_free_points(pts[corner[k]], angles, d, near)
+            pieces.append(Polygon(_tangent_polygon(pts[corner[k]], angles, d)))
+        pieces.extend(
+            _fans(pts[corner[~special]], a0[~special], turn[corner[~special]], m[~special], d)
+        )
     return pieces
+
+
+def _fans(c: np.ndarray, a0: np.ndarray, turn: np.ndarray, m: np.ndarray, d: float) -> list:
+    """Corner fans (see :func:`_tangent_polygon`) with equal steps, built as one array."""
+    if not len(c):
+        return []
+    size = m + 3  # corner, first tangent point, m arc vertices, last tangent point
+    owner = np.repeat(np.arange(len(c)), size)
+    pos = np.arange(size.sum()) - np.repeat(np.cumsum(size) - size, size)
+    step = turn / m
+    # Angle and radius of every fan vertex; pos 0 (the corner) gets radius 0.
+    j = np.clip(pos - 2, 0, None)
+    angle = np.where(pos == 1, a0[owner], a0[owner] + (j + 0.5) * step[owner])
+    angle = np.where(pos == size[owner] - 1, a0[owner] + turn[owner], angle)
+    radius = np.where((pos == 1) | (pos == size[owner] - 1), d, d / np.cos(0.5 * step[owner]))
+    radius = np.where(pos == 0, 0.0, radius)
+    xy = c[owner] + radius[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
+    return list(shapely.polygons(shapely.linearrings(xy, indices=owner)))
 
 
 def _with_free_points(c: np.ndarray, angles: np.ndarray, d: float, free: np.ndarray) -> np.ndarray:
@@ -234,6 +260,8 @@ def _clean(geometry: shapely.Geometry, tol: float) -> shapely.Geometry:
 
 def _polygonal(geometry: shapely.Geometry) -> shapely.Geometry:
     """The polygons of ``geometry`` (make_valid may leave collapsed slivers as lines)."""
+    if geometry.geom_type in ("Polygon", "MultiPolygon"):
+        return geometry
     polys = [p for p in shapely.get_parts(geometry) if p.geom_type in ("Polygon", "MultiPolygon")]
     if len(polys) == 1:
         return polys[0]
@@ -245,11 +273,22 @@ def _polygons(geometry: shapely.Geometry) -> list[Polygon]:
     return [p for p in parts if isinstance(p, Polygon) and not p.is_empty]
 
 
+def _is_convex(poly: Polygon) -> bool:
+    """No reflex vertex (the ring is CCW: every turn is left or straight) and no hole."""
+    if len(poly.interiors):
+        return False
+    pts = np.asarray(poly.exterior.coords)[:-1]
+    e_in = pts - np.roll(pts, 1, axis=0)
+    e_out = np.roll(pts, -1, axis=0) - pts
+    cross = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
+    return bool(np.all(cross >= -1e-12 * np.hypot(*e_in.T) * np.hypot(*e_out.T)))
+
+
 def _blockers(polys: list[Polygon], pieces: list[list[shapely.Geometry]]) -> list[np.ndarray]:
     """Convex polygons inside the obstacles: grown convex zones, triangles of concave ones."""
     out = []
     for poly, own in zip(polys, pieces, strict=True):
-        if shapely.equals(shapely.convex_hull(poly), poly):
+        if _is_convex(poly):
             hull = (
                 shapely.convex_hull(shapely.multipoints(shapely.get_coordinates(own)))
                 if own

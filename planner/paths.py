@@ -11,12 +11,18 @@ one visibility graph over the convex vertices (:mod:`planner.visibility`) and an
       d(a, b) = |ab|                                       if b is visible from a,
               = min over u in vis(a), v in vis(b) of |au| + D[u, v] + |vb|   otherwise,
 
-  evaluated as two array min-plus products. The arg-mins and Dijkstra's predecessors are kept,
-  so :meth:`CostMatrix.route` rebuilds any pair's polyline.
+  evaluated as two array min-plus products. The first product and Dijkstra's predecessors are
+  kept, so :meth:`CostMatrix.route` recovers any pair's arg-mins and polyline on demand.
 
 Unreachable pairs (a point enclosed by zones, or inside one, or closer than the clearance to
 one) are ``math.inf`` in the matrix and raise :class:`planner.errors.UnreachableError` from
 ``route``; a length is never a guess.
+
+Semantics at the edge cases: a route may touch a zone (run along an edge, graze a vertex, start
+on the boundary) but never enter its interior; with clearance 0 the zero-width gap where two
+zones touch at a point can be grazed, with any clearance > 0 it is closed like every passage
+narrower than 2 x clearance. Points closer than the clearance to a raw zone (beyond a 1e-9
+relative tolerance) are unreachable: grow a planner with a smaller clearance to route them.
 """
 
 from __future__ import annotations
@@ -36,7 +42,7 @@ from planner.astar import astar
 from planner.errors import UnreachableError
 from planner.obstacles import DEFAULT_MAX_STEP_DEG, Obstacles, grow
 from planner.route import Route
-from planner.visibility import graph_edges, point_visibility, visible
+from planner.visibility import graph_edges, point_visibility
 
 if TYPE_CHECKING:
     from planner.scenario import Scenario
@@ -61,6 +67,12 @@ class _Graph:
         self.n_edges = len(i)
 
     @cached_property
+    def boundary(self) -> shapely.Geometry:
+        boundary = shapely.boundary(self.obs.geometry)
+        shapely.prepare(boundary)
+        return boundary
+
+    @cached_property
     def all_pairs(self) -> tuple[np.ndarray, np.ndarray]:
         """Node-to-node shortest distances and Dijkstra predecessors (N x N)."""
         n = len(self.obs.nodes)
@@ -75,8 +87,7 @@ class _Graph:
         status = np.full(len(points), FREE, dtype=np.int8)
         if geometry.is_empty or not len(points):
             return status
-        pts = shapely.points(points)
-        near = shapely.distance(shapely.boundary(geometry), pts) <= 10 * self.obs.tol
+        near = shapely.distance(self.boundary, shapely.points(points)) <= 10 * self.obs.tol
         inside = shapely.contains_xy(geometry, points[:, 0], points[:, 1])
         status[inside] = INSIDE
         status[near] = NEAR
@@ -89,7 +100,13 @@ class PathPlanner:
     ``zones`` are raw polygons in local metres. Passages narrower than 2 x clearance are closed.
     With ``clearance == 0`` routes are exact Euclidean shortest paths around the raw zones (they
     may graze vertices and run along edges, never cross an interior). Arcs around zone corners
-    are circumscribed by polygons with steps of at most ``max_step_deg`` degrees.
+    are circumscribed by polygons with steps of at most ``max_step_deg`` degrees, so routes
+    keep at least ``clearance`` everywhere and are at most 0.57 % longer on the arc parts (15 deg).
+
+    ``keep_free``: points that will be queried (tasks, vehicle starts). Any of them lying in a
+    circumscribed cap (at least the clearance from the raw zone, yet inside the polygon) gets a
+    tangent of its own at construction, so every route between them is exact for the same
+    obstacles; other query points in a cap trigger a cached rebuild for that query.
     """
 
     def __init__(
@@ -112,7 +129,13 @@ class PathPlanner:
 
     @property
     def obstacles(self) -> Obstacles:
+        """The merged, grown zones the routes avoid."""
         return self._base.obs
+
+    def prepare(self) -> PathPlanner:
+        """Compute the node-to-node shortest distances now (else the first cost matrix does)."""
+        self._base.all_pairs  # noqa: B018 (cached property, evaluated for its side effect)
+        return self
 
     def _graph_for(self, points: np.ndarray) -> tuple[_Graph, np.ndarray]:
         """The graph to use for these query points, and their status.
@@ -131,6 +154,8 @@ class PathPlanner:
             if len(caps):
                 key = np.ascontiguousarray(np.unique(caps, axis=0)).tobytes()
                 if key not in self._refined:
+                    if len(self._refined) >= 16:  # bounded cache: drop the oldest
+                        self._refined.pop(next(iter(self._refined)))
                     self._refined[key] = self._build(np.vstack([self._keep_free, caps]))
                 graph = self._refined[key]
                 status = graph.classify(points)
@@ -162,10 +187,9 @@ class PathPlanner:
         if np.array_equal(pts[0], pts[1]):
             return Route(pts.copy(), 0.0), 0
         obs = graph.obs
-        exact = status == NEAR
-        if visible(obs, pts[:1], pts[1:], exact=exact[:1] | exact[1:])[0]:
+        (pi, ni, dist), (direct, _) = point_visibility(obs, pts, status == NEAR)
+        if len(direct):
             return Route(pts.copy(), float(np.hypot(*(pts[1] - pts[0])))), 0
-        (pi, ni, dist), _ = point_visibility(obs, pts, exact, pairs=False)
         start = _best(ni[pi == 0], dist[pi == 0])
         goal = _best(ni[pi == 1], dist[pi == 1])
         csr = graph.csr
@@ -308,7 +332,7 @@ def scenario_planner(scenario: Scenario) -> PathPlanner:
 
 
 def unreachable_message(scenario: Scenario, costs: CostMatrix) -> str | None:
-    """A one-line explanation naming the tasks no vehicle can reach, or None if all are reachable."""
+    """One line naming the tasks no vehicle can reach, or None if every task is reachable."""
     n_veh = len(scenario.vehicles)
     reach = np.isfinite(costs.lengths[:n_veh, n_veh:]).any(axis=0)
     bad = [t.id for t, ok in zip(scenario.tasks, reach, strict=True) if not ok]

@@ -11,11 +11,14 @@ Pure computation: no files, no MAVLink. :func:`plan_scenario` returns a
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import itertools
 import time
 from collections.abc import Callable
 
 import numpy as np
+import shapely
 
 from planner.assign import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
@@ -24,8 +27,9 @@ from planner.paths import CostMatrix, PathPlanner, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
 from planner.problem import Problem
 from planner.sample import sample_waypoints
-from planner.scenario import Scenario
+from planner.scenario import Scenario, Vehicle
 from planner.smooth import smooth_route
+from planner.track import Track
 
 STAGES = ("paths", "assign", "smooth")
 
@@ -112,23 +116,14 @@ def _vehicle_plan(
         )
     # Point indices in scenario.points order: vehicle starts, then tasks.
     stops = [i, *(n + j for j in route)]
-    if scenario.mission.return_home:
+    flies_home = scenario.mission.flies_home
+    if flies_home:
         stops.append(i)
     legs = [matrix.route(a, b) for a, b in itertools.pairwise(stops)]
     predicted_legs = [float(leg.length) for leg in legs]
     route_points = _join([np.asarray(leg.points, dtype=float) for leg in legs])
 
-    track = smooth_route(
-        legs,
-        vehicle_id=vehicle.id,
-        r_min=vehicle.r_min,
-        safety_distance=scenario.safety_distance,
-        zones=scenario.zones,
-        start_heading=vehicle.heading_vector,
-        planner=planner,
-        return_home=scenario.mission.return_home,
-        task_ids=[scenario.tasks[j].id for j in route],
-    )
+    track = _smooth(scenario, vehicle, legs, planner, flies_home, route)
     waypoints, on_task = sample_waypoints(track, scenario.mission.max_deviation)
     waypoints = np.asarray(waypoints, dtype=float)
     on_task = tuple(int(k) for k in on_task)
@@ -164,6 +159,53 @@ def _vehicle_plan(
         flown_objective=objective_from_legs(problem, i, route, flown_legs),
         notes=tuple(track.notes),
     )
+
+
+def _smooth(
+    scenario: Scenario,
+    vehicle: Vehicle,
+    legs: list,
+    planner: PathPlanner,
+    flies_home: bool,
+    route: tuple[int, ...],
+) -> Track:
+    """Smooth one vehicle's legs, keeping room for the waypoint chords.
+
+    The sampled waypoints may lie up to ``max_deviation`` inside the curve, so the
+    curve is first built ``max_deviation`` further from the zones than the safety
+    distance: then what the autopilot flies keeps the safety distance too. Where a
+    stop lies closer than that to a zone, or no such curve exists, the curve keeps
+    exactly the safety distance and a note says so.
+    """
+    smooth = functools.partial(
+        smooth_route,
+        legs,
+        vehicle_id=vehicle.id,
+        r_min=vehicle.r_min,
+        zones=scenario.zones,
+        start_heading=vehicle.heading_vector,
+        planner=planner,
+        return_home=flies_home,
+        task_ids=[scenario.tasks[j].id for j in route],
+    )
+    margin = scenario.mission.max_deviation
+    if scenario.zones and margin > 0:
+        stops = [vehicle.position, *(scenario.tasks[j].position for j in route)]
+        zones = shapely.union_all([shapely.Polygon(z.polygon) for z in scenario.zones])
+        closest = float(min(shapely.distance(zones, shapely.points(stops))))
+        if closest >= scenario.safety_distance + margin:
+            try:
+                return smooth(safety_distance=scenario.safety_distance + margin)
+            except PlanningError:
+                pass
+        track = smooth(safety_distance=scenario.safety_distance)
+        note = (
+            f"track keeps {scenario.safety_distance:g} m from the zones but not the extra "
+            f"{margin:g} m for waypoint chords: the waypoint line may pass up to {margin:g} m "
+            "inside the safety distance"
+        )
+        return dataclasses.replace(track, notes=(*track.notes, note))
+    return smooth(safety_distance=scenario.safety_distance)
 
 
 def _join(polylines: list[np.ndarray]) -> np.ndarray:

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from planner.scenario import Vehicle
+from planner.track import Track
 
 if TYPE_CHECKING:
     from planner.assign import Assignment
@@ -28,7 +29,7 @@ class VehiclePlan:
     route_points: np.ndarray  # (k, 2) predicted route: the path-prediction legs joined
     predicted_length: float  # m, sum of the predicted legs (home leg included if return_home)
     predicted_objective: float
-    track: Any = None  # planner.track.Track, None when the vehicle has no tasks
+    track: Track | None = None  # None when the vehicle has no tasks
     waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (w, 2), row 0 start
     task_waypoint_indices: tuple[int, ...] = ()  # rows of waypoints on the tasks, in order
     waypoint_length: float = 0.0  # m, length of the waypoint polyline (what is flown)

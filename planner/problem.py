@@ -107,7 +107,7 @@ class Problem:
             start_dist=lengths[:n, n:].copy(),
             task_dist=lengths[n:, n:].copy(),
             home_dist=lengths[n:, :n].copy(),
-            return_home=bool(scenario.mission.return_home),
+            return_home=scenario.mission.flies_home,
         )
 
     def restrict(self, vehicles: np.ndarray, tasks: np.ndarray) -> Problem:

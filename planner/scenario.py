@@ -36,6 +36,16 @@ class MissionSettings:
     return_home: bool = False
     takeoff: bool = False  # emit NAV_TAKEOFF after home
 
+    @property
+    def flies_home(self) -> bool:
+        """Whether each vehicle ends at its start: asked for, or implied by ``end: rtl``.
+
+        An autopilot's RTL flies straight home, across any zone in the way, so
+        mavplan plans that leg around the zones like any other and counts it
+        against the vehicle's range.
+        """
+        return self.return_home or self.end == "rtl"
+
 
 @dataclass(frozen=True)
 class Vehicle:

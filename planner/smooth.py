@@ -23,10 +23,12 @@ clearance we control, turn it into control points, and check the spline itself:
    wrap by more than pi, while the line without it clears it, is dropped; a pushed circle that
    overlaps its neighbour too much for any tangent is dropped too (step 5 wraps if needed).
 3. **Choices.** Each task's heading and turn sides are chosen by dynamic programming over the
-   whole route, minimising its length: the bisector of the route's turn, and for a reversal
-   (turn above 90 deg) both perpendiculars, i.e. a Dubins-style loop around either side; more
-   headings only when a check rejects these. Tasks closer than 2 r_min get S-bends or loops
-   from the same geometry, never a kink.
+   whole route, minimising its length, among: the bisector of the route's turn, the bisector
+   rotated by 1/6 and 1/3 of the turn either way, and for turns above 90 deg both
+   perpendiculars (a Dubins-style loop around either side); more headings and every side
+   combination only when a check rejects these. Tasks closer than 2 r_min get S-bends or
+   loops from the same geometry, never a kink. A turn of angle a at a task costs about
+   0.08 r_min (60 deg), 0.23 (90), 0.51 (120), 0.93 (150), 1.5 (180) of extra length.
 4. **Control points** (:mod:`planner.control_points`). Each stop gives the paper's extension
    triple ``X - c h, X, X + c h``: the spline passes exactly through X with heading h. Between
    stops the lines and arcs are resampled at one even spacing <= c, i.e. at most
@@ -40,11 +42,14 @@ clearance we control, turn it into control points, and check the spline itself:
    line or a zone arc, a *wrap* circle is added about the offending zone point (the taut path
    then goes around it); where a wrap did not help, the choice at the nearer end of that leg is
    banned instead; a dip of a few centimetres inside a safety circle widens every safety circle.
-   When the choices run out, or after ``MAX_FIXES`` rounds or ``MAX_CHAINS`` leg evaluations,
-   :class:`TrackError` (a PlanningError) names the vehicle, the place and why.
+   The rounds end when the choices run out, or after ``MAX_FIXES`` rounds or ``MAX_CHAINS``
+   leg evaluations.
+6. **Re-planning.** Then the legs are re-planned with the path predictor at a wider clearance
+   (safety distance + min(r_min, safety distance); legs whose ends are closer to a zone than
+   that stay as they are) and smoothed once more. If that fails too, :class:`TrackError` (a
+   PlanningError) names the vehicle, the place and why.
 
-The result has passed :func:`planner.track.check_track` before it is returned. Not done: a leg
-is never re-planned with a larger clearance (``planner`` is accepted for that but unused).
+The result has passed :func:`planner.track.check_track` before it is returned.
 """
 
 from __future__ import annotations
@@ -52,7 +57,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
@@ -60,13 +64,23 @@ import shapely
 from planner import bspline
 from planner.arcs import Piece, Turn, chain
 from planner.control_points import control_points
-from planner.errors import PlanningError
+from planner.errors import MavplanError, PlanningError
 from planner.track import (
     CLEARANCE_TOL,
     Track,
     check_track,
     polyline_clearance,
     zone_polygons,
+)
+from planner.turns import (
+    Option,
+    Stop,
+    TurnParams,
+    cross,
+    fillet_turn,
+    safety_turn,
+    stop_turns,
+    unit,
 )
 
 #: Largest angle between consecutive control points on an arc.
@@ -80,107 +94,43 @@ SAMPLES_PER_SPAN = 12
 #: Check-and-fix rounds before giving up.
 MAX_FIXES = 40
 #: Leg chains evaluated (over all rounds) before giving up: bounds the time of hopeless cases
-#: (about 1 s) deterministically.
-MAX_CHAINS = 8_000
-#: Route turn (rad) at a task above which only the perpendicular headings are tried.
-_REVERSAL = math.radians(120.0)
+#: (about a second) deterministically.
+MAX_CHAINS = 5_000
 
 
 class TrackError(PlanningError):
     """A vehicle's route cannot be smoothed into a track that meets every constraint."""
 
 
-@dataclass(frozen=True)
-class _Option:
-    """How the track passes one stop: heading h (None: free end) and its turn sides."""
-
-    heading: tuple[float, float] | None
-    side_in: int = 0  # side of the turn into the stop (0: none)
-    side_out: int = 0
-
-
-@dataclass
-class _Stop:
-    xy: np.ndarray
-    kind: str  # "start" | "task" | "end"
-    label: str
-    options: list[_Option] = field(default_factory=list)
-    banned: set[int] = field(default_factory=set)
-    extended: bool = False
-    half: float = 0.0  # half-length c of its straight
-
-
-@dataclass
-class _Params:
-    r_turn: float  # radius of task / start turns, and minimum radius of every turn
-    r_safe: float  # radius of safety circles about zone points
-    step: float  # arc step, rad
-    inset: float = 0.0  # how far the spline runs inside its circles, relative to the radius
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = float(np.hypot(v[0], v[1]))
-    return v / n if n > 0 else v
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> float:
-    return float(a[0] * b[1] - a[1] * b[0])
-
-
 def _leg_points(leg) -> np.ndarray:
+    """The leg's polyline (array or Route) as (k, 2) floats without repeated points."""
     pts = np.asarray(getattr(leg, "points", leg), dtype=float).reshape(-1, 2)
     keep = np.ones(len(pts), dtype=bool)
     keep[1:] = np.hypot(*np.diff(pts, axis=0).T) > 1e-9 * max(1.0, float(np.abs(pts).max()))
     return pts[keep]
 
 
-# --------------------------------------------------------------------------------------------
-# Turns
+def _starts_straight(pieces: list[Piece], c: float) -> bool:
+    """Whether ``pieces`` is one line at least ``c`` long."""
+    return bool(pieces) and pieces[0].kind == "line" and _length(pieces[0]) >= c * (1 + 1e-9)
 
 
-def _fillet_turn(
-    v: np.ndarray, d_in: np.ndarray, d_out: np.ndarray, side: int, params: _Params
-) -> Turn:
-    """A plain fillet of the minimum radius tangent to both legs at a vertex with no zone near
-    (a route only turns there if something made it, but be safe)."""
-    inward = _unit(d_out - d_in)
-    half = 0.5 * math.acos(max(-1.0, min(1.0, float(d_in @ d_out))))
-    centre = v + inward * params.r_turn / max(math.cos(half), 1e-6)
-    return Turn(float(centre[0]), float(centre[1]), params.r_turn, side, "zone")
+def _sides(a: np.ndarray, b: np.ndarray) -> tuple[int, ...]:
+    """The side of a turn from direction a to b; both when they are within 3 deg."""
+    c, d = cross(a, b), float(a @ b)
+    if abs(math.atan2(c, d)) < math.radians(3.0):
+        return (1, -1)
+    return (1,) if c > 0 else (-1,)
 
 
-def _safety_turn(z: np.ndarray, away: np.ndarray, side: int, params: _Params, kind: str) -> Turn:
-    """Circle about zone point ``z`` keeping r_safe from it, of radius >= r_turn: when r_turn is
-    larger, the centre moves along ``away`` (into the zone) so the circle still contains the
-    safety circle of z."""
-    radius = max(params.r_safe, params.r_turn)
-    # The spline runs inside the circle by radius * inset: keep that much more room.
-    centre = z + _unit(away) * (radius - params.r_safe) * (1.0 - params.inset)
-    return Turn(float(centre[0]), float(centre[1]), radius, side, kind, radius > params.r_safe)
-
-
-def _stop_turns(stop: _Stop, opt: _Option, params: _Params) -> tuple[Turn | None, Turn | None]:
-    """Turn into and out of ``stop`` for option ``opt`` (tangent to its straight's ends)."""
-    if opt.heading is None:
-        return None, None
-    h = np.asarray(opt.heading)
-    left = np.array([-h[1], h[0]])
-    c, r = stop.half, params.r_turn
-    t_in = t_out = None
-    if opt.side_in:
-        ctr = stop.xy - c * h + opt.side_in * r * left
-        t_in = Turn(float(ctr[0]), float(ctr[1]), r, opt.side_in, "task_in")
-    if opt.side_out:
-        ctr = stop.xy + c * h + opt.side_out * r * left
-        t_out = Turn(float(ctr[0]), float(ctr[1]), r, opt.side_out, "task_out")
-    return t_in, t_out
-
-
-# --------------------------------------------------------------------------------------------
-# The whole route
+def _length(p: Piece) -> float:
+    return float(np.hypot(*(p.q - p.p)))
 
 
 class _Smoother:
+    """One vehicle's smoothing: its stops and their options, the length-minimising choice (DP),
+    the control points, and the check-and-fix rounds of :meth:`run`."""
+
     def __init__(
         self,
         legs: list[np.ndarray],
@@ -201,22 +151,27 @@ class _Smoother:
         self.legs = legs
         n_tasks = len(legs) - (1 if return_home else 0)
         ids = list(task_ids) if task_ids is not None else [f"#{m + 1}" for m in range(n_tasks)]
-        self.stops: list[_Stop] = [_Stop(legs[0][0].copy(), "start", "its start")]
+        self.stops: list[Stop] = [Stop(legs[0][0].copy(), "start", "its start")]
         for m, leg in enumerate(legs):
             last = m == len(legs) - 1
             if last and return_home:
-                self.stops.append(_Stop(leg[-1].copy(), "end", "home"))
+                self.stops.append(Stop(leg[-1].copy(), "end", "home"))
             else:
                 kind = "end" if last else "task"
-                self.stops.append(_Stop(leg[-1].copy(), kind, f"task {ids[m]}"))
+                self.stops.append(Stop(leg[-1].copy(), kind, f"task {ids[m]}"))
         self.n_tasks = n_tasks
-        self.start_heading = None if start_heading is None else _unit(np.array(start_heading))
+        self.start_heading = None if start_heading is None else unit(np.array(start_heading))
         # Obstacle slots of each leg: zone-vertex turns, then wraps added by fixes.
         self.obstacle_vertices = [self._vertices(leg) for leg in legs]
-        self.wraps: list[list[tuple[int, np.ndarray, np.ndarray, int]]] = [[] for _ in legs]
+        # Wraps per leg: (distance along the leg, zone point, push direction, side).
+        self.wraps: list[list[tuple[float, np.ndarray, np.ndarray, int]]] = [[] for _ in legs]
         self.curv_margin = TURN_MARGIN
         self.effort = 0  # chains evaluated, bounded by MAX_CHAINS
         self.last_x = self.stops[0].xy  # where the last violation was
+        self.track: Track | None = None  # the result of run()
+        self._near: dict[tuple[float, float], np.ndarray | None] = {}
+        self._chains: dict[tuple, tuple[float, list[Piece]] | None] = {}
+        self._params_key: tuple = ()
         self.clear_margin = 1e-4 * safety + 0.01
 
     # ---- setup
@@ -225,66 +180,88 @@ class _Smoother:
     def _vertices(leg: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         out = []
         for i in range(1, len(leg) - 1):
-            d_in, d_out = _unit(leg[i] - leg[i - 1]), _unit(leg[i + 1] - leg[i])
+            d_in, d_out = unit(leg[i] - leg[i - 1]), unit(leg[i + 1] - leg[i])
             out.append((leg[i], d_in, d_out))
         return out
 
-    def _params(self) -> _Params:
+    def _params(self) -> TurnParams:
         step = math.radians(ARC_STEP_DEG)
         # The spline runs inside a circle through its control points by at most about
         # (1 - cos step) / 3 of the radius (a hair more between knots, hence 1.01).
         inset = 1.01 * (1.0 - math.cos(step)) / 3.0
         r_turn = self.r_min * (1.0 + self.curv_margin) / (1.0 - inset)
         r_safe = (self.safety + self.clear_margin) / (1.0 - inset)
-        return _Params(r_turn, r_safe, step, inset)
+        return TurnParams(r_turn, r_safe, step, inset)
 
     def _directions(self, k: int) -> tuple[np.ndarray | None, np.ndarray | None]:
         """Route direction arriving at stop k and leaving it."""
         d_in = d_out = None
         if k > 0:
             leg = self.legs[k - 1]
-            d_in = _unit(leg[-1] - leg[-2]) if len(leg) > 1 else None
+            d_in = unit(leg[-1] - leg[-2]) if len(leg) > 1 else None
         if k < len(self.legs):
             leg = self.legs[k]
-            d_out = _unit(leg[1] - leg[0]) if len(leg) > 1 else None
+            d_out = unit(leg[1] - leg[0]) if len(leg) > 1 else None
         return d_in, d_out
 
-    def _options(self, k: int) -> list[_Option]:
+    def _options(self, k: int) -> list[Option]:
         stop = self.stops[k]
         d_in, d_out = self._directions(k)
-        if stop.kind == "start":
-            if self.start_heading is None:
-                return [_Option(None)]
+        if stop.kind == "start" and self.start_heading is not None:
             h = tuple(self.start_heading)
-            return [_Option(h, 0, 1), _Option(h, 0, -1)]
-        if stop.kind == "end":
-            opts = [_Option(None)]
-            if stop.extended and d_in is not None:
-                opts += [_Option(tuple(d_in), s, 0) for s in (1, -1)]
+            return [Option(h, 0, 1), Option(h, 0, -1)]
+        if stop.kind in ("start", "end"):
+            # Free heading: straight onto (off) the first (last) line, or if that fails, a
+            # turn off (onto) a few headings near the route's direction.
+            opts = [Option(None)]
+            if stop.extended:
+                d = d_out if stop.kind == "start" else d_in
+                base = math.atan2(d[1], d[0])
+                for off in (0.0, -45.0, 45.0):
+                    a = base + math.radians(off)
+                    h = (math.cos(a), math.sin(a))
+                    opts += [
+                        Option(h, 0, s) if stop.kind == "start" else Option(h, s, 0)
+                        for s in (1, -1)
+                    ]
             return opts
-        headings = self._task_headings(d_in, d_out, stop.extended)
-        return [_Option(tuple(h), a, b) for h in headings for a in (1, -1) for b in (1, -1)]
+        return self._task_options(d_in, d_out, stop.extended)
 
     @staticmethod
-    def _task_headings(d_in, d_out, extended: bool) -> list[np.ndarray]:
-        deflection = math.acos(max(-1.0, min(1.0, float(d_in @ d_out))))
-        heads = []
-        if deflection < _REVERSAL:
-            heads.append(_unit(d_in + d_out))
-        if deflection > _REVERSAL - math.radians(30.0) or extended:
-            perp = np.array([-d_in[1], d_in[0]])
-            heads += [perp, -perp]
+    def _task_options(d_in: np.ndarray, d_out: np.ndarray, extended: bool) -> list[Option]:
+        """Ways through a task where the route turns from d_in to d_out.
+
+        Headings: the bisector, and for sharper turns the bisector rotated by 1/6 and 1/3 of
+        the turn either way (the shortest path through a point is not always symmetric about
+        it), plus both perpendiculars for turns above 90 deg (loops either way). The bisector
+        gets every combination of turn sides, the others the sides that fit them (both when
+        within 3 deg of the route). Extended: more headings, every side combination.
+        """
+        turn = math.acos(max(-1.0, min(1.0, float(d_in @ d_out))))
+        sign = 1.0 if cross(d_in, d_out) >= 0 else -1.0
+        base = math.atan2(d_in[1], d_in[0]) + sign * turn / 2  # the bisector
+        offsets = [0.0]
+        if turn > math.radians(40.0):
+            offsets += [f * turn for f in (-1 / 3, -1 / 6, 1 / 6, 1 / 3)]
+        heads = [base + o for o in offsets]
+        if turn > math.radians(90.0):
+            perp = math.atan2(d_in[1], d_in[0]) + math.pi / 2
+            heads += [perp, perp + math.pi]
         if extended:
-            heads += [d_in, d_out]
-            base = math.atan2(d_in[1] + d_out[1], d_in[0] + d_out[0])
-            for off in (-45, 45, 180):
-                a = base + math.radians(off)
-                heads.append(np.array([math.cos(a), math.sin(a)]))
-        return heads
+            heads += [math.atan2(d_in[1], d_in[0]), math.atan2(d_out[1], d_out[0])]
+            heads += [base + math.radians(o) for o in (-45.0, 45.0, 180.0)]
+        options = []
+        for i, a in enumerate(heads):
+            h = np.array([math.cos(a), math.sin(a)])
+            every = extended or i == 0  # the bisector: every side combination (S-bends too)
+            sides_in = (1, -1) if every else _sides(d_in, h)
+            sides_out = (1, -1) if every else _sides(h, d_out)
+            options += [Option(tuple(h), si, so) for si in sides_in for so in sides_out]
+        return options
 
     # ---- build
 
-    def _leg_turns(self, m: int, params: _Params) -> list[tuple[Turn, int]]:
+    def _leg_turns(self, m: int, params: TurnParams) -> list[tuple[Turn, int]]:
         """Obstacle turns of leg m in route order, each with its slot number.
 
         Consecutive route vertices around the same zone point (the bevels of a grown corner)
@@ -294,11 +271,11 @@ class _Smoother:
         cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(leg, axis=0).T))])
         groups: list[list] = []  # [along, zone point or None, side, [vertices], d_in, d_out, slot]
         for i, (v, d_in, d_out) in enumerate(self.obstacle_vertices[m]):
-            turn = _cross(d_in, d_out)
+            turn = cross(d_in, d_out)
             if abs(turn) < 1e-9 and float(d_in @ d_out) > 0:
                 continue
             side = 1 if turn > 0 else -1
-            z = self._near_zone(v, params)
+            z = self._near_zone(v)
             last = groups[-1] if groups else None
             if (
                 last is not None
@@ -314,25 +291,29 @@ class _Smoother:
         slots: list[tuple[float, Turn, int]] = []
         for along, z, side, vs, d_in, d_out, slot in groups:
             if z is None:
-                t = _fillet_turn(vs[len(vs) // 2], d_in, d_out, side, params)
+                t = fillet_turn(vs[len(vs) // 2], d_in, d_out, side, params)
             else:
-                t = _safety_turn(z, z - np.mean(vs, axis=0), side, params, "zone")
+                t = safety_turn(z, z - np.mean(vs, axis=0), side, params, "zone")
             slots.append((along, t, slot))
         base = len(self.obstacle_vertices[m])
         for w, (along, z, away, side) in enumerate(self.wraps[m]):
-            slots.append((along, _safety_turn(z, away, side, params, "wrap"), base + w))
+            slots.append((along, safety_turn(z, away, side, params, "wrap"), base + w))
         slots.sort(key=lambda s: s[0])
         return [(t, slot) for _, t, slot in slots]
 
-    def _near_zone(self, v: np.ndarray, params: _Params) -> np.ndarray | None:
-        """The raw zone point nearest route vertex v, if a zone is what the route turns around."""
+    def _near_zone(self, v: np.ndarray) -> np.ndarray | None:
+        """The raw zone point nearest route vertex v, if a zone is what the route turns around
+        (cached: the same vertices come back every round)."""
         if self.union is None:
             return None
-        line = shapely.shortest_line(shapely.Point(v), self.union)
-        p = np.asarray(shapely.get_coordinates(line)[1])
-        return p if float(np.hypot(*(p - v))) < 3.0 * params.r_safe else None
+        key = (float(v[0]), float(v[1]))
+        if key not in self._near:
+            line = shapely.shortest_line(shapely.Point(v), self.union)
+            p = np.asarray(shapely.get_coordinates(line)[1])
+            self._near[key] = p if float(np.hypot(*(p - v))) < 3.0 * self.safety else None
+        return self._near[key]
 
-    def _solve(self, params: _Params) -> tuple[list[int], list[list[Piece]]]:
+    def _solve(self, params: TurnParams) -> tuple[list[int], list[list[Piece]]]:
         """Choose one option per stop minimising total length (dynamic programming)."""
         for k, stop in enumerate(self.stops):
             stop.options = self._options(k)
@@ -345,6 +326,7 @@ class _Smoother:
                 [params.r_turn * 2.0 * math.sin(params.step / 2)] + [d / 4 for d in near]
             )
         turns_of = [self._leg_turns(m, params) for m in range(len(self.legs))]
+        self._params_key = dataclasses.astuple(params)
         cost = [
             0.0 if i not in self.stops[0].banned else math.inf
             for i in range(len(self.stops[0].options))
@@ -356,11 +338,11 @@ class _Smoother:
             for j, ob in enumerate(b_stop.options):
                 best, arg = math.inf, None
                 if j not in b_stop.banned:
-                    t_in, _ = _stop_turns(b_stop, ob, params)
+                    t_in, _ = stop_turns(b_stop, ob, params)
                     for i, oa in enumerate(a_stop.options):
                         if not math.isfinite(cost[i]):
                             continue
-                        _, t_out = _stop_turns(a_stop, oa, params)
+                        _, t_out = stop_turns(a_stop, oa, params)
                         res = self._leg_chain(m, a_stop, oa, t_out, b_stop, ob, t_in, turns_of[m])
                         if res is not None and cost[i] + res[0] < best:
                             best, arg = cost[i] + res[0], (i, res[1])
@@ -380,6 +362,14 @@ class _Smoother:
         return choice[::-1], legs_pieces[::-1]
 
     def _leg_chain(self, m, a_stop, oa, t_out, b_stop, ob, t_in, turns):
+        """Length and pieces of leg m between options oa and ob (None: infeasible). Cached:
+        most rounds only ban an option, so the other legs' chains come back unchanged."""
+        key = (m, oa, ob, a_stop.half, b_stop.half, self._params_key, len(self.wraps[m]))
+        if key not in self._chains:
+            self._chains[key] = self._new_leg_chain(m, a_stop, oa, t_out, b_stop, ob, t_in, turns)
+        return self._chains[key]
+
+    def _new_leg_chain(self, m, a_stop, oa, t_out, b_stop, ob, t_in, turns):
         if t_out is not None:
             first = (t_out, -1)
             start = a_stop.xy + a_stop.half * np.asarray(oa.heading)
@@ -400,9 +390,9 @@ class _Smoother:
             return None
         length, pieces = res
         # A free start / end needs a straight of length c along its first / last line.
-        if t_out is None and (not pieces or pieces[0].kind != "line"):
+        if t_out is None and not _starts_straight(pieces[:1], a_stop.half):
             return None
-        if t_in is None and (not pieces or pieces[-1].kind != "line"):
+        if t_in is None and not _starts_straight(pieces[-1:], b_stop.half):
             return None
         for p in pieces:
             if p.kind == "arc" and p.turn is t_out:
@@ -419,9 +409,9 @@ class _Smoother:
             if opt.heading is not None:
                 h = np.asarray(opt.heading)
             elif k == 0:
-                h = _unit(legs_pieces[0][0].q - legs_pieces[0][0].p)
+                h = unit(legs_pieces[0][0].q - legs_pieces[0][0].p)
             else:
-                h = _unit(legs_pieces[-1][-1].q - legs_pieces[-1][-1].p)
+                h = unit(legs_pieces[-1][-1].q - legs_pieces[-1][-1].p)
             c = stop.half
             path.append(Piece("ext", stop.xy - c * h, stop.xy + c * h, stop=k, mid=stop.xy.copy()))
             if k < len(legs_pieces):
@@ -436,7 +426,7 @@ class _Smoother:
     @staticmethod
     def _trim_start(pieces: list[Piece], c: float) -> list[Piece]:
         first = pieces[0]
-        u = _unit(first.q - first.p)
+        u = unit(first.q - first.p)
         rest = float(np.hypot(*(first.q - first.p))) - c
         out = list(pieces[1:])
         if rest > 1e-9:
@@ -446,14 +436,16 @@ class _Smoother:
     @staticmethod
     def _trim_end(pieces: list[Piece], c: float) -> list[Piece]:
         last = pieces[-1]
-        u = _unit(last.q - last.p)
+        u = unit(last.q - last.p)
         rest = float(np.hypot(*(last.q - last.p))) - c
         out = list(pieces[:-1])
         if rest > 1e-9:
             out.append(Piece("line", last.p, last.q - c * u, leg=last.leg, slot=last.slot))
         return out
 
-    # ---- control points
+    def _can_extend(self, stop: Stop) -> bool:
+        """Whether more ways through ``stop`` remain to be tried (a given heading is fixed)."""
+        return not stop.extended and not (stop.kind == "start" and self.start_heading is not None)
 
     # ---- measure and fix
 
@@ -467,7 +459,7 @@ class _Smoother:
                 break
             except _NoChoice as exc:
                 ends = [self.stops[exc.stop], self.stops[exc.stop - 1]]
-                stop = next((s for s in ends if not s.extended and s.kind != "start"), None)
+                stop = next((s for s in ends if self._can_extend(s)), None)
                 if stop is not None:
                     stop.extended = True
                     stop.banned.clear()
@@ -548,11 +540,11 @@ class _Smoother:
             self.notes.append("safety circles widened")
             return where
         m = piece.leg
-        tangent_dir = _unit(bspline.evaluate(control, np.array([ux]), 1)[0])
-        side = 1 if _cross(tangent_dir, z - x) > 0 else -1
+        tangent_dir = unit(bspline.evaluate(control, np.array([ux]), 1)[0])
+        side = 1 if cross(tangent_dir, z - x) > 0 else -1
         away = z - x
         if gap <= 1e-9 * max(1.0, float(np.abs(x).max())):
-            z, away, side = self._way_round(x, tangent_dir)
+            z, away, side = self._way_round(m, x, tangent_dir)
         if any(float(np.hypot(*(w[1] - z))) < self.safety for w in self.wraps[m]):
             # A wrap here did not help (its circle could not be flown from the neighbouring
             # turns): change how the track passes the stops at either end of this leg instead.
@@ -563,7 +555,7 @@ class _Smoother:
                     stop.banned.add(choice[k])
                     self.notes.append(f"heading at {stop.label} changed to keep clear of a zone")
                     return where
-                if not stop.extended and stop.kind != "start":
+                if self._can_extend(stop):
                     stop.extended = True
                     stop.banned.clear()
                     self.notes.append(f"more headings tried at {stop.label}")
@@ -593,12 +585,27 @@ class _Smoother:
                     f"(the route turns {math.degrees(route):.0f} deg there)"
                 )
 
-    def _way_round(self, x: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-        """For a track crossing a zone at x with direction t: the zone vertex to wrap around,
-        the direction from the track to it, and the turn side, going round on the side where
-        the zone sticks out least."""
+    def _way_round(
+        self, m: int, x: np.ndarray, t: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """For a track crossing a zone at x (on leg m, direction t): the zone point to wrap
+        around, the direction from the track to it, and the turn side. The route of the leg
+        passes that zone safely: go round it the same way, about the zone point nearest the
+        route. Without such a hint, go round where the zone sticks out least."""
         parts = shapely.get_parts(self.union)
         zone = parts[int(np.argmin(shapely.distance(parts, shapely.Point(x))))]
+        route = shapely.LineString(self.legs[m])
+        if float(shapely.distance(route, zone)) < 1.5 * self.safety:
+            r, z = (
+                np.asarray(c) for c in shapely.get_coordinates(shapely.shortest_line(route, zone))
+            )
+            s = float(shapely.line_locate_point(route, shapely.Point(r)))
+            ahead = np.asarray(
+                shapely.get_coordinates(route.interpolate(min(s + 1.0, route.length)))
+            )[0]
+            behind = np.asarray(shapely.get_coordinates(route.interpolate(max(s - 1.0, 0.0))))[0]
+            side = 1 if cross(ahead - behind, z - r) > 0 else -1
+            return z, z - r, side
         v = np.asarray(zone.exterior.coords)[:-1]
         left = np.array([-t[1], t[0]])
         d = (v - x) @ left
@@ -651,6 +658,35 @@ class _NoChoice(Exception):
         self.stop = stop
 
 
+def _replanned(
+    legs: list[np.ndarray], zones: list[shapely.Polygon], clearance: float
+) -> list[np.ndarray] | None:
+    """The legs re-planned to keep ``clearance`` from the zones (a leg whose ends are closer
+    than that stays as it was), or None when none changes."""
+    from planner.paths import PathPlanner  # path prediction, one layer down
+
+    if not zones:
+        return None
+    union = shapely.union_all(zones)
+    stops = [leg[0] for leg in legs] + [legs[-1][-1]]
+    free = shapely.distance(shapely.points(np.array(stops)), union) >= clearance
+    if not free.any():
+        return None
+    planner = PathPlanner([list(z.exterior.coords)[:-1] for z in zones], clearance=clearance)
+    out, changed = [], False
+    for m, leg in enumerate(legs):
+        if free[m] and free[m + 1]:
+            try:
+                new = np.asarray(planner.route(tuple(leg[0]), tuple(leg[-1])).points, dtype=float)
+            except MavplanError:
+                new = leg
+            changed = changed or len(new) != len(leg) or not np.allclose(new, leg)
+            out.append(_leg_points(new))
+        else:
+            out.append(leg)
+    return out if changed else None
+
+
 def smooth_route(
     legs: Sequence,
     *,
@@ -671,7 +707,10 @@ def smooth_route(
     (when given), passes exactly through every task and the end, keeps curvature <= 1 / r_min
     and ``safety_distance`` from every raw zone; it has passed :func:`check_track`. Raises
     :class:`TrackError` (a PlanningError) naming the vehicle, the place and why when no such
-    track is found. ``planner`` is accepted for re-planning legs (not needed so far).
+    track is found. When the route as given cannot be smoothed, its legs are re-planned once
+    with clearance ``safety_distance + min(r_min, safety_distance)`` (more room to turn) and
+    smoothed again; ``planner`` is accepted for compatibility and not used (the re-planning
+    needs a different clearance).
     """
     pts = [_leg_points(leg) for leg in legs]
     if not pts:
@@ -702,17 +741,33 @@ def smooth_route(
         )
     home = return_home and flown[-1] == len(pts) - 1
     flown_ids = [ids[m] for m in flown if m < n_tasks]
-    smoother = _Smoother(
-        [pts[m] for m in flown],
-        vehicle_id,
-        r_min,
-        safety_distance,
-        zone_list,
-        start_heading,
-        home,
-        flown_ids,
+    flown_legs = [pts[m] for m in flown]
+
+    def attempt(route: list[np.ndarray]) -> _Smoother:
+        smoother = _Smoother(
+            route, vehicle_id, r_min, safety_distance, zone_list, start_heading, home, flown_ids
+        )
+        smoother.track = smoother.run()
+        return smoother
+
+    try:
+        smoother = attempt(flown_legs)
+    except TrackError as exc:
+        # More room to turn: re-plan the legs with a wider clearance and try once more.
+        wider = safety_distance + min(r_min, safety_distance)
+        replanned = _replanned(flown_legs, zone_list, wider)
+        if replanned is None:
+            raise
+        try:
+            smoother = attempt(replanned)
+        except TrackError:
+            raise exc from None
+        smoother.notes.append(f"route re-planned with {wider:.0f} m clearance")
+    track = dataclasses.replace(
+        smoother.track,
+        notes=tuple(dict.fromkeys(smoother.notes)),
+        predicted_length=float(sum(np.hypot(*np.diff(p, axis=0).T).sum() for p in flown_legs)),
     )
-    track = smoother.run()
     at = smoother.stop_samples
     if len(flown) != len(pts):
         cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(track.points, axis=0).T))])

@@ -87,6 +87,7 @@ class Fleet:
                 self.vehicles.append(SimVehicle(k, config, now=now, on_event=self._record))
         except FleetError:
             self._close()
+            self.vehicles, self.ports = [], []
             raise
         self._stop.clear()
         self._thread = threading.Thread(target=self._serve, name="sitl-fleet", daemon=True)
@@ -209,8 +210,6 @@ class Fleet:
         for sock in self._sockets:
             sock.close()
         self._sockets = []
-        if self._thread is None:
-            self.vehicles, self.ports = [], []
 
 
 def serve(fleet: Fleet, duration: float | None = None) -> None:

@@ -241,11 +241,7 @@ class SimVehicle:
             return
         if not self.link.accept_incoming():
             return
-        try:
-            messages = self.mav.parse_buffer(data) or []
-        except mavlink.MAVError:
-            return
-        for msg in messages:
+        for msg in self._parse(data):
             if msg.get_type() == "BAD_DATA":
                 if "signature" in getattr(msg, "reason", ""):
                     self._rejected(now)
@@ -261,6 +257,20 @@ class SimVehicle:
                 self._silent = True
                 self._emit("silent", f"silent after {limit} messages (injected fault)", now)
                 return
+
+    def _parse(self, data: bytes) -> list:
+        """The messages in one datagram (rejected ones as BAD_DATA)."""
+        if _single_v2_packet(data):
+            # The usual case, one MAVLink 2 packet per datagram: decode it directly, without
+            # pymavlink's byte-by-byte stream parser (a third of the receive cost).
+            try:
+                return [self.mav.decode(bytearray(data))]
+            except mavlink.MAVError as exc:
+                return [mavlink.MAVLink_bad_data(bytearray(data), exc.message)]
+        try:
+            return self.mav.parse_buffer(data) or []
+        except mavlink.MAVError:
+            return []
 
     def poll(self, now: float) -> list[bytes]:
         """Run timers and the flight up to ``now``; return the datagrams due to go out."""
@@ -658,6 +668,14 @@ class SimVehicle:
 
     def _time_boot_ms(self) -> int:
         return int(max(self._now - self._boot_time, 0.0) * 1000) & 0xFFFFFFFF
+
+
+def _single_v2_packet(data: bytes) -> bool:
+    """Whether ``data`` is exactly one MAVLink 2 packet (header 10, CRC 2, signature 13)."""
+    if len(data) < 12 or data[0] != mavlink.PROTOCOL_MARKER_V2:
+        return False
+    signed = data[2] & mavlink.MAVLINK_IFLAG_SIGNED
+    return len(data) == data[1] + 12 + (mavlink.MAVLINK_SIGNATURE_BLOCK_LEN if signed else 0)
 
 
 def _clip16(v: int) -> int:

@@ -1,4 +1,4 @@
-"""Path prediction: hand-checked geometry, degenerate cases, the scenario matrix and `mavplan route`."""
+"""Path prediction: hand-checked geometry, degenerate cases, scenario matrices, `mavplan route`."""
 
 from __future__ import annotations
 
@@ -116,7 +116,7 @@ def test_clearance_arc_is_circumscribed_and_close_to_exact():
     planner = PathPlanner([SQUARE], clearance=d)
     route = planner.route((-10.0, 5.0), (20.0, 5.0))
     # Exact buffered path: tangent to the radius-d circles around the two top corners.
-    c1, c2, a = np.array([0.0, 10.0]), np.array([10.0, 10.0]), np.array([-10.0, 5.0])
+    c1, a = np.array([0.0, 10.0]), np.array([-10.0, 5.0])
     dist = np.linalg.norm(c1 - a)
     tangent = math.sqrt(dist**2 - d**2)
     turn = math.atan2(5, 10) + math.asin(d / dist)  # heading change at each corner

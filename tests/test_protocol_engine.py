@@ -199,8 +199,8 @@ def test_no_request_for_item_1_or_2_resends_the_last_item_then_times_out(lost_af
         resends += bool(up.poll(now))
     # resent every `item` s, given up once nothing moved for ack * (retries + 1)
     assert now == pytest.approx(0.1 + T.give_up_after())
-    # (the interval shrinks toward item/5 on a link measured to be fast)
-    assert T.give_up_after() / T.item - 1 <= resends <= 5 * T.give_up_after() / T.item
+    # (the interval shrinks toward 40% of item on a link measured to be fast)
+    assert T.give_up_after() / T.item - 1 <= resends <= 2.5 * T.give_up_after() / T.item
     with pytest.raises(TransferTimeout, match=f"after item {lost_after}") as err:
         up.outcome()
     assert err.value.item == lost_after + 1
@@ -223,9 +223,14 @@ def test_item_timeout_follows_the_measured_round_trip():
     t = 0.0
     for s in range(5):
         up.receive(request(s), t)
-        t += 0.02  # the vehicle answers 20 ms after each item
+        t += 0.03  # the vehicle answers 30 ms after each item
     up.receive(request(5), t)
-    assert up.deadline - t == pytest.approx(4 * 0.02)  # 4 round trips, not 250 ms
+    assert up.deadline - t == pytest.approx(4 * 0.03)  # 4 round trips, not 250 ms
+    fast = upload(10)
+    fast.start(0.0)
+    for s in range(5):
+        fast.receive(request(s), s * 1e-4)  # loopback: never below 40% of Timeouts.item
+    assert fast.deadline - 4e-4 == pytest.approx(0.4 * T.item)
     slow = upload(10)
     slow.start(0.0)
     for s in range(5):
@@ -673,3 +678,12 @@ def test_a_late_accepted_ack_from_an_earlier_transfer_is_ignored():
     up.start(0)
     up.receive(ack(0, 0), 0)  # a MISSION upload's ACK: not ours
     assert not up.done
+
+
+def test_late_items_of_another_type_are_stragglers_not_a_mismatch():
+    up = Upload(items(2), target_system=SYS, mission_type=MissionType.FENCE)
+    up.start(0)
+    assert up.receive(item_msg(items(1)[0]), 0) == []  # the mission download's last item, late
+    assert not up.done
+    up.receive(ack(MissionResult.UNSUPPORTED, 0), 0)  # but an error about type 0 is an answer
+    assert isinstance(up.error, MissionTypeMismatch)

@@ -9,8 +9,11 @@ import math
 import numpy as np
 import pytest
 import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from planner import bspline
+from planner.arcs import Turn, tangent
 from planner.errors import PlanningError
 from planner.load import load_scenario
 from planner.paths import PathPlanner, cost_matrix
@@ -264,3 +267,30 @@ def test_a_task_at_the_previous_stop_shares_its_sample():
         return_home=False,
     )
     assert nothing.length == 0.0 and nothing.task_indices == (0,)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.tuples(*[st.floats(-1000, 1000)] * 2),
+    st.floats(0, 300),
+    st.sampled_from([1, -1]),
+    st.tuples(*[st.floats(-1000, 1000)] * 2),
+    st.floats(0, 300),
+    st.sampled_from([1, -1]),
+)
+def test_tangent_touches_both_circles_in_their_turning_directions(ca, ra, sa, cb, rb, sb):
+    a, b = Turn(*ca, ra, sa), Turn(*cb, rb, sb)
+    line = tangent(a, b)
+    d = math.dist(ca, cb)
+    if line is None:
+        assert d <= 1e-12 or abs(ra * sa - rb * sb) > d
+        return
+    p, q = np.array(line[:2]), np.array(line[2:])
+    u = q - p
+    for turn, x in ((a, p), (b, q)):
+        radial = x - np.array([turn.cx, turn.cy])
+        assert np.hypot(*radial) == pytest.approx(turn.radius, abs=1e-6)
+        assert abs(float(radial @ u)) <= 1e-6 * max(1.0, float(np.hypot(*u)) * turn.radius)
+        if turn.radius > 1e-3 and np.hypot(*u) > 1e-3:
+            # Flying along u on a CCW circle keeps the centre on the left.
+            assert np.sign(radial[0] * u[1] - radial[1] * u[0]) == turn.side

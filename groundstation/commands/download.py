@@ -23,7 +23,12 @@ TYPES = {"mission": MissionType.MISSION, "fence": MissionType.FENCE, "rally": Mi
 @click.option(
     "--signing-key", metavar="FILE", help="MAVLink 2 signing key (file, hex, passphrase)."
 )
-@click.option("--timeout", type=float, help="Seconds to wait for an answer (default 1.5).")
+@click.option(
+    "--timeout",
+    type=float,
+    help="Seconds to wait for an answer before resending (default 1.5); "
+    "a transfer gives up after (retries + 1) times this without progress.",
+)
 @click.option("--retries", type=int, help="Retries after a timeout (default 5).")
 def command(
     connection: str,

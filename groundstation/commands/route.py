@@ -23,7 +23,11 @@ def resolve_endpoint(scenario: Scenario, text: str) -> tuple[str, tuple[float, f
     """``(label, (x, y))`` for a FROM/TO argument (see the module docstring)."""
     kind, sep, ident = text.partition(":")
     if sep and kind in ("vehicle", "task"):
-        ids = [v.id for v in scenario.vehicles] if kind == "vehicle" else [t.id for t in scenario.tasks]
+        ids = (
+            [v.id for v in scenario.vehicles]
+            if kind == "vehicle"
+            else [t.id for t in scenario.tasks]
+        )
         if ident not in ids:
             known = ", ".join(ids) or "none"
             raise EndpointError(f"{scenario.name}: no {kind} {ident!r} (known: {known})")
@@ -46,9 +50,7 @@ def resolve_endpoint(scenario: Scenario, text: str) -> tuple[str, tuple[float, f
         return f"vehicle {text}", vehicles[0].position
     if tasks:
         return f"task {text}", tasks[0].position
-    raise EndpointError(
-        f"{text!r} is no vehicle or task id of {scenario.name} and not a point x,y"
-    )
+    raise EndpointError(f"{text!r} is no vehicle or task id of {scenario.name} and not a point x,y")
 
 
 # ignore_unknown_options lets a point with a negative x ("-2000,500") through as an argument.

@@ -41,7 +41,12 @@ from groundstation.upload import (
     help="MAVLink 2 signing key: a 32-byte file, hex or a passphrase "
     "(default: $MAVPLAN_SIGNING_KEY).",
 )
-@click.option("--timeout", type=float, help="Seconds to wait for an answer (default 1.5).")
+@click.option(
+    "--timeout",
+    type=float,
+    help="Seconds to wait for an answer before resending (default 1.5); "
+    "a transfer gives up after (retries + 1) times this without progress.",
+)
 @click.option("--retries", type=int, help="Retries after a timeout (default 5).")
 def command(
     path: str,
@@ -64,4 +69,7 @@ def command(
     console = Console()
     outcomes = upload_all(targets, options, console=Console(stderr=True))
     console.print(summary_table(outcomes))
+    rules = sorted({o.mission.home_rule for o in outcomes if o.mission is not None})
+    for rule in rules:
+        console.print(f"home: {rule}")
     raise_for_failures(outcomes)

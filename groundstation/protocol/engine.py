@@ -20,14 +20,17 @@ Rules every transfer follows:
 
 * Only messages from the target system (and component, unless it is 0),
   addressed to us or broadcast, count; anything else is ignored.
-* Mission messages of another mission type from the target end the transfer
-  with :class:`MissionTypeMismatch` (a vehicle that does not know the type
-  answers as if it were MISSION; going on would mix the lists).
+* An answer of another mission type from the target (a request in an
+  upload, a count in a download, an error ACK) ends the transfer with
+  :class:`MissionTypeMismatch`: a vehicle that does not know the type answers
+  as if it were MISSION, and going on would mix the lists. Other mission
+  messages of another type are late stragglers of an earlier transfer and
+  are ignored.
 * A timeout resends the last message (in an upload, the last item and the
   next one: whichever was lost, the vehicle takes the one it expects); a
   transfer that has not moved for ``Timeouts.give_up_after()`` (9 s by
   default) ends with :class:`TransferTimeout`. Once items flow, the resend
-  interval follows the measured round trip (4 RTT, at most ``Timeouts.item``).
+  interval follows the measured round trip (4 RTT, 40..100% of ``Timeouts.item``).
 * A repeated MISSION_ACK(ACCEPTED) that ends an earlier transfer is ignored.
 * An error MISSION_ACK ends it with :class:`TransferRejected` (the code by
   name), except MAV_MISSION_INVALID_SEQUENCE right after we sent an item
@@ -150,6 +153,9 @@ class Transfer:
     """Base of the three operations: filtering, timeouts, retries, cancel, outcome."""
 
     operation = "transfer"
+    # the vehicle's messages that answer this operation; one of another mission type
+    # is a mismatch, other mission messages of another type are stragglers and ignored
+    _answers: frozenset[str] = frozenset({"MISSION_ACK"})
 
     def __init__(
         self,
@@ -208,8 +214,10 @@ class Transfer:
         if kind in _MISSION_MESSAGES:
             msg_type = getattr(msg, "mission_type", 0)
             if not self._type_matches(msg_type):
-                if kind == "MISSION_ACK" and msg.type == MissionResult.ACCEPTED:
-                    return []  # the late end of an earlier transfer of that type
+                if kind not in self._answers or (
+                    kind == "MISSION_ACK" and msg.type == MissionResult.ACCEPTED
+                ):
+                    return []  # a late straggler of an earlier transfer of that type
                 return self._fail(
                     MissionTypeMismatch,
                     f"failed: the vehicle answered with a {kind} for mission type "
@@ -286,10 +294,11 @@ class Transfer:
         self._srtt = seconds if self._srtt is None else 0.875 * self._srtt + 0.125 * seconds
 
     def _item_timeout(self) -> float:
-        """``Timeouts.item``, shortened to 4 round trips on a link measured to be faster."""
+        """``Timeouts.item``, shortened to 4 round trips (not below 40%) on a faster link."""
         if self._srtt is None:
             return self.timeouts.item
-        return min(self.timeouts.item, max(self.timeouts.item / 5, 4 * self._srtt))
+        # the floor keeps a busy machine (10 transfers at once) from resending needlessly
+        return min(self.timeouts.item, max(0.4 * self.timeouts.item, 4 * self._srtt))
 
     def _type_matches(self, msg_type: int) -> bool:
         return msg_type == self.mission_type
@@ -371,6 +380,7 @@ class Upload(Transfer):
     """Send ``items`` (seq 0..n-1, in order) as the vehicle requests them."""
 
     operation = "upload"
+    _answers = frozenset({"MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"})
 
     def __init__(self, items: Sequence[MissionItem], *, send_ahead: bool = True, **kw) -> None:
         super().__init__(**kw)
@@ -493,6 +503,7 @@ class Download(Transfer):
     """Read the vehicle's list of ``mission_type``; the result is ``list[MissionItem]``."""
 
     operation = "download"
+    _answers = frozenset({"MISSION_COUNT", "MISSION_ACK"})
 
     def __init__(self, **kw) -> None:
         super().__init__(**kw)
