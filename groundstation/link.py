@@ -9,26 +9,22 @@ vehicles (system ids) can share one link; a transfer per vehicle at a time
 until their transfer ends.
 
 We speak MAVLink 2 as system 255, component 190 (MAV_COMP_ID_MISSIONPLANNER).
-With a signing key every message we send is signed and any unsigned or
-wrongly signed message received is dropped by pymavlink before we see it.
+With a signing key (:mod:`groundstation.signing`) every message we send is
+signed and any unsigned or wrongly signed message received is dropped by
+pymavlink before we see it.
 """
 
 from __future__ import annotations
 
-import os
+import contextlib
+import math
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-os.environ["MAVLINK20"] = "1"
-
-import contextlib
-import math
-
-from pymavlink import mavutil
-
+from groundstation.mavlink2 import mavutil
 from groundstation.protocol.engine import (
     GCS_COMPONENT_ID,
     GCS_SYSTEM_ID,
@@ -41,6 +37,17 @@ from groundstation.protocol.results import (
     LinkError,
     VehicleNotFound,
 )
+from groundstation.signing import enable_signing, load_signing_key
+
+__all__ = [
+    "ARDUPILOT",
+    "AUTOPILOT_NAMES",
+    "Link",
+    "LinkPool",
+    "ProgressCallback",
+    "VehicleInfo",
+    "load_signing_key",  # re-exported from groundstation.signing
+]
 
 ARDUPILOT = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA  # 3
 AUTOPILOT_NAMES = {
@@ -84,39 +91,6 @@ class _Vehicle:
     command_event: threading.Event = field(default_factory=threading.Event)
 
 
-def load_signing_key(source: str | bytes | None) -> bytes | None:
-    """A 32-byte MAVLink 2 signing key from a key file, hex, or a passphrase.
-
-    ``source`` is a path to a file holding 32 raw bytes (or hex text, or a
-    passphrase), 64 hex digits, or any other text: a passphrase, hashed with
-    SHA-256 as MAVProxy's ``signing setup`` does. None reads the
-    MAVPLAN_SIGNING_KEY environment variable; returns None if that is unset too.
-    """
-    import hashlib
-    from pathlib import Path
-
-    if source is None:
-        source = os.environ.get("MAVPLAN_SIGNING_KEY")
-        if not source:
-            return None
-    if isinstance(source, bytes):
-        return source if len(source) == 32 else hashlib.sha256(source).digest()
-    path = Path(source)
-    if path.is_file():
-        raw = path.read_bytes()
-        if len(raw) == 32:
-            return raw
-        text = raw.decode(errors="replace").strip()
-    else:
-        text = source.strip()
-    if len(text) == 64:
-        try:
-            return bytes.fromhex(text)
-        except ValueError:
-            pass
-    return hashlib.sha256(text.encode()).digest()
-
-
 class Link:
     """One MAVLink connection and the thread that serves every transfer on it."""
 
@@ -146,9 +120,7 @@ class Link:
         except Exception as exc:  # pymavlink raises bare OSError/serial errors
             raise LinkError(f"cannot open connection {connection!r}: {exc}") from None
         if signing_key is not None:
-            self.conn.setup_signing(
-                signing_key, sign_outgoing=True, allow_unsigned_callback=_reject_unsigned
-            )
+            enable_signing(self.conn, signing_key)
         self._vehicles: dict[int, _Vehicle] = {}
         self._lock = threading.Lock()  # guards _vehicles and sends
         self._heard_any = threading.Event()
@@ -442,10 +414,6 @@ class Link:
             if v.transfer is not None and not v.transfer.done and v.transfer.deadline is not None
         ]
         self._earliest_deadline = min(deadlines, default=math.inf)
-
-
-def _reject_unsigned(mav: Any, msg_id: int) -> bool:
-    return False
 
 
 class LinkPool:

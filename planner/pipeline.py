@@ -23,7 +23,7 @@ import shapely
 from planner.assign import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
 from planner.objective import objective_from_legs
-from planner.paths import CostMatrix, PathPlanner, unreachable_message
+from planner.paths import CostMatrix, PathPlanner, scenario_planner, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
 from planner.problem import Problem
 from planner.sample import sample_waypoints
@@ -60,7 +60,7 @@ def plan_scenario(
 
     t0 = stage("paths")
     # Keep the planner (its grown zones and visibility graph) for the smoothing stage.
-    planner = PathPlanner([z.polygon for z in scenario.zones], clearance=scenario.safety_distance)
+    planner = scenario_planner(scenario)
     matrix = planner.cost_matrix(scenario.points)
     why = unreachable_message(scenario, matrix)
     if why is not None:

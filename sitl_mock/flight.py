@@ -197,6 +197,7 @@ class Flight:
         self._index = 0  # into targets
         self._leg_start = (self.x, self.y)
         self._closest = math.inf
+        self._target_t0 = self.t  # when the current item became current
         self._inside: set[int] = set()
         self._loiter: tuple[float, float, float] | None = None  # (cx, cy, signed radius)
         self._returning = False
@@ -238,6 +239,7 @@ class Flight:
                 self._index = i
                 self._leg_start = (self.x, self.y)
                 self._closest = math.inf
+                self._target_t0 = self.t  # when the current item became current
                 self._loiter = None
                 self._returning = False
                 self.finished = False
@@ -345,6 +347,7 @@ class Flight:
             self._leg_start = (target.x, target.y)
         self._index += 1
         self._closest = math.inf
+        self._target_t0 = self.t  # when the current item became current
         if self.current is not None:
             events.append(FlightEvent("current", self.t, seq=self.current.seq))
 
@@ -378,11 +381,38 @@ class Flight:
             return 0.0
         bearing = math.atan2(dx, dy)  # compass bearing of the reference point
         eta = (bearing - self.chi + math.pi) % (2.0 * math.pi) - math.pi
+        if self._direct and self._inside_turn_circle(px, py, eta):
+            # A point inside the tightest circle we can fly is never reached by turning
+            # toward it (the vehicle would orbit it for ever): fly straight to make room.
+            return 0.0
         if abs(eta) > 0.5 * math.pi:
             u = math.copysign(self.u_max, eta)  # behind us: turn as hard as allowed
         else:
             u = 2.0 * self.speed * math.sin(eta) / max(dist, 1e-9)
         return max(-self.u_max, min(self.u_max, u))
+
+    @property
+    def _direct(self) -> bool:
+        """Whether to fly at the current item itself rather than along the legs.
+
+        Following the legs with a look-ahead longer than the items' spacing can
+        aim past an item the vehicle is too close to turn onto, and circle for
+        ever. Long after it should have been reached (a full turn plus twice the
+        leg), the vehicle flies at the item directly, as a pilot would.
+        """
+        target = self.current
+        if target is None or self._loiter is not None or self._returning or self.finished:
+            return False
+        leg = math.hypot(target.x - self._leg_start[0], target.y - self._leg_start[1])
+        patience = (2.0 * leg + 2.0 * math.pi * self.r_min) / self.speed + 10.0
+        return self.t - self._target_t0 > patience
+
+    def _inside_turn_circle(self, px: float, py: float, eta: float) -> bool:
+        side = 1.0 if eta >= 0 else -1.0  # +1: turning right (clockwise)
+        # Centre of the minimum-radius circle on the side we would turn to.
+        cx = self.x + side * self.r_min * math.cos(self.chi)
+        cy = self.y - side * self.r_min * math.sin(self.chi)
+        return math.hypot(px - cx, py - cy) < 0.98 * self.r_min
 
     def _reference_point(self) -> tuple[float, float]:
         if self._loiter is not None:
@@ -391,6 +421,8 @@ class Flight:
         if self._returning or self.finished or target is None:
             # RTL is a leg like any other (pure pursuit of a far point flies a huge arc).
             return self._along(self._leg_start, [self.home])
+        if self._direct:
+            return target.x, target.y
         ahead = [(target.x, target.y)]
         for nxt in self.targets[self._index + 1 :]:
             if not nxt.has_position or nxt.command not in _GOTO_COMMANDS:

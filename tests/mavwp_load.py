@@ -4,19 +4,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pymavlink import mavutil, mavwp
+from pymavlink import mavwp
+
+import groundstation.mavlink2  # noqa: F401  (MAVLink 2 classes for mavwp)
 
 
 def mavwp_items(path: str | Path) -> list:
     """The MISSION_ITEM messages pymavlink's ``MAVWPLoader`` reads from ``path``.
 
-    pymavlink picks its MAVLink 1 or 2 message classes when ``mavutil`` is first imported,
-    but ``mavwp`` decides per call from the MAVLINK20 environment variable, which
-    ``groundstation.link`` sets at import: realign the two so the loader works whatever
-    was imported first in this process.
+    ``groundstation.mavlink2`` keeps pymavlink's MAVLink 2 classes and ``mavwp`` in step.
     """
-    if mavutil.mavlink20() != (float(mavutil.mavlink.WIRE_PROTOCOL_VERSION) >= 2):
-        mavutil.set_dialect(mavutil.current_dialect)
     loader = mavwp.MAVWPLoader()
     count = loader.load(str(path))
     return [loader.wp(i) for i in range(count)]

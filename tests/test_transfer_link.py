@@ -13,11 +13,12 @@ from click.testing import CliRunner
 
 from groundstation.cli import main
 from groundstation.fence import fence_items
-from groundstation.link import Link, load_signing_key
+from groundstation.link import Link
 from groundstation.mission_items import MissionType
 from groundstation.plan_file import write_plan
 from groundstation.protocol.engine import Download
 from groundstation.protocol.results import TransferBusy, TransferCancelled
+from groundstation.signing import load_signing_key
 from groundstation.transfer import upload_mission
 from groundstation.upload import (
     UploadInputError,

@@ -42,6 +42,7 @@ def test_upload_is_verified_and_mavsdk_received_every_item_exactly(peer):
     while not vehicle["incoming"] and time.monotonic() < deadline:
         time.sleep(0.01)
     result, plan, *_ = vehicle["incoming"][-1]
+    assert result.name == "SUCCESS"
     got = plan.mission_items
     assert len(got) == 50
     for sent, item in zip(items[1:], got, strict=True):  # line 0 (home) dropped

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import click
 
-from groundstation.link import Link, load_signing_key
+from groundstation.link import Link
 from groundstation.mission_items import MissionType
 from groundstation.protocol.timing import Timeouts
+from groundstation.signing import load_signing_key
 from groundstation.transfer import as_file_items, download_mission
 from groundstation.waypoints_file import write_waypoints
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import click
 from rich.console import Console
 
-from groundstation.link import load_signing_key
 from groundstation.protocol.timing import Timeouts
+from groundstation.signing import load_signing_key
 from groundstation.upload import (
     UploadOptions,
     parse_to,
