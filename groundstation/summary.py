@@ -7,12 +7,13 @@ import math
 from rich.console import Console
 from rich.table import Table
 
+from groundstation.console import console as make_console
 from planner.scenario import Scenario
 
 
 def print_summary(scenario: Scenario, console: Console | None = None) -> None:
     """Print vehicles (with r_min), tasks and zones of a valid scenario."""
-    console = console or Console()
+    console = console or make_console()
     src = f" ({scenario.source})" if scenario.source else ""
     console.print(
         f"[bold]{scenario.name}[/bold]{src}: OK - {_n(scenario.vehicles, 'vehicle')}, "

@@ -9,6 +9,8 @@ from rich.console import Console
 from rich.status import Status
 from rich.table import Table
 
+from groundstation.console import console as make_console
+
 STAGE_TEXT = {
     "load": "reading and checking the scenario",
     "paths": "path prediction: safe shortest paths between all points",
@@ -36,7 +38,7 @@ STAGE_TEXT = {
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed.")
 def command(scenario: str, out_dir: str, solver: str, seed: int) -> None:
     """Plan SCENARIO and write one mission per vehicle with tasks into DIR."""
-    progress = _Progress(Console(stderr=True))
+    progress = _Progress(make_console(stderr=True))
     try:
         progress("load")
         from groundstation.plan_output import write_plan_outputs
@@ -50,7 +52,7 @@ def command(scenario: str, out_dir: str, solver: str, seed: int) -> None:
         progress.done()
     finally:
         progress.stop()
-    _print_summary(Console(), result, out_dir, len(paths))
+    _print_summary(make_console(), result, out_dir, len(paths))
 
 
 class _Progress:

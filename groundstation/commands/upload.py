@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import click
-from rich.console import Console
 
+from groundstation.console import console as make_console
 from groundstation.protocol.timing import Timeouts
 from groundstation.signing import load_signing_key
 from groundstation.upload import (
@@ -66,8 +66,8 @@ def command(
         timeouts=Timeouts.for_link(timeout, retries),
         start=start,
     )
-    console = Console()
-    outcomes = upload_all(targets, options, console=Console(stderr=True))
+    console = make_console()
+    outcomes = upload_all(targets, options, console=make_console(stderr=True))
     console.print(summary_table(outcomes))
     rules = sorted({o.mission.home_rule for o in outcomes if o.mission is not None})
     for rule in rules:
