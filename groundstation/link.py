@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import contextlib
 import math
+import select
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from groundstation import mavlink_wire
 from groundstation.mavlink2 import mavutil
 from groundstation.protocol.engine import (
     GCS_COMPONENT_ID,
@@ -128,7 +130,13 @@ class Link:
         self._stop = threading.Event()
         self._next_heartbeat = 0.0
         self._earliest_deadline = math.inf  # of any running transfer (a cache for the thread)
+        # A UDP link carries whole packets, one per datagram: it is read and decoded
+        # directly (groundstation.mavlink_wire) instead of through mavutil's stream parser.
         self._datagrams = isinstance(self.conn, mavutil.mavudp)
+        self._poller: Any = None
+        if self._datagrams:
+            self._poller = select.poll()
+            self._poller.register(self.conn.port.fileno(), select.POLLIN)
         self._thread = threading.Thread(
             target=self._serve, name=f"mavlink {connection}", daemon=True
         )
@@ -288,8 +296,14 @@ class Link:
     # -- the thread --------------------------------------------------------------------
 
     def _send_all(self, msgs: list[Any]) -> None:
+        # what MAVLink.send does, with the packing done by mavlink_wire (same bytes, faster)
+        mav = self.conn.mav
         for m in msgs:
-            self.conn.mav.send(m)
+            buf = mavlink_wire.pack(mav, m)
+            self.conn.write(buf)
+            mav.seq = (mav.seq + 1) % 256
+            mav.total_packets_sent += 1
+            mav.total_bytes_sent += len(buf)
 
     def _finish(self, v: _Vehicle) -> None:
         t = v.transfer
@@ -315,14 +329,15 @@ class Link:
         # (one select, one recvfrom per message). A byte stream may hold more parsed
         # bytes than the socket shows, so it is read until empty first.
         if self._datagrams:
-            ready = self._select(self._wait_time(now))
-            msg = self._recv() if ready else None
+            if self._wait_readable(self._wait_time(now)):
+                for msg in self._recv_datagram():
+                    self._dispatch(msg, time.monotonic())
         else:
             msg = self._recv()
             if msg is None:
                 self._select(self._wait_time(now))
-        if msg is not None:
-            self._dispatch(msg, time.monotonic())
+            else:
+                self._dispatch(msg, time.monotonic())
         # timeouts are checked after every message too: a busy link must not starve them
         now = time.monotonic()
         if now >= self._earliest_deadline:
@@ -333,6 +348,27 @@ class Link:
             return self.conn.recv_msg()
         except Exception:
             return None  # a bad signature, a garbled packet, ICMP unreachable: dropped
+
+    def _recv_datagram(self) -> list[Any]:
+        conn = self.conn
+        try:
+            data = conn.recv()  # mavudp.recv: remembers the sender of a udpin link
+        except OSError:
+            return []  # e.g. ICMP port unreachable reported on the socket
+        if not data:
+            return []
+        if conn.first_byte:
+            conn.auto_mavlink_version(data)
+        return mavlink_wire.decode_datagram(conn.mav, data)
+
+    def _wait_readable(self, timeout: float) -> bool:
+        # at most 50 ms, so a transfer started by another thread is timed soon enough
+        ms = math.ceil(max(0.0, min(timeout, 0.05)) * 1000)
+        try:
+            return bool(self._poller.poll(ms))
+        except (OSError, ValueError):
+            time.sleep(0.01)
+            return False
 
     def _select(self, timeout: float) -> bool:
         try:

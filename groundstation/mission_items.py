@@ -125,6 +125,26 @@ class MissionItem:
             mission_type=mission_type,
         )
 
+    @classmethod
+    def from_message(cls, msg) -> MissionItem:
+        """Build from a received pymavlink MISSION_ITEM_INT (or legacy float MISSION_ITEM)."""
+        fields = {
+            "seq": msg.seq,
+            "command": msg.command,
+            "frame": msg.frame,
+            "current": msg.current,
+            "autocontinue": msg.autocontinue,
+            "param1": msg.param1,
+            "param2": msg.param2,
+            "param3": msg.param3,
+            "param4": msg.param4,
+            "z": msg.z,
+            "mission_type": getattr(msg, "mission_type", 0),
+        }
+        if msg.get_type() == "MISSION_ITEM":
+            return cls(x=msg.x, y=msg.y, **fields)
+        return cls.from_wire(x=msg.x, y=msg.y, **fields)
+
     def with_seq(self, seq: int) -> MissionItem:
         return replace(self, seq=seq)
 

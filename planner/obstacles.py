@@ -86,6 +86,18 @@ class Obstacles:
     def edge_length(self) -> np.ndarray:
         return np.hypot(*(self.vertices[self.nxt] - self.vertices).T)
 
+    @cached_property
+    def edge_tol(self) -> np.ndarray:
+        """Per edge: its length times the tolerance (the near-collinearity threshold)."""
+        e = self.vertices[self.nxt] - self.vertices
+        return np.hypot(e[:, 0], e[:, 1]) * self.tol
+
+    @cached_property
+    def edge_box(self) -> np.ndarray:
+        """(4, V): xmin, ymin, xmax, ymax of every edge, expanded by the tolerance."""
+        a, b = self.vertices, self.vertices[self.nxt]
+        return np.vstack([np.minimum(a, b).T - self.tol, np.maximum(a, b).T + self.tol])
+
 
 def _zone_polygon(zone: Sequence[tuple[float, float]]) -> Polygon:
     poly = shapely.orient_polygons(Polygon(zone))

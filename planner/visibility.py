@@ -32,6 +32,7 @@ from planner.obstacles import Obstacles
 
 _CHUNK = 1 << 21  # segment-edge pairs per array pass (memory bound)
 _SMALL = 1 << 15  # segment x group pairs below which every group's box is tested directly
+_DIRECT = 1 << 16  # segment x edge pairs below which every edge's box is tested directly
 
 
 def tangent(
@@ -149,6 +150,9 @@ def visible_pairs(
     ambiguous |= (pv >= 0) & obs.node_flag[_node_index(src_node, si)]
     ambiguous |= (qv >= 0) & obs.node_flag[_node_index(tgt_node, ti)]
 
+    if n * len(obs.vertices) <= _DIRECT:
+        b, amb = _test_direct(obs, p, q, r, pv, qv)
+        return _decide(obs, p, q, r, b, ambiguous | amb)
     n_groups = len(obs.group_bbox)
     if n * n_groups <= _SMALL:
         # Few segments: the wedge set-up would cost more than testing every group's box.
@@ -274,34 +278,64 @@ def _wedge_pairs(xy, start, src, si, r, phi, live):
 
 
 def _test_pairs(obs, p, q, length, p_vertex, q_vertex, seg, grp, count):
-    n = len(p)
     seg = np.repeat(seg, count)
     first = np.repeat(obs.group_start[grp], count)
     offset = np.arange(len(seg)) - np.repeat(np.cumsum(count) - count, count)
     edge = first + offset
-    a = obs.vertices[edge]
-    b = obs.vertices[obs.nxt[edge]]
-    ps, qs = p[seg], q[seg]
-    d = qs - ps
-    o1 = d[:, 0] * (a[:, 1] - ps[:, 1]) - d[:, 1] * (a[:, 0] - ps[:, 0])
-    o2 = d[:, 0] * (b[:, 1] - ps[:, 1]) - d[:, 1] * (b[:, 0] - ps[:, 0])
-    e = b - a
-    o3 = e[:, 0] * (ps[:, 1] - a[:, 1]) - e[:, 1] * (ps[:, 0] - a[:, 0])
-    o4 = e[:, 0] * (qs[:, 1] - a[:, 1]) - e[:, 1] * (qs[:, 0] - a[:, 0])
-    tol = obs.tol
-    lseg = length[seg] * tol
-    ledge = np.hypot(e[:, 0], e[:, 1]) * tol
-    n12 = (np.abs(o1) <= lseg) | (np.abs(o2) <= lseg)
-    n34 = (np.abs(o3) <= ledge) | (np.abs(o4) <= ledge)
     # Edges at a node endpoint: tangency already keeps the segment out of that vertex's cone.
     pv, qv = p_vertex[seg], q_vertex[seg]
-    incident = (edge == pv) | (obs.nxt[edge] == pv) | (edge == qv) | (obs.nxt[edge] == qv)
+    nxt = obs.nxt[edge]
+    keep = ~((edge == pv) | (nxt == pv) | (edge == qv) | (nxt == qv))
+    return _crossings(obs, p, q, length, seg[keep], edge[keep])
+
+
+def _test_direct(obs, p, q, length, p_vertex, q_vertex):
+    """:func:`_test_pairs` for few segments: every edge's own box, one broadcast test."""
+    lo, hi = np.minimum(p, q), np.maximum(p, q)
+    box = obs.edge_box
+    hit = (
+        (lo[:, 0, None] <= box[2])
+        & (hi[:, 0, None] >= box[0])
+        & (lo[:, 1, None] <= box[3])
+        & (hi[:, 1, None] >= box[1])
+    )
+    for v in (p_vertex, q_vertex):  # edges at a node endpoint (see _test_pairs)
+        rows = np.flatnonzero(v >= 0)
+        if len(rows):
+            hit[rows, v[rows]] = False
+            hit[rows, obs.prv[v[rows]]] = False
+    seg, edge = np.nonzero(hit)
+    return _crossings(obs, p, q, length, seg, edge)
+
+
+def _crossings(obs, p, q, length, seg, edge):
+    """Per segment: any proper crossing with its edges, any near-degenerate contact."""
+    n = len(p)
+    blocked = np.zeros(n, dtype=bool)
+    ambiguous = np.zeros(n, dtype=bool)
+    a = obs.vertices[edge]
+    b = obs.vertices[obs.nxt[edge]]
+    ps = p[seg]
+    d = q[seg] - ps
+    o1 = d[:, 0] * (a[:, 1] - ps[:, 1]) - d[:, 1] * (a[:, 0] - ps[:, 0])
+    o2 = d[:, 0] * (b[:, 1] - ps[:, 1]) - d[:, 1] * (b[:, 0] - ps[:, 0])
+    lseg = length[seg] * obs.tol
+    n12 = (np.abs(o1) <= lseg) | (np.abs(o2) <= lseg)
     s12 = o1 * o2 < 0
+    # Both outcomes need the edge's ends on opposite sides of (or near) the segment's line.
+    k = np.flatnonzero(s12 | n12)
+    seg, edge, a, ps, n12, s12 = seg[k], edge[k], a[k], ps[k], n12[k], s12[k]
+    qs = q[seg]
+    e = b[k] - a
+    o3 = e[:, 0] * (ps[:, 1] - a[:, 1]) - e[:, 1] * (ps[:, 0] - a[:, 0])
+    o4 = e[:, 0] * (qs[:, 1] - a[:, 1]) - e[:, 1] * (qs[:, 0] - a[:, 0])
+    ledge = obs.edge_tol[edge]
+    n34 = (np.abs(o3) <= ledge) | (np.abs(o4) <= ledge)
     s34 = o3 * o4 < 0
-    proper = s12 & s34 & ~n12 & ~n34 & ~incident
-    maybe = (s12 | n12) & (s34 | n34) & (n12 | n34) & ~incident
-    blocked = np.bincount(seg[proper], minlength=n) > 0
-    ambiguous = np.bincount(seg[maybe], minlength=n) > 0
+    proper = s12 & s34 & ~n12 & ~n34
+    maybe = (s34 | n34) & (n12 | n34)
+    blocked[seg[proper]] = True
+    ambiguous[seg[maybe]] = True
     return blocked, ambiguous
 
 

@@ -118,23 +118,7 @@ class Gcs:
             self.m.mav.mission_request_int_send(self.target, 1, len(items), mission_type)
             msg = self.recv("MISSION_ITEM_INT", 0.3)
             if msg is not None and msg.seq == len(items) and msg.mission_type == mission_type:
-                items.append(
-                    MissionItem.from_wire(
-                        seq=msg.seq,
-                        command=msg.command,
-                        frame=msg.frame,
-                        current=msg.current,
-                        autocontinue=msg.autocontinue,
-                        param1=msg.param1,
-                        param2=msg.param2,
-                        param3=msg.param3,
-                        param4=msg.param4,
-                        x=msg.x,
-                        y=msg.y,
-                        z=msg.z,
-                        mission_type=msg.mission_type,
-                    )
-                )
+                items.append(MissionItem.from_message(msg))
         self.m.mav.mission_ack_send(self.target, 1, 0, mission_type)
         return items
 

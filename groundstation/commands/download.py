@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from groundstation.commands._options import link_options
 from groundstation.link import Link
 from groundstation.mission_items import MissionType
 from groundstation.protocol.timing import Timeouts
@@ -20,17 +21,7 @@ TYPES = {"mission": MissionType.MISSION, "fence": MissionType.FENCE, "rally": Mi
 @click.option(
     "--type", "kind", type=click.Choice(list(TYPES)), default="mission", show_default=True
 )
-@click.option("--system-id", type=int, help="Target system (default: the first vehicle heard).")
-@click.option(
-    "--signing-key", metavar="FILE", help="MAVLink 2 signing key (file, hex, passphrase)."
-)
-@click.option(
-    "--timeout",
-    type=float,
-    help="Seconds to wait for an answer before resending (default 1.5); "
-    "a transfer gives up after (retries + 1) times this without progress.",
-)
-@click.option("--retries", type=int, help="Retries after a timeout (default 5).")
+@link_options(system_id=True)
 def command(
     connection: str,
     output: str,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from groundstation.commands._options import link_options
 from groundstation.console import console as make_console
 from groundstation.protocol.timing import Timeouts
 from groundstation.signing import load_signing_key
@@ -35,19 +36,7 @@ from groundstation.upload import (
     show_default=True,
     help="Transfer engine: mavplan's own, or MAVSDK's MissionRaw.",
 )
-@click.option(
-    "--signing-key",
-    metavar="FILE",
-    help="MAVLink 2 signing key: a 32-byte file, hex or a passphrase "
-    "(default: $MAVPLAN_SIGNING_KEY).",
-)
-@click.option(
-    "--timeout",
-    type=float,
-    help="Seconds to wait for an answer before resending (default 1.5); "
-    "a transfer gives up after (retries + 1) times this without progress.",
-)
-@click.option("--retries", type=int, help="Retries after a timeout (default 5).")
+@link_options(system_id=False)
 def command(
     path: str,
     to: tuple[str, ...],

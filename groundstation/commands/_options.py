@@ -1,0 +1,33 @@
+"""Options shared by the commands that talk to vehicles."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import click
+
+SIGNING_KEY_HELP = (
+    "MAVLink 2 signing key: a 32-byte file, 64 hex digits or a passphrase "
+    "(default: $MAVPLAN_SIGNING_KEY)."
+)
+
+
+def link_options(*, system_id: bool) -> Callable[[Callable], Callable]:
+    """--signing-key, --timeout and --retries (and --system-id for one-vehicle commands)."""
+
+    def decorate(fn: Callable) -> Callable:
+        fn = click.option("--retries", type=int, help="Retries after a timeout (default 5).")(fn)
+        fn = click.option(
+            "--timeout",
+            type=float,
+            help="Seconds to wait for an answer before resending (default 1.5); "
+            "a transfer gives up after (retries + 1) times this without progress.",
+        )(fn)
+        fn = click.option("--signing-key", metavar="FILE", help=SIGNING_KEY_HELP)(fn)
+        if system_id:
+            fn = click.option(
+                "--system-id", type=int, help="Target system (default: the first vehicle heard)."
+            )(fn)
+        return fn
+
+    return decorate
