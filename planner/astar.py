@@ -16,14 +16,15 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 
 def astar(
-    indptr: np.ndarray,
-    indices: np.ndarray,
-    weights: np.ndarray,
+    indptr: Sequence[int],
+    indices: Sequence[int],
+    weights: Sequence[float],
     xy: np.ndarray,
     start: dict[int, float],
     goal: dict[int, float],
@@ -32,13 +33,15 @@ def astar(
 ) -> tuple[list[int], float, int] | None:
     """Shortest start-to-goal path through the graph (CSR ``indptr, indices, weights``).
 
+    The CSR parts may be arrays or (faster here) Python lists.
+
     The start and goal are free points: ``start`` maps the nodes visible from the start to their
     distance, ``goal`` the nodes visible from the goal. Returns ``(nodes, length, expansions)``
     (the node sequence between start and goal) or None when the goal cannot be reached.
     """
     if lam < 1 or not math.isfinite(lam):
         raise ValueError(f"lambda must be finite and >= 1, got {lam}")
-    h = lam * np.hypot(xy[:, 0] - goal_xy[0], xy[:, 1] - goal_xy[1]) if len(xy) else np.empty(0)
+    h = (lam * np.hypot(xy[:, 0] - goal_xy[0], xy[:, 1] - goal_xy[1])).tolist()
     goal_id = -1
     g: dict[int, float] = {}
     parent: dict[int, int] = {}
@@ -66,10 +69,10 @@ def astar(
                 parent[goal_id] = v
                 heapq.heappush(heap, (total, total, goal_id))
         for k in range(indptr[v], indptr[v + 1]):
-            w = int(indices[k])
+            w = indices[k]
             if w in closed:
                 continue
-            gw = gv + float(weights[k])
+            gw = gv + weights[k]
             if gw < g.get(w, math.inf):
                 g[w] = gw
                 parent[w] = v

@@ -49,7 +49,7 @@ class Obstacles:
 
     geometry: shapely.Geometry  # union of grown zones (empty when there are none)
     shrunk: shapely.Geometry  # geometry shrunk by a few tolerances: the exact arbiter of visibility
-    raw: shapely.Geometry  # union of the raw zones
+    zone_polygons: tuple  # the raw zones as oriented polygons
     clearance: float
     max_step: float  # radians
     tol: float  # absolute tolerance, m
@@ -61,13 +61,39 @@ class Obstacles:
     group_bbox: np.ndarray  # (G, 4) xmin, ymin, xmax, ymax of each group (tolerance-expanded)
     nodes: np.ndarray  # (N,) vertex index of each graph node (convex vertices)
     node_flag: np.ndarray  # (N,) node touches another ring (pinch point, T-junction): exact tests
-    # Convex polygons inside the obstacles (grown convex zones, triangles of concave ones): a
-    # segment passing right through one is blocked without looking at edges.
-    blocker_xy: np.ndarray  # (B, 2) vertices of every blocker, concatenated
-    blocker_start: np.ndarray  # (K+1,)
     # The vertices of each edge group (its edges' starts and the last edge's end).
     group_xy: np.ndarray
     group_xy_start: np.ndarray  # (G+1,)
+    zone_pieces: tuple  # per zone, the pieces whose union is its grown shape (none with d = 0)
+    raw_union: shapely.Geometry | None = None  # union of the raw zones, if already computed
+
+    @cached_property
+    def raw(self) -> shapely.Geometry:
+        """Union of the raw zones."""
+        if self.raw_union is not None:
+            return self.raw_union
+        polys = list(self.zone_polygons)
+        return shapely.unary_union(polys) if polys else shapely.Polygon()
+
+    @cached_property
+    def _blocker_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        blockers = _blockers(list(self.zone_polygons), list(self.zone_pieces))
+        sizes = np.array([len(b) for b in blockers], dtype=np.int64)
+        xy = np.vstack(blockers) if blockers else np.empty((0, 2))
+        return xy, np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+
+    # Convex polygons inside the obstacles (grown convex zones, triangles of concave ones): a
+    # segment passing right through one is blocked without looking at edges. Only the wedge
+    # pruning of big scenes uses them, so they are computed on first use.
+    @property
+    def blocker_xy(self) -> np.ndarray:
+        """(B, 2) vertices of every blocker, concatenated."""
+        return self._blocker_arrays[0]
+
+    @property
+    def blocker_start(self) -> np.ndarray:
+        """(K+1,) where each blocker's vertices start in ``blocker_xy``."""
+        return self._blocker_arrays[1]
 
     @cached_property
     def node_xy(self) -> np.ndarray:
@@ -87,6 +113,21 @@ class Obstacles:
         return np.hypot(*(self.vertices[self.nxt] - self.vertices).T)
 
     @cached_property
+    def vertex_xy_t(self) -> np.ndarray:
+        """(2, V): the vertices' x and y coordinates as contiguous rows."""
+        return np.ascontiguousarray(self.vertices.T)
+
+    @cached_property
+    def edge_vec(self) -> np.ndarray:
+        """(V, 2): edge ``i`` as a vector, from vertex ``i`` to ``nxt[i]``."""
+        return self.vertices[self.nxt] - self.vertices
+
+    @cached_property
+    def edge_xy_t(self) -> np.ndarray:
+        """(2, V): the edge vectors' x and y components as contiguous rows."""
+        return np.ascontiguousarray(self.edge_vec.T)
+
+    @cached_property
     def edge_tol(self) -> np.ndarray:
         """Per edge: its length times the tolerance (the near-collinearity threshold)."""
         e = self.vertices[self.nxt] - self.vertices
@@ -94,16 +135,42 @@ class Obstacles:
 
     @cached_property
     def edge_box(self) -> np.ndarray:
-        """(4, V): xmin, ymin, xmax, ymax of every edge, expanded by the tolerance."""
+        """(4, V): xmin, ymin, xmax, ymax of every edge's box, expanded by the tolerance."""
         a, b = self.vertices, self.vertices[self.nxt]
-        return np.vstack([np.minimum(a, b).T - self.tol, np.maximum(a, b).T + self.tol])
+        lo, hi = np.minimum(a, b) - self.tol, np.maximum(a, b) + self.tol
+        return np.ascontiguousarray(np.vstack([lo.T, hi.T]))
+
+    @cached_property
+    def not_incident(self) -> np.ndarray | None:
+        """(N + 1, V): False at the two edges meeting at each node (last row: a free point).
+
+        None on big scenes, where the table would be large (it serves small queries only).
+        """
+        n, v = len(self.nodes), len(self.vertices)
+        if n * v > 1 << 20:
+            return None
+        table = np.ones((n + 1, v), dtype=bool)
+        table[np.arange(n), self.nodes] = False
+        table[np.arange(n), self.prv[self.nodes]] = False
+        return table
+
+    @cached_property
+    def node_flag_ext(self) -> np.ndarray:
+        """``node_flag`` with a False appended, so node -1 (a free point) can index it."""
+        return np.append(self.node_flag, False)
 
 
-def _zone_polygon(zone: Sequence[tuple[float, float]]) -> Polygon:
-    poly = shapely.orient_polygons(Polygon(zone))
-    if not poly.is_valid:  # the loader rejects these; stay safe for direct callers
-        poly = shapely.make_valid(poly)
-    return poly
+def _zone_polygons(zones: Sequence[Sequence[tuple[float, float]]]) -> np.ndarray:
+    """The zones as CCW polygons (an object array), in one vectorised pass."""
+    if not zones:
+        return np.empty(0, dtype=object)
+    coords = np.concatenate([np.asarray(z, dtype=float).reshape(-1, 2) for z in zones])
+    index = np.repeat(np.arange(len(zones)), [len(z) for z in zones])
+    polys = shapely.orient_polygons(shapely.polygons(shapely.linearrings(coords, indices=index)))
+    bad = ~shapely.is_valid(polys)
+    if bad.any():  # the loader rejects these; stay safe for direct callers
+        polys[bad] = shapely.make_valid(polys[bad])
+    return polys
 
 
 def _tangent_polygon(
@@ -119,57 +186,84 @@ def _tangent_polygon(
 
 
 def _grown_pieces(
-    poly: Polygon, d: float, max_step: float, keep_free: np.ndarray
-) -> list[shapely.Geometry]:
-    """Pieces whose union is the circumscribed d-buffer of ``poly``: edge strips and corner fans."""
-    pieces: list[shapely.Geometry] = [poly]
-    rings = [poly.exterior, *poly.interiors]
-    for ring in rings:
-        pts = np.asarray(ring.coords)[:-1]
-        if len(pts) < 3:
-            continue
-        e = np.roll(pts, -1, axis=0) - pts  # edge k: pts[k] -> pts[k+1]
-        length = np.hypot(e[:, 0], e[:, 1])
-        keep = length > 0
-        pts, e, length = pts[keep], e[keep], length[keep]
-        # Obstacle on the left of every ring, so the outward normal points to the right.
-        normal = np.column_stack([e[:, 1], -e[:, 0]]) / length[:, None]
-        nxt = np.roll(pts, -1, axis=0)
-        off = d * normal
-        strips = np.stack([pts, nxt, nxt + off, pts + off], axis=1)
-        pieces.extend(shapely.polygons(strips))
-        n_in = np.roll(normal, 1, axis=0)  # normal of the edge arriving at vertex k
-        turn = np.arctan2(
-            n_in[:, 0] * normal[:, 1] - n_in[:, 1] * normal[:, 0],
-            np.einsum("ij,ij->i", n_in, normal),
-        )
-        # Only points near this ring can fall in one of its caps.
-        near = keep_free
-        if len(near):
-            lo, hi = pts.min(axis=0) - 2 * d, pts.max(axis=0) + 2 * d
-            near = near[np.all((near >= lo) & (near <= hi), axis=1)]
-        corner = np.flatnonzero(turn > 1e-12)  # convex vertices carry an arc
-        a0 = np.arctan2(n_in[corner, 1], n_in[corner, 0])
-        m = np.maximum(1, np.ceil(turn[corner] / max_step - 1e-9)).astype(np.int64)
-        special = np.zeros(len(corner), dtype=bool)
-        if len(near):
-            reach = d / math.cos(0.5 * max_step) * (1 + 1e-6)
-            gap = np.hypot(*(pts[corner][:, None, :] - near[None, :, :]).transpose(2, 0, 1))
-            special = (gap < reach).any(axis=1)
-        for k in np.flatnonzero(special):  # a free point may sit in a cap: its own tangent
-            angles = a0[k] + turn[corner[k]] * np.arange(m[k] + 1) / m[k]
-            angles = _with_free_points(pts[corner[k]], angles, d, near)
-            pieces.append(Polygon(_tangent_polygon(pts[corner[k]], angles, d)))
-        pieces.extend(
-            _fans(pts[corner[~special]], a0[~special], turn[corner[~special]], m[~special], d)
-        )
-    return pieces
+    polys: np.ndarray, d: float, max_step: float, keep_free: np.ndarray
+) -> list[list[shapely.Geometry]]:
+    """Per polygon, pieces whose union is its circumscribed d-buffer.
+
+    The pieces of a polygon: itself, then for each ring its edge strips and corner fans (a fan
+    of its own, with extra tangents, where a free point may sit in a cap). Every ring of every
+    polygon is processed in one array pass.
+    """
+    pieces: list[list[np.ndarray]] = [[polys[k : k + 1]] for k in range(len(polys))]
+    rings, owner = shapely.get_rings(polys, return_index=True)
+    coords, rid = shapely.get_coordinates(rings, return_index=True)
+    size = np.bincount(rid, minlength=len(rings)) - 1  # without the closing coordinate
+    first = np.concatenate([[0], np.cumsum(size + 1)[:-1]])
+    used = size >= 3
+    local = np.arange(len(coords)) - first[rid]
+    keep = (local < size[rid]) & used[rid]
+    pts, rid, local = coords[keep], rid[keep], local[keep]
+    start = np.concatenate([[0], np.cumsum(np.where(used, size, 0))])
+    nxt = start[rid] + (local + 1) % np.maximum(size, 1)[rid]
+    e = pts[nxt] - pts  # edge k: pts[k] -> next vertex of its ring
+    length = np.hypot(e[:, 0], e[:, 1])
+    keep = length > 0
+    pts, e, length, rid = pts[keep], e[keep], length[keep], rid[keep]
+    # Rings again, without the zero-length edges.
+    count = np.bincount(rid, minlength=len(rings))
+    start = np.concatenate([[0], np.cumsum(count)])
+    local = np.arange(len(pts)) - start[rid]
+    nxt = start[rid] + (local + 1) % np.maximum(count, 1)[rid]
+    prv = start[rid] + (local - 1) % np.maximum(count, 1)[rid]
+    # Obstacle on the left of every ring, so the outward normal points to the right.
+    normal = np.column_stack([e[:, 1], -e[:, 0]]) / length[:, None]
+    off = d * normal
+    strips = shapely.polygons(np.stack([pts, pts[nxt], pts[nxt] + off, pts + off], axis=1))
+    n_in = normal[prv]  # normal of the edge arriving at vertex k
+    turn = np.arctan2(
+        n_in[:, 0] * normal[:, 1] - n_in[:, 1] * normal[:, 0],
+        np.einsum("ij,ij->i", n_in, normal),
+    )
+    corner = np.flatnonzero(turn > 1e-12)  # convex vertices carry an arc
+    a0 = np.arctan2(n_in[corner, 1], n_in[corner, 0])
+    m = np.maximum(1, np.ceil(turn[corner] / max_step - 1e-9)).astype(np.int64)
+    special = np.zeros(len(corner), dtype=bool)
+    near = np.zeros((len(rings), len(keep_free)), dtype=bool)
+    if len(keep_free) and len(pts):
+        # Only points near a ring (its box grown by 2 d) can fall in one of its caps.
+        lo = np.full((len(rings), 2), np.inf)
+        hi = np.full((len(rings), 2), -np.inf)
+        np.minimum.at(lo, rid, pts)
+        np.maximum.at(hi, rid, pts)
+        lo, hi = lo - 2 * d, hi + 2 * d
+        near = np.all((keep_free[None] >= lo[:, None]) & (keep_free[None] <= hi[:, None]), axis=2)
+        reach = d / math.cos(0.5 * max_step) * (1 + 1e-6)
+        gap = np.hypot(*(pts[corner][:, None, :] - keep_free[None, :, :]).transpose(2, 0, 1))
+        special = ((gap < reach) & near[rid[corner]]).any(axis=1)
+    fans = _fans(pts[corner[~special]], a0[~special], turn[corner[~special]], m[~special], d)
+    own_fan = {}
+    for k in np.flatnonzero(special).tolist():  # a free point may sit in a cap: its own tangent
+        c = pts[corner[k]]
+        angles = a0[k] + turn[corner[k]] * np.arange(m[k] + 1) / m[k]
+        angles = _with_free_points(c, angles, d, keep_free[near[rid[corner[k]]]])
+        own_fan[k] = Polygon(_tangent_polygon(c, angles, d))
+    # Assemble per polygon, ring by ring: strips, then special fans, then the other fans.
+    ring_of_corner = rid[corner]
+    fan_start = np.searchsorted(ring_of_corner[~special], np.arange(len(rings) + 1))
+    corner_start = np.searchsorted(ring_of_corner, np.arange(len(rings) + 1))
+    for r in np.flatnonzero(count).tolist():
+        out = pieces[owner[r]]
+        out.append(strips[start[r] : start[r + 1]])
+        own = [own_fan[k] for k in range(corner_start[r], corner_start[r + 1]) if special[k]]
+        out.append(_object_array(own))
+        out.append(fans[fan_start[r] : fan_start[r + 1]])
+    return [np.concatenate(p) for p in pieces]
 
 
-def _fans(c: np.ndarray, a0: np.ndarray, turn: np.ndarray, m: np.ndarray, d: float) -> list:
+def _fans(c: np.ndarray, a0: np.ndarray, turn: np.ndarray, m: np.ndarray, d: float) -> np.ndarray:
     """Corner fans (see :func:`_tangent_polygon`) with equal steps, built as one array."""
     if not len(c):
-        return []
+        return np.empty(0, dtype=object)
     size = m + 3  # corner, first tangent point, m arc vertices, last tangent point
     owner = np.repeat(np.arange(len(c)), size)
     pos = np.arange(size.sum()) - np.repeat(np.cumsum(size) - size, size)
@@ -181,7 +275,7 @@ def _fans(c: np.ndarray, a0: np.ndarray, turn: np.ndarray, m: np.ndarray, d: flo
     radius = np.where((pos == 1) | (pos == size[owner] - 1), d, d / np.cos(0.5 * step[owner]))
     radius = np.where(pos == 0, 0.0, radius)
     xy = c[owner] + radius[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
-    return list(shapely.polygons(shapely.linearrings(xy, indices=owner)))
+    return shapely.polygons(shapely.linearrings(xy, indices=owner))
 
 
 def _with_free_points(c: np.ndarray, angles: np.ndarray, d: float, free: np.ndarray) -> np.ndarray:
@@ -224,27 +318,33 @@ def grow(
     if clearance < 0 or not math.isfinite(clearance):
         raise ValueError(f"clearance must be finite and >= 0, got {clearance}")
     max_step = math.radians(max_step_deg)
-    polys = [_zone_polygon(z) for z in zones if len(z) >= 3]
+    polys = _zone_polygons([z for z in zones if len(z) >= 3])
     tol = tolerance(zones, clearance)
-    raw = shapely.unary_union(polys) if polys else shapely.Polygon()
     free = np.empty((0, 2)) if keep_free is None else np.asarray(keep_free, dtype=float)
-    if clearance > 0 and len(free) and polys:
-        # Only points at least the clearance from every raw zone can be kept free.
-        free = free[shapely.distance(raw, shapely.points(free)) >= clearance - 10 * tol]
+    raw = None
     if clearance > 0:
-        own = [_grown_pieces(poly, clearance, max_step, free) for poly in polys]
-        geometry = shapely.unary_union([p for ps in own for p in ps])
+        if len(free) and len(polys):
+            # Only points at least the clearance from every raw zone can be kept free. Few
+            # zones and points: the distance to each zone; else to their union (kept as raw).
+            pts = shapely.points(free)
+            if len(polys) * len(free) <= 1024:
+                dist = shapely.distance(polys[:, None], pts).min(axis=0)
+            else:
+                raw = shapely.unary_union(polys)
+                dist = shapely.distance(raw, pts)
+            free = free[dist >= clearance - 10 * tol]
+        own = _grown_pieces(polys, clearance, max_step, free)
+        geometry = shapely.union_all(np.concatenate(own)) if own else shapely.Polygon()
     else:
-        own = [[] for _ in polys]
-        geometry = raw
-    blockers = _blockers(polys, own)
+        own = [np.empty(0, dtype=object) for _ in polys]
+        raw = geometry = shapely.union_all(polys) if len(polys) else shapely.Polygon()
     geometry = _clean(_polygonal(shapely.make_valid(geometry)), tol)
     geometry = shapely.orient_polygons(_polygonal(shapely.make_valid(geometry)))
     with np.errstate(all="ignore"):  # GEOS trips FP flags on tiny negative buffers; result is fine
         shrunk = shapely.buffer(geometry, -20 * tol, join_style="mitre")
     shapely.prepare(shrunk)
     shapely.prepare(geometry)
-    return _arrays(geometry, shrunk, raw, clearance, max_step, tol, blockers)
+    return _arrays(geometry, shrunk, polys, own, raw, clearance, max_step, tol)
 
 
 def _clean_ring(coords: np.ndarray, tol: float) -> np.ndarray | None:
@@ -258,6 +358,8 @@ def _clean_ring(coords: np.ndarray, tol: float) -> np.ndarray | None:
 
 def _clean(geometry: shapely.Geometry, tol: float) -> shapely.Geometry:
     """Drop repeated vertices (closer than ``tol``) and rings that collapse to slivers."""
+    if _is_clean(geometry, tol):
+        return geometry  # the usual case: nothing to drop, so nothing to rebuild
     polys = []
     for poly in _polygons(geometry):
         shell = _clean_ring(np.asarray(poly.exterior.coords), tol)
@@ -270,6 +372,29 @@ def _clean(geometry: shapely.Geometry, tol: float) -> shapely.Geometry:
     return polys[0] if len(polys) == 1 else shapely.MultiPolygon(polys)
 
 
+def _is_clean(geometry: shapely.Geometry, tol: float) -> bool:
+    """Whether :func:`_clean` would keep every vertex and ring of ``geometry`` as it is."""
+    if geometry.geom_type not in ("Polygon", "MultiPolygon") or geometry.is_empty:
+        return False
+    parts = shapely.get_parts(geometry)
+    if len(parts) == 1 and geometry.geom_type == "MultiPolygon":
+        return False  # _clean would return the single Polygon
+    rings = shapely.get_rings(parts)
+    coords, rid = shapely.get_coordinates(rings, return_index=True)
+    closing = np.r_[rid[1:] != rid[:-1], True]  # the last coordinate of each ring
+    if closing.sum() != len(rings):
+        return False
+    # _clean_ring's steps: from each vertex's predecessor on the ring (the last one for the
+    # first), i.e. the consecutive steps of the closed coordinate sequence.
+    step = np.hypot(*np.diff(coords, axis=0).T)[~closing[:-1]]
+    if not len(step) or step.min() <= tol:
+        return False
+    perimeter = np.bincount(rid[:-1][~closing[:-1]], weights=step, minlength=len(rings))
+    counts = np.bincount(rid, minlength=len(rings)) - 1
+    area = np.abs(shapely.area(shapely.polygons(rings)))
+    return bool(np.all(counts >= 3) and np.all(area > tol * np.maximum(1.0, perimeter)))
+
+
 def _polygonal(geometry: shapely.Geometry) -> shapely.Geometry:
     """The polygons of ``geometry`` (make_valid may leave collapsed slivers as lines)."""
     if geometry.geom_type in ("Polygon", "MultiPolygon"):
@@ -278,6 +403,13 @@ def _polygonal(geometry: shapely.Geometry) -> shapely.Geometry:
     if len(polys) == 1:
         return polys[0]
     return shapely.unary_union(polys) if polys else shapely.Polygon()
+
+
+def _object_array(items: list) -> np.ndarray:
+    """A 1-D object array of geometries (``np.array`` would probe each one as a sequence)."""
+    out = np.empty(len(items), dtype=object)
+    out[:] = items
+    return out
 
 
 def _polygons(geometry: shapely.Geometry) -> list[Polygon]:
@@ -296,14 +428,14 @@ def _is_convex(poly: Polygon) -> bool:
     return bool(np.all(cross >= -1e-12 * np.hypot(*e_in.T) * np.hypot(*e_out.T)))
 
 
-def _blockers(polys: list[Polygon], pieces: list[list[shapely.Geometry]]) -> list[np.ndarray]:
+def _blockers(polys: list[Polygon], pieces: list[np.ndarray]) -> list[np.ndarray]:
     """Convex polygons inside the obstacles: grown convex zones, triangles of concave ones."""
     out = []
     for poly, own in zip(polys, pieces, strict=True):
         if _is_convex(poly):
             hull = (
                 shapely.convex_hull(shapely.multipoints(shapely.get_coordinates(own)))
-                if own
+                if len(own)
                 else poly
             )
             out.append(np.asarray(hull.exterior.coords)[:-1])
@@ -313,15 +445,19 @@ def _blockers(polys: list[Polygon], pieces: list[list[shapely.Geometry]]) -> lis
     return out
 
 
-def _arrays(geometry, shrunk, raw, clearance, max_step, tol, blockers) -> Obstacles:
-    rings = [
-        np.asarray(r.coords)[:-1]
-        for poly in _polygons(geometry)
-        for r in (poly.exterior, *poly.interiors)
-    ]
-    rings = [r for r in rings if len(r) >= 3]
-    sizes = np.array([len(r) for r in rings], dtype=np.int64)
-    vertices = np.vstack(rings) if rings else np.empty((0, 2))
+def _arrays(geometry, shrunk, polys, pieces, raw, clearance, max_step, tol) -> Obstacles:
+    # Every ring (exteriors, then each polygon's holes) without its closing coordinate.
+    parts = shapely.get_parts(geometry)
+    parts = parts[(shapely.get_type_id(parts) == 3) & ~shapely.is_empty(parts)]  # polygons
+    all_rings = shapely.get_rings(parts)
+    coords, rid = shapely.get_coordinates(all_rings, return_index=True)
+    counts = np.bincount(rid, minlength=len(all_rings)) - 1
+    first = np.concatenate([[0], np.cumsum(counts + 1)[:-1]]).astype(np.int64)
+    local = np.arange(len(coords)) - first[rid]
+    used = counts >= 3
+    vertices = coords[(local < counts[rid]) & used[rid]]
+    sizes = counts[used].astype(np.int64)
+    rings = np.split(vertices, np.cumsum(sizes)[:-1]) if len(sizes) else []
     start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     ring = np.repeat(np.arange(len(rings)), sizes)
     local = np.arange(len(vertices)) - start[ring]
@@ -364,12 +500,11 @@ def _arrays(geometry, shrunk, raw, clearance, max_step, tol, blockers) -> Obstac
         nodes = np.flatnonzero(cross > 1e-12 * norm)
     else:
         nodes = np.empty(0, np.int64)
-    blocker_sizes = np.array([len(b) for b in blockers], dtype=np.int64)
     node_flag = _touching_nodes(vertices, ring, nodes, rings, tol)
     return Obstacles(
         geometry=geometry,
         shrunk=shrunk,
-        raw=raw,
+        zone_polygons=tuple(polys),
         clearance=clearance,
         max_step=max_step,
         tol=tol,
@@ -381,10 +516,10 @@ def _arrays(geometry, shrunk, raw, clearance, max_step, tol, blockers) -> Obstac
         group_bbox=group_bbox,
         nodes=nodes,
         node_flag=node_flag,
-        blocker_xy=np.vstack(blockers) if blockers else np.empty((0, 2)),
-        blocker_start=np.concatenate([[0], np.cumsum(blocker_sizes)]).astype(np.int64),
         group_xy=group_xy,
         group_xy_start=group_xy_start,
+        zone_pieces=tuple(pieces),
+        raw_union=raw,
     )
 
 
@@ -392,11 +527,23 @@ def _touching_nodes(vertices, ring, nodes, rings, tol) -> np.ndarray:
     """Nodes within tolerance of another ring (pinch points, T-junctions): decided exactly."""
     if not len(nodes) or len(rings) < 2:
         return np.zeros(len(nodes), dtype=bool)
+    flag = np.zeros(len(nodes), dtype=bool)
+    # Only a node inside another ring's box (grown by a margin) can be that close to it.
+    sizes = np.array([len(r) for r in rings])
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    margin = 11 * tol
+    lo = np.minimum.reduceat(vertices, starts, axis=0) - margin
+    hi = np.maximum.reduceat(vertices, starts, axis=0) + margin
+    xy = vertices[nodes]
+    inside = np.all((xy[:, None, :] >= lo) & (xy[:, None, :] <= hi), axis=2)
+    inside[np.arange(len(nodes)), ring[nodes]] = False
+    cand = np.flatnonzero(inside.any(axis=1))
+    if not len(cand):
+        return flag
     lines = [shapely.LinearRing(r) for r in rings]
     tree = shapely.STRtree(lines)
-    pts = shapely.points(vertices[nodes])
+    pts = shapely.points(xy[cand])
     node_i, ring_j = tree.query(pts, predicate="dwithin", distance=10 * tol)
-    other = ring_j != ring[nodes][node_i]
-    flag = np.zeros(len(nodes), dtype=bool)
-    flag[node_i[other]] = True
+    other = ring_j != ring[nodes][cand][node_i]
+    flag[cand[node_i[other]]] = True
     return flag

@@ -4,8 +4,9 @@
 one visibility graph over the convex vertices (:mod:`planner.visibility`) and answers
 
 * :meth:`PathPlanner.route`: one query, by the paper's A* (eq. (1), :mod:`planner.astar`);
-* :meth:`PathPlanner.cost_matrix`: every point to every point at once. Dijkstra from every graph
-  node (scipy, all sources in one call) gives node-to-node distances D; each point sees a few
+* :meth:`PathPlanner.cost_matrix`: every point to every point at once. Dijkstra (scipy, all
+  sources in one call) gives node-to-node distances D from the nodes the points see (from every
+  node once most are needed, or after :meth:`PathPlanner.prepare`); each point sees a few
   nodes (vectorised visibility), and
 
       d(a, b) = |ab|                                       if b is visible from a,
@@ -42,7 +43,7 @@ from planner.astar import astar
 from planner.errors import UnreachableError
 from planner.obstacles import DEFAULT_MAX_STEP_DEG, Obstacles, grow
 from planner.route import Route
-from planner.visibility import graph_edges, point_visibility
+from planner.visibility import graph_edges, point_visibility, query_visibility
 
 if TYPE_CHECKING:
     from planner.scenario import Scenario
@@ -62,9 +63,15 @@ class _Graph:
         # Coincident nodes (pinch points) are joined by zero-length edges; csgraph drops explicit
         # zeros, so give them a negligible positive weight. Lengths are summed from coordinates.
         weights = np.maximum(np.concatenate([w, w]), 1e-300)
-        self.csr = csr_matrix((weights, (rows, cols)), shape=(n, n))
-        self.csr.sort_indices()
+        # CSR with sorted column indices, built directly (no COO round trip; no duplicates).
+        # It holds both directions of every edge, so Dijkstra runs it as a directed graph: the
+        # same relaxations as csgraph's undirected mode, without its transpose.
+        order = np.lexsort((cols, rows))
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
+        self.csr = csr_matrix((weights[order], cols[order], indptr), shape=(n, n))
+        self.csr.has_sorted_indices = True
         self.n_edges = len(i)
+        self._rows: tuple | None = None  # (sources key, dist, pred, row) of the last rows()
 
     @cached_property
     def boundary(self) -> shapely.Geometry:
@@ -78,16 +85,53 @@ class _Graph:
         n = len(self.obs.nodes)
         if not n:
             return np.zeros((0, 0)), np.zeros((0, 0), dtype=np.int32)
-        dist, pred = dijkstra(self.csr, directed=False, return_predecessors=True)
+        dist, pred = dijkstra(self.csr, directed=True, return_predecessors=True)
         return dist, pred.astype(np.int32)
+
+    def rows(self, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Shortest distances and predecessors from the nodes ``sources`` (sorted, unique).
+
+        Returns ``(dist, pred, row)``: ``row[v]`` is node v's row in ``dist`` / ``pred`` (-1
+        if v is not a source). Uses :attr:`all_pairs` if it is computed, else runs Dijkstra
+        from the sources only (each source's row is the same either way).
+        """
+        n = len(self.obs.nodes)
+        if "all_pairs" in self.__dict__ or 2 * len(sources) > n:
+            dist, pred = self.all_pairs  # most of it is needed anyway: compute it all, once
+            return dist, pred, np.arange(n)
+        key = sources.tobytes()
+        if self._rows is None or self._rows[0] != key:  # cache the last subset
+            row = np.full(n, -1, dtype=np.int64)
+            row[sources] = np.arange(len(sources))
+            if len(sources):
+                dist, pred = dijkstra(
+                    self.csr, directed=True, indices=sources, return_predecessors=True
+                )
+            else:
+                dist, pred = np.zeros((0, n)), np.zeros((0, n), dtype=np.int32)
+            self._rows = (key, dist, pred.astype(np.int32), row)
+        return self._rows[1:]
+
+    @cached_property
+    def adjacency(self) -> tuple[list[int], list[int], list[float]]:
+        """The CSR arrays as Python lists: A* reads them one element at a time."""
+        return self.csr.indptr.tolist(), self.csr.indices.tolist(), self.csr.data.tolist()
+
+    @cached_property
+    def empty(self) -> bool:
+        return bool(self.obs.geometry.is_empty)
 
     def classify(self, points: np.ndarray) -> np.ndarray:
         """FREE, NEAR (within tolerance of an obstacle boundary) or INSIDE, per point."""
         geometry = self.obs.geometry
-        status = np.full(len(points), FREE, dtype=np.int8)
-        if geometry.is_empty or not len(points):
+        status = np.zeros(len(points), dtype=np.int8)
+        if self.empty or not len(points):
             return status
-        near = shapely.distance(self.boundary, shapely.points(points)) <= 10 * self.obs.tol
+        pts = shapely.points(points)
+        tol = 10 * self.obs.tol
+        if len(points) <= 16 and not np.count_nonzero(shapely.dwithin(geometry, pts, tol)):
+            return status  # the usual query: both points clear of the obstacles (one GEOS call)
+        near = shapely.distance(self.boundary, pts) <= tol
         inside = shapely.contains_xy(geometry, points[:, 0], points[:, 1])
         status[inside] = INSIDE
         status[near] = NEAR
@@ -146,6 +190,8 @@ class PathPlanner:
         """
         graph = self._base
         status = graph.classify(points)
+        if not np.count_nonzero(status):
+            return graph, status
         inside = status == INSIDE
         if self.clearance > 0 and inside.any():
             obs = graph.obs
@@ -181,19 +227,21 @@ class PathPlanner:
         """:meth:`route` and the number of vertices A* expanded (0 for a straight segment)."""
         pts = np.array([a, b], dtype=float)
         graph, status = self._graph_for(pts)
-        for k in (0, 1):
-            if status[k] == INSIDE:
-                raise UnreachableError(self._inside_message(pts[k]))
-        if np.array_equal(pts[0], pts[1]):
+        exact = None
+        if np.count_nonzero(status):
+            inside = np.flatnonzero(status == INSIDE)
+            if len(inside):
+                raise UnreachableError(self._inside_message(pts[inside[0]]))
+            exact = status == NEAR
+        (ax, ay), (bx, by) = pts.tolist()
+        if ax == bx and ay == by:
             return Route(pts.copy(), 0.0), 0
         obs = graph.obs
-        (pi, ni, dist), (direct, _) = point_visibility(obs, pts, status == NEAR)
-        if len(direct):
+        seen, direct = query_visibility(obs, pts, exact)
+        if direct:
             return Route(pts.copy(), float(np.hypot(*(pts[1] - pts[0])))), 0
-        start = _best(ni[pi == 0], dist[pi == 0])
-        goal = _best(ni[pi == 1], dist[pi == 1])
-        csr = graph.csr
-        found = astar(csr.indptr, csr.indices, csr.data, obs.node_xy, start, goal, pts[1], lam)
+        start, goal = seen
+        found = astar(*graph.adjacency, obs.node_xy, start, goal, pts[1], lam)
         if found is None:
             raise UnreachableError(
                 f"no route from ({a[0]:.1f}, {a[1]:.1f}) to ({b[0]:.1f}, {b[1]:.1f}) keeps "
@@ -236,8 +284,9 @@ class CostMatrix:
     _flip: np.ndarray = field(repr=False)  # (P, P) bool: (i, j) is stored as the reverse of (j, i)
     _m1: np.ndarray = field(repr=False)  # (P, N) shortest distance from point a to node v
     _vis: tuple = field(repr=False)  # CSR (bounds, node, distance) of the nodes each point sees
-    _dist: np.ndarray = field(repr=False)  # (N, N) node-to-node distances
-    _pred: np.ndarray = field(repr=False)  # (N, N) Dijkstra predecessors
+    _dist: np.ndarray = field(repr=False)  # (R, N) distances from the nodes the points see
+    _pred: np.ndarray = field(repr=False)  # (R, N) Dijkstra predecessors from those nodes
+    _row: np.ndarray = field(repr=False)  # (N,) row of each node in _dist / _pred (-1: none)
     _node_xy: np.ndarray = field(repr=False)
 
     def route(self, i: int, j: int) -> Route:
@@ -256,13 +305,30 @@ class CostMatrix:
         vj, dj = node[bounds[j] : bounds[j + 1]], dist[bounds[j] : bounds[j + 1]]
         v = int(vj[np.argmin(self._m1[i, vj] + dj)])
         ui, di = node[bounds[i] : bounds[i + 1]], dist[bounds[i] : bounds[i + 1]]
-        u = int(ui[np.argmin(di + self._dist[ui, v])])
+        u = int(ui[np.argmin(di + self._dist[self._row[ui], v])])
+        pred = self._pred[self._row[u]]
         chain = [v]
         while chain[-1] != u:
-            chain.append(int(self._pred[u, chain[-1]]))
+            chain.append(int(pred[chain[-1]]))
         chain.reverse()
         poly = np.vstack([self.points[i : i + 1], self._node_xy[chain], self.points[j : j + 1]])
         return Route(poly, length)
+
+
+def _min_plus(
+    table: np.ndarray, idx: np.ndarray, dist: np.ndarray, starts: np.ndarray, ends: np.ndarray
+) -> np.ndarray:
+    """Row k: min over i in [starts[k], ends[k]) of ``table[idx[i]] + dist[i]``.
+
+    The runs are consecutive and non-empty. Small products are one ``reduceat`` (little fixed
+    cost); big ones a loop over the runs (``reduceat`` along rows is slow on wide arrays).
+    """
+    if len(idx) * table.shape[1] <= 1 << 16:
+        return np.minimum.reduceat(table[idx] + dist[:, None], starts, axis=0)
+    out = np.empty((len(starts), table.shape[1]))
+    for k, (lo, hi) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
+        out[k] = np.min(table[idx[lo:hi]] + dist[lo:hi, None], axis=0)
+    return out
 
 
 def _cost_matrix(graph: _Graph, pts: np.ndarray, status: np.ndarray) -> CostMatrix:
@@ -282,20 +348,18 @@ def _cost_matrix(graph: _Graph, pts: np.ndarray, status: np.ndarray) -> CostMatr
     order = np.argsort(pi[keep], kind="stable")
     pi, ni, dist = pi[keep][order], ni[keep][order], dist[keep][order]
     bounds = np.searchsorted(pi, np.arange(n_pts + 1))
-    dmat, pred = graph.all_pairs
+    # Distances from the nodes some point sees are all the min-plus products need.
+    dmat, pred, row = graph.rows(np.unique(ni))
     m1 = np.full((n_pts, n_nodes), math.inf)
-    if n_nodes:
+    if n_nodes and len(ni):
+        # The points that see some node, and where their (sorted) visibility runs start.
+        seeing = np.flatnonzero(bounds[1:] > bounds[:-1])
+        starts = bounds[seeing]
         # M1[a, v] = min_{u in vis(a)} |a u| + D[u, v]: shortest distance from point a to node v.
-        for a in range(n_pts):
-            lo, hi = bounds[a], bounds[a + 1]
-            if hi > lo:
-                m1[a] = np.min(dist[lo:hi, None] + dmat[ni[lo:hi]], axis=0)
-        # d(a, b) = min_{v in vis(b)} M1[a, v] + |v b|, one column b at a time.
+        m1[seeing] = _min_plus(dmat, row[ni], dist, starts, bounds[seeing + 1])
+        # d(a, b) = min_{v in vis(b)} M1[a, v] + |v b|.
         m1t = np.ascontiguousarray(m1.T)
-        for b in range(n_pts):
-            lo, hi = bounds[b], bounds[b + 1]
-            if hi > lo:
-                lengths[:, b] = np.min(m1t[ni[lo:hi]] + dist[lo:hi, None], axis=0)
+        lengths[:, seeing] = _min_plus(m1t, ni, dist, starts, bounds[seeing + 1]).T
     seg = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])
     lengths[direct] = seg[direct]
     lengths[status == INSIDE] = math.inf
@@ -313,6 +377,7 @@ def _cost_matrix(graph: _Graph, pts: np.ndarray, status: np.ndarray) -> CostMatr
         _vis=(bounds, ni, dist),
         _dist=dmat,
         _pred=pred,
+        _row=row,
         _node_xy=obs.node_xy,
     )
 

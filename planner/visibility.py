@@ -15,6 +15,11 @@ or run along an edge. :func:`visible_pairs` decides many segments at once:
    (``relate_pattern 'T********'``). That covers paths grazing vertices, running along edges, and
    diagonals through a polygon between two of its own vertices.
 
+Small inputs skip step 1 and prune by each edge's own box instead (:func:`_test_direct`); a
+single query on a small scene tests its few segments against every edge as 2-D arrays
+(:func:`query_visibility`). Both make the same float decisions as the general path, with less
+fixed NumPy overhead, which dominates on scenes of a few dozen vertices.
+
 Segments leaving a graph node are only candidates if they are *tangent* there (both ring
 neighbours of the convex vertex on one side of the line): no shortest path bends at a vertex
 otherwise, and a tangent segment cannot enter the obstacle at its own vertex. This is what keeps
@@ -33,6 +38,8 @@ from planner.obstacles import Obstacles
 _CHUNK = 1 << 21  # segment-edge pairs per array pass (memory bound)
 _SMALL = 1 << 15  # segment x group pairs below which every group's box is tested directly
 _DIRECT = 1 << 16  # segment x edge pairs below which every edge's box is tested directly
+_DENSE = 1 << 12  # segment x edge pairs below which one query's are tested as 2-D arrays
+_DENSE_NODES = 400  # graph nodes up to which the bitangent candidates come from an N x N grid
 
 
 def tangent(
@@ -54,6 +61,21 @@ def tangent(
     return (sa * sb >= 0) | (np.abs(sa) <= near) | (np.abs(sb) <= near) | obs.node_flag[node]
 
 
+def _tangent_rows(obs: Obstacles, dx: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`tangent` on a grid: ``(dx, dy)[..., k]`` is a direction at node k.
+
+    The same arithmetic as :func:`tangent`, element for element. Returns the tangency and
+    the directions' lengths.
+    """
+    a, b = obs.node_prev_rel, obs.node_next_rel
+    sa = dx * a[:, 1] - dy * a[:, 0]
+    sb = dx * b[:, 1] - dy * b[:, 0]
+    length = np.hypot(dx, dy)
+    near = obs.tol * length
+    tangent = (sa * sb >= 0) | (np.abs(sa) <= near) | (np.abs(sb) <= near) | obs.node_flag
+    return tangent, length
+
+
 def visible(
     obs: Obstacles, p: np.ndarray, q: np.ndarray, exact: np.ndarray | None = None
 ) -> np.ndarray:
@@ -70,14 +92,20 @@ def graph_edges(obs: Obstacles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     Only bitangent pairs (tangent at both ends) are tested, which is all a shortest path uses.
     """
     n = len(obs.nodes)
-    i, j = np.triu_indices(n, 1)
     xy = obs.node_xy
-    d = xy[j] - xy[i]
-    length = np.hypot(d[:, 0], d[:, 1])
-    cand = tangent(obs, i, d, length)
-    i, j, d, length = i[cand], j[cand], d[cand], length[cand]
-    cand = tangent(obs, j, d, length)  # tangency of -d is the same test
-    i, j = i[cand], j[cand]
+    if n <= _DENSE_NODES:
+        # tangent[i, j]: tangent at node i along xy[j] - xy[i]; tangency of -d is the same
+        # test, so a pair is bitangent iff tangent & tangent.T (element for element as below).
+        cand, _ = _tangent_rows(obs, xy[:, 0] - xy[:, None, 0], xy[:, 1] - xy[:, None, 1])
+        i, j = np.nonzero(np.triu(cand & cand.T, 1))
+    else:
+        i, j = np.triu_indices(n, 1)
+        d = xy[j] - xy[i]
+        length = np.hypot(d[:, 0], d[:, 1])
+        cand = tangent(obs, i, d, length)
+        i, j, d, length = i[cand], j[cand], d[cand], length[cand]
+        cand = tangent(obs, j, d, length)  # tangency of -d is the same test
+        i, j = i[cand], j[cand]
     nodes = np.arange(n)
     ok = visible_pairs(obs, xy, xy, i, j, src_node=nodes, tgt_node=nodes)
     i, j = i[ok], j[ok]
@@ -95,9 +123,10 @@ def point_visibility(
     """
     n_pts, n = len(points), len(obs.nodes)
     xy = obs.node_xy
-    pi, ni = np.divmod(np.arange(n_pts * n), n)
-    cand = tangent(obs, ni, points[pi] - xy[ni]) if n else np.zeros(0, dtype=bool)
-    pi, ni = pi[cand], ni[cand]
+    dx = points[:, None, 0] - xy[:, 0]  # (P, N): node -> point
+    dy = points[:, None, 1] - xy[:, 1]
+    cand, length = _tangent_rows(obs, dx, dy)
+    pi, ni = np.nonzero(cand)
     ii, jj = np.triu_indices(n_pts, 1) if pairs else (np.empty(0, np.int64),) * 2
     # One call: targets are the points followed by the nodes.
     targets = np.vstack([points, xy])
@@ -109,7 +138,76 @@ def point_visibility(
     k = len(pi)
     pi, ni = pi[ok[:k]], ni[ok[:k]]
     ii, jj = ii[ok[k:]], jj[ok[k:]]
-    return (pi, ni, np.hypot(*(points[pi] - xy[ni]).T)), (ii, jj)
+    return (pi, ni, length[pi, ni]), (ii, jj)
+
+
+def query_visibility(
+    obs: Obstacles, points: np.ndarray, exact: np.ndarray | None = None
+) -> tuple[list[dict[int, float]], bool]:
+    """:func:`point_visibility` for one query (two points), with less fixed overhead.
+
+    Returns, for each of the two points, the nodes it sees (tangent there) mapped to their
+    distance, and whether the points see each other. The decisions are those of
+    :func:`point_visibility`; on small scenes they are made on 2-D (segment, edge) arrays.
+    ``exact`` as in :func:`point_visibility` (None: neither point is near a boundary).
+    """
+    xy = obs.node_xy
+    dx = points[:, None, 0] - xy[:, 0]  # (2, N): node -> point
+    dy = points[:, None, 1] - xy[:, 1]
+    cand, length = _tangent_rows(obs, dx, dy)
+    pi, ni = np.nonzero(cand)
+    # Segment ends: point -> node segments, then the direct one (point 0 -> point 1).
+    ends = np.empty((len(pi) + 1, 2, 2))
+    ends[:-1, 0] = points[pi]
+    ends[:-1, 1] = xy[ni]
+    ends[-1] = points
+    node = np.concatenate([ni, [-1]])
+    ex = obs.node_flag_ext[node]  # flagged nodes are decided exactly
+    if exact is not None:
+        ex |= np.concatenate([exact[pi], [exact[0] | exact[1]]])
+    if len(ends) * len(obs.vertices) <= _DENSE and obs.not_incident is not None:
+        ok = _visible_dense(obs, ends, obs.not_incident[node], ex)
+    else:  # as point_visibility calls it: the two points are the sources
+        targets = np.concatenate([points, xy])
+        si = np.concatenate([pi, [0]])
+        ti = np.concatenate([ni + 2, [1]])
+        tgt_node = np.concatenate([[-1, -1], np.arange(len(xy))])
+        ok = visible_pairs(obs, points, targets, si, ti, tgt_node=tgt_node, exact=ex)
+    seen: list[dict[int, float]] = [{}, {}]
+    direct = bool(ok[-1])
+    ok = ok[:-1]
+    pi, ni = pi[ok], ni[ok]
+    for k, v, d in zip(pi.tolist(), ni.tolist(), length[pi, ni].tolist(), strict=True):
+        seen[k][v] = d
+    return seen, direct
+
+
+def _visible_dense(obs, ends, not_incident, ambiguous) -> np.ndarray:
+    """:func:`visible_pairs` for a handful of segments: every (segment, edge) pair, 2-D arrays.
+
+    ``ends[k]`` is segment k's start and end. Same arithmetic as :func:`_crossings`, broadcast
+    instead of gathered (o3, o4 negated, which is exact), without the box pruning (it only
+    saves work; a far edge never crosses). ``not_incident[k]`` is False at the two edges of
+    the node segment k ends at.
+    """
+    x, y = ends[..., 0], ends[..., 1]  # (S, 2): start, end
+    dx, dy = (x[:, 1] - x[:, 0])[:, None], (y[:, 1] - y[:, 0])[:, None]
+    r = np.hypot(dx[:, 0], dy[:, 0])
+    vx, vy = obs.vertex_xy_t
+    wx, wy = vx - x[:, :, None], vy - y[:, :, None]  # (S, 2, V): vertex - start, vertex - end
+    o1 = dx * wy[:, 0] - dy * wx[:, 0]  # o1[:, nxt] is o2
+    near_v = np.abs(o1) <= (r * obs.tol)[:, None]
+    n12 = near_v | near_v[:, obs.nxt]
+    s12 = o1 * o1[:, obs.nxt] < 0
+    ex, ey = obs.edge_xy_t
+    o34 = ex * wy - ey * wx  # (S, 2, V): o3, o4
+    near_e = np.abs(o34) <= obs.edge_tol
+    n34 = near_e[:, 0] | near_e[:, 1]
+    meet = (s12 | n12) & ((o34[:, 0] * o34[:, 1] < 0) | n34) & not_incident
+    degenerate = n12 | n34
+    blocked = np.logical_or.reduce(meet & ~degenerate, axis=1)
+    maybe = np.logical_or.reduce(meet & degenerate, axis=1)
+    return _decide(obs, ends[:, 0], ends[:, 1], r, blocked, ambiguous | maybe)
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -198,8 +296,10 @@ def visible_pairs(
 
 def _decide(obs, p, q, r, blocked, ambiguous) -> np.ndarray:
     """Visibility, deciding exactly the segments whose float tests were degenerate."""
+    if not np.count_nonzero(ambiguous):
+        return ~blocked
     ambiguous &= ~blocked & (r > obs.tol)
-    if ambiguous.any():
+    if np.count_nonzero(ambiguous):
         k = np.flatnonzero(ambiguous)
         lines = shapely.linestrings(np.stack([p[k], q[k]], axis=1))
         blocked[k] = shapely.relate_pattern(lines, obs.shrunk, "T********")
@@ -291,14 +391,11 @@ def _test_pairs(obs, p, q, length, p_vertex, q_vertex, seg, grp, count):
 
 def _test_direct(obs, p, q, length, p_vertex, q_vertex):
     """:func:`_test_pairs` for few segments: every edge's own box, one broadcast test."""
-    lo, hi = np.minimum(p, q), np.maximum(p, q)
-    box = obs.edge_box
-    hit = (
-        (lo[:, 0, None] <= box[2])
-        & (hi[:, 0, None] >= box[0])
-        & (lo[:, 1, None] <= box[3])
-        & (hi[:, 1, None] >= box[1])
-    )
+    xmin, ymin, xmax, ymax = obs.edge_box
+    hit = np.minimum(p[:, 0], q[:, 0])[:, None] <= xmax
+    hit &= np.maximum(p[:, 0], q[:, 0])[:, None] >= xmin
+    hit &= np.minimum(p[:, 1], q[:, 1])[:, None] <= ymax
+    hit &= np.maximum(p[:, 1], q[:, 1])[:, None] >= ymin
     for v in (p_vertex, q_vertex):  # edges at a node endpoint (see _test_pairs)
         rows = np.flatnonzero(v >= 0)
         if len(rows):
@@ -309,26 +406,34 @@ def _test_direct(obs, p, q, length, p_vertex, q_vertex):
 
 
 def _crossings(obs, p, q, length, seg, edge):
-    """Per segment: any proper crossing with its edges, any near-degenerate contact."""
+    """Per segment: any proper crossing with its edges, any near-degenerate contact.
+
+    Coordinates are handled as separate contiguous x and y arrays (faster than columns).
+    """
     n = len(p)
     blocked = np.zeros(n, dtype=bool)
     ambiguous = np.zeros(n, dtype=bool)
-    a = obs.vertices[edge]
-    b = obs.vertices[obs.nxt[edge]]
-    ps = p[seg]
-    d = q[seg] - ps
-    o1 = d[:, 0] * (a[:, 1] - ps[:, 1]) - d[:, 1] * (a[:, 0] - ps[:, 0])
-    o2 = d[:, 0] * (b[:, 1] - ps[:, 1]) - d[:, 1] * (b[:, 0] - ps[:, 0])
+    vx, vy = obs.vertex_xy_t
+    px, py = np.ascontiguousarray(p.T)
+    qx, qy = np.ascontiguousarray(q.T)
+    dx, dy = qx - px, qy - py
+    ax, ay = vx[edge], vy[edge]
+    nxt = obs.nxt[edge]
+    bx, by = vx[nxt], vy[nxt]
+    psx, psy, dsx, dsy = px[seg], py[seg], dx[seg], dy[seg]
+    o1 = dsx * (ay - psy) - dsy * (ax - psx)
+    o2 = dsx * (by - psy) - dsy * (bx - psx)
     lseg = length[seg] * obs.tol
     n12 = (np.abs(o1) <= lseg) | (np.abs(o2) <= lseg)
     s12 = o1 * o2 < 0
     # Both outcomes need the edge's ends on opposite sides of (or near) the segment's line.
     k = np.flatnonzero(s12 | n12)
-    seg, edge, a, ps, n12, s12 = seg[k], edge[k], a[k], ps[k], n12[k], s12[k]
-    qs = q[seg]
-    e = b[k] - a
-    o3 = e[:, 0] * (ps[:, 1] - a[:, 1]) - e[:, 1] * (ps[:, 0] - a[:, 0])
-    o4 = e[:, 0] * (qs[:, 1] - a[:, 1]) - e[:, 1] * (qs[:, 0] - a[:, 0])
+    seg, edge, n12, s12 = seg[k], edge[k], n12[k], s12[k]
+    ax, ay, psx, psy = ax[k], ay[k], psx[k], psy[k]
+    ex, ey = bx[k] - ax, by[k] - ay
+    qsx, qsy = qx[seg], qy[seg]
+    o3 = ex * (psy - ay) - ey * (psx - ax)
+    o4 = ex * (qsy - ay) - ey * (qsx - ax)
     ledge = obs.edge_tol[edge]
     n34 = (np.abs(o3) <= ledge) | (np.abs(o4) <= ledge)
     s34 = o3 * o4 < 0
