@@ -297,8 +297,14 @@ def main() -> None:
         f"20 ms each way **{d_ten / d_one:.2f}x** (target <= 1.5x).",
         "- On loopback the transfer is CPU-bound (every item is a Python parse + pack on both "
         "sides, and the machine has 2 cores shared by the client and the simulator), so 10 "
-        "vehicles cost about 10x the CPU of one; on a real link the time is round trips, and "
-        "there 10 vehicles take about as long as one.",
+        "vehicles cost about 10x the CPU of one: with one single-threaded process on each side "
+        "the ratio cannot fall below about 5x there. On a real link the time is round trips, "
+        "and there 10 vehicles take about as long as one.",
+        "- mavplan's loopback time relies on its link busy-polling the socket for up to 0.5 ms "
+        "after each send while it runs the only transfer (`SPIN_SECONDS` in "
+        "groundstation/link.py): waking a sleeping thread costs tens of microseconds per item "
+        "here. It stops spinning when the machine has no CPU to spare, and is then about 1.5x "
+        "MAVSDK's time (measured with one core kept busy by another process).",
         "- MAVProxy's own timer starts at its MISSION_COUNT; its wall time includes ~1 s of "
         "start-up. MAVSDK and MAVProxy do not verify; mavplan's 'upload + verify' rows include "
         "a full download and compare.",

@@ -8,6 +8,12 @@ vehicles (system ids) can share one link; a transfer per vehicle at a time
 (a second is refused with TransferBusy). Callers block in :meth:`Link.run`
 until their transfer ends.
 
+A UDP link is read a datagram at a time and decoded by
+:mod:`groundstation.mavlink_wire` (pymavlink's messages, without its stream
+parser); every link packs what it sends there too. While the only transfer
+of the process runs, the thread busy-polls its socket for a moment after each
+send instead of sleeping at once (see SPIN_SECONDS).
+
 We speak MAVLink 2 as system 255, component 190 (MAV_COMP_ID_MISSIONPLANNER).
 With a signing key (:mod:`groundstation.signing`) every message we send is
 signed and any unsigned or wrongly signed message received is dropped by
@@ -18,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import select
 import threading
 import time
@@ -61,6 +68,32 @@ _NOT_A_VEHICLE = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER}
 
 ProgressCallback = Callable[[int, int], None]
 
+# Progress callbacks come at most this often (and once at the end): a display needs no
+# more, and a callback per item (rich's Progress.update) costs as much as the item.
+PROGRESS_INTERVAL = 0.02  # s
+
+# A link with the only transfer of the process busy-polls its socket this long before it
+# blocks: on loopback the answer comes within ~100 us, and waking a blocked thread costs a
+# good part of that. With several transfers at once the CPU is worth more than the latency,
+# and so it is when the machine has no CPU to spare: a spinning thread that gets less than
+# SPIN_MIN_SHARE of a CPU while it spins is competing with the vehicle (or anything else),
+# so the link stops spinning for a while (each wait without a spin adds SPIN_RETRY back).
+SPIN_SECONDS = 0.0005
+SPIN_MIN_SHARE = 0.7
+SPIN_RETRY = 0.005  # per wait without spinning, added to the estimated share
+
+
+class _Running:
+    """How many transfers are running in this process, over every Link."""
+
+    lock = threading.Lock()
+    count = 0
+
+    @classmethod
+    def add(cls, n: int) -> None:
+        with cls.lock:
+            cls.count += n
+
 
 @dataclass(frozen=True)
 class VehicleInfo:
@@ -88,6 +121,7 @@ class _Vehicle:
     transfer: Transfer | None = None
     finished: threading.Event = field(default_factory=threading.Event)
     on_progress: ProgressCallback | None = None
+    progress_at: float = -math.inf  # when on_progress was last called
     cancel_reason: str | None = None
     command_acks: dict[int, Any] = field(default_factory=dict)
     command_event: threading.Event = field(default_factory=threading.Event)
@@ -130,6 +164,8 @@ class Link:
         self._stop = threading.Event()
         self._next_heartbeat = 0.0
         self._earliest_deadline = math.inf  # of any running transfer (a cache for the thread)
+        self._spin_share = 1.0  # CPU share the thread got while spinning (moving average)
+        self._spin_started: tuple[float, float] | None = None  # (wall, thread CPU) of the last
         # A UDP link carries whole packets, one per datagram: it is read and decoded
         # directly (groundstation.mavlink_wire) instead of through mavutil's stream parser.
         self._datagrams = isinstance(self.conn, mavutil.mavudp)
@@ -218,9 +254,12 @@ class Link:
             v.transfer = transfer
             v.finished.clear()
             v.on_progress = on_progress
+            v.progress_at = -math.inf
             v.cancel_reason = None
             self._send_all(transfer.start(time.monotonic()))
+            self._prepare(transfer)
             self._update_deadline()
+        _Running.add(1)
         limit = None if wait_limit is None else time.monotonic() + wait_limit
         try:
             while not v.finished.wait(0.05):
@@ -230,6 +269,8 @@ class Link:
             self.cancel(transfer.target_system, "by Ctrl-C")
             v.finished.wait(1.0)
             raise
+        finally:
+            _Running.add(-1)
         return transfer.outcome()
 
     def cancel(self, system_id: int, reason: str = "by the operator") -> None:
@@ -305,6 +346,11 @@ class Link:
             mav.total_packets_sent += 1
             mav.total_bytes_sent += len(buf)
 
+    @staticmethod
+    def _prepare(t: Transfer) -> None:
+        for m in t.upcoming():
+            mavlink_wire.prepare(m)
+
     def _finish(self, v: _Vehicle) -> None:
         t = v.transfer
         if v.on_progress is not None and t is not None:
@@ -326,11 +372,12 @@ class Link:
             with self._lock:
                 self._send_heartbeat()
         # A datagram link holds whole messages: wait until one is there, then read it
-        # (one select, one recvfrom per message). A byte stream may hold more parsed
+        # (one poll, one recvfrom per datagram). A byte stream may hold more parsed
         # bytes than the socket shows, so it is read until empty first.
         if self._datagrams:
-            if self._wait_readable(self._wait_time(now)):
-                for msg in self._recv_datagram():
+            data = self._next_datagram(self._wait_time(now))
+            if data:
+                for msg in mavlink_wire.decode_datagram(self.conn.mav, data):
                     self._dispatch(msg, time.monotonic())
         else:
             msg = self._recv()
@@ -349,26 +396,64 @@ class Link:
         except Exception:
             return None  # a bad signature, a garbled packet, ICMP unreachable: dropped
 
-    def _recv_datagram(self) -> list[Any]:
+    def _next_datagram(self, timeout: float) -> bytes | None:
+        """The next datagram, waiting at most ``timeout`` (and 50 ms) seconds; None if none."""
+        # at most 50 ms, so a transfer started by another thread is timed soon enough
+        timeout = max(0.0, min(timeout, 0.05))
+        poll = self._poller.poll
+        try:
+            if timeout > 0 and _Running.count == 1 and self._transferring():
+                if self._spin_share >= SPIN_MIN_SHARE:
+                    if self._spin(min(SPIN_SECONDS, timeout)):
+                        return self._read_datagram()
+                else:
+                    self._spin_share += SPIN_RETRY  # try again a little later
+                    self._spin_started = None
+            ready = poll(math.ceil(timeout * 1000))
+        except (OSError, ValueError):
+            time.sleep(0.01)
+            return None
+        return self._read_datagram() if ready else None
+
+    def _spin(self, seconds: float) -> bool:
+        """Busy-poll the socket up to ``seconds``; whether a datagram came. Learns the CPU share."""
+        # The share is measured from the start of one spin to the start of the next (the
+        # spin and the handling of what it brought), so that no clock is read between a
+        # datagram's arrival and our answer.
+        wall, cpu = time.perf_counter(), time.thread_time()
+        if self._spin_started is not None:
+            w0, c0 = self._spin_started
+            if 20e-6 < wall - w0 < 0.01:  # too short says nothing; too long was not spinning
+                share = min((cpu - c0) / (wall - w0), 1.0)
+                self._spin_share = 0.8 * self._spin_share + 0.2 * share
+        self._spin_started = (wall, cpu)
+        poll = self._poller.poll
+        end = wall + seconds
+        while not poll(0):
+            if time.perf_counter() >= end:
+                self._spin_started = None  # the thread blocks now: not a spinning interval
+                return False
+            os.sched_yield()  # let the vehicle's process run if the scheduler put it here
+        return True
+
+    def _read_datagram(self) -> bytes | None:
+        """One datagram if one is waiting (never blocks)."""
         conn = self.conn
         try:
             data = conn.recv()  # mavudp.recv: remembers the sender of a udpin link
         except OSError:
-            return []  # e.g. ICMP port unreachable reported on the socket
+            return None  # e.g. ICMP port unreachable reported on the socket
         if not data:
-            return []
+            return None
         if conn.first_byte:
             conn.auto_mavlink_version(data)
-        return mavlink_wire.decode_datagram(conn.mav, data)
+        return data
 
-    def _wait_readable(self, timeout: float) -> bool:
-        # at most 50 ms, so a transfer started by another thread is timed soon enough
-        ms = math.ceil(max(0.0, min(timeout, 0.05)) * 1000)
-        try:
-            return bool(self._poller.poll(ms))
-        except (OSError, ValueError):
-            time.sleep(0.01)
-            return False
+    def _transferring(self) -> bool:
+        """Whether a transfer is running on this link."""
+        return any(
+            v.transfer is not None and not v.transfer.done for v in list(self._vehicles.values())
+        )
 
     def _select(self, timeout: float) -> bool:
         try:
@@ -421,13 +506,14 @@ class Link:
             t = v.transfer
             if t is None or t.done:
                 return
-            before = t.progress
             self._send_all(t.receive(msg, now))
+            self._prepare(t)  # while the vehicle works on what we sent
             if t.deadline is not None and t.deadline < self._earliest_deadline:
                 self._earliest_deadline = t.deadline
             if t.done:
                 self._finish(v)
-            elif v.on_progress is not None and t.progress != before:
+            elif v.on_progress is not None and now - v.progress_at >= PROGRESS_INTERVAL:
+                v.progress_at = now
                 with contextlib.suppress(Exception):  # a display problem must not stop a transfer
                     v.on_progress(*t.progress)
 

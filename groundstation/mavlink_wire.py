@@ -20,7 +20,8 @@ written, as ``MAVLink.send`` does).
 from __future__ import annotations
 
 import struct
-from operator import attrgetter
+import sys
+from operator import attrgetter, itemgetter
 from typing import Any
 
 from groundstation.mavlink2 import mavutil
@@ -32,33 +33,42 @@ try:
 except ImportError:  # pragma: no cover - pymavlink's pure-Python CRC is the fallback
     _mcrf4xx = None
 
-__all__ = ["decode_datagram", "pack"]
+__all__ = ["decode_datagram", "pack", "prepare"]
 
 _MARKER = mavlink.PROTOCOL_MARKER_V2  # 0xFD
 _SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
 _SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN  # 13
 _HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id
 _HEADER_LEN = 10
-_ENABLED = _mcrf4xx is not None and float(mavlink.WIRE_PROTOCOL_VERSION) >= 2.0
+_PAYLOAD = "_mavplan_payload"  # where prepare() keeps a message's packed payload
+_HEADER_AND_CRC = _HEADER_LEN + 2
+_MIN_PACKET = _HEADER_AND_CRC
 
 
 class _Layout:
     """What packing and unpacking one message class needs, looked up once."""
 
-    __slots__ = ("crc_extra", "fields", "msg_id", "orders", "size", "unpacker")
+    __slots__ = ("cls", "crc_extra", "fields", "msg_id", "reorder", "size", "unpacker")
 
     def __init__(self, cls: type) -> None:
+        self.cls = cls
         self.msg_id = cls.id
         self.crc_extra = bytes((cls.crc_extra,))
         self.unpacker = cls.unpacker
         self.size = cls.unpacker.size
-        self.orders = tuple(cls.orders)
         names = cls.ordered_fieldnames
-        # attrgetter of one name returns the value, not a 1-tuple
-        self.fields = attrgetter(*names) if len(names) > 1 else (lambda m, n=names[0]: (getattr(m, n),))
+        # attrgetter and itemgetter of one name or index return the value, not a 1-tuple
+        if len(names) > 1:
+            self.fields = attrgetter(*names)  # wire order
+            self.reorder = itemgetter(*cls.orders)  # wire order -> constructor order
+        else:
+            self.fields = lambda m, n=names[0]: (getattr(m, n),)
+            self.reorder = tuple
 
 
 _layouts: dict[type, _Layout | None] = {}
+# per dialect (its MAVLink class): message id -> _Layout, or None if pymavlink decodes it
+_by_id: dict[type, dict[int, Any]] = {}
 
 
 def _layout(cls: type) -> _Layout | None:
@@ -67,8 +77,10 @@ def _layout(cls: type) -> _Layout | None:
         return _layouts[cls]
     except KeyError:
         pass
+    dialect = sys.modules.get(cls.__module__)
     simple = (
-        _ENABLED
+        _mcrf4xx is not None
+        and getattr(dialect, "WIRE_PROTOCOL_VERSION", "1.0") == "2.0"
         and bool(getattr(cls, "ordered_fieldnames", None))
         and not any(getattr(cls, "array_lengths", [1]))
         and "char" not in getattr(cls, "fieldtypes", ["char"])
@@ -77,14 +89,19 @@ def _layout(cls: type) -> _Layout | None:
     return layout
 
 
+def prepare(msg: Any) -> None:
+    """Pack ``msg``'s payload now, ahead of :func:`pack`; ``msg`` must not change afterwards."""
+    layout = _layout(type(msg))
+    if layout is not None and _PAYLOAD not in msg.__dict__:
+        setattr(msg, _PAYLOAD, _payload(layout, msg))
+
+
 def pack(mav: Any, msg: Any) -> bytes:
     """The packet ``mav.send(msg)`` would write, byte for byte (``mav.seq`` is not advanced)."""
     layout = _layout(type(msg))
     if layout is None or mav.signing.sign_outgoing:
         return msg.pack(mav)
-    payload = layout.unpacker.pack(*layout.fields(msg))
-    # MAVLink 2 drops trailing zero bytes of the payload (at least one byte stays)
-    payload = payload.rstrip(b"\0") or payload[:1]
+    payload = msg.__dict__.get(_PAYLOAD) or _payload(layout, msg)
     msg_id = layout.msg_id
     head = _HEADER.pack(
         _MARKER,
@@ -102,6 +119,12 @@ def pack(mav: Any, msg: Any) -> bytes:
     return body + crc.to_bytes(2, "little")
 
 
+def _payload(layout: _Layout, msg: Any) -> bytes:
+    payload = layout.unpacker.pack(*layout.fields(msg))
+    # MAVLink 2 drops trailing zero bytes of the payload (at least one byte stays)
+    return payload.rstrip(b"\0") or payload[:1]
+
+
 def decode_datagram(mav: Any, data: bytes) -> list[Any]:
     """The messages in one received datagram; invalid or rejected packets are left out.
 
@@ -111,20 +134,16 @@ def decode_datagram(mav: Any, data: bytes) -> list[Any]:
     which check signatures as the connection is set up to.
     """
     n = len(data)
-    if n < _HEADER_LEN + 2 or data[0] != _MARKER or data[1] + _HEADER_LEN + 2 > n:
+    if n < _MIN_PACKET or data[0] != _MARKER:
         return _parse(mav, data)
-    incompat = data[2]
-    if incompat & ~_SIGNED:
-        return []  # flags this version does not know: pymavlink's parser rejects them too
-    whole = data[1] + _HEADER_LEN + 2 + (_SIGNATURE_LEN if incompat & _SIGNED else 0)
-    if whole != n:
-        return _parse(mav, data)  # several packets, or a torn one
-    if incompat or mav.signing.secret_key is not None:
-        return _decode(mav, data)
-    _, mlen, _, compat, seq, src_system, src_component, id_low, id_high = _HEADER.unpack_from(data)
-    msg_id = id_low | id_high << 16
-    cls = mavlink.mavlink_map.get(msg_id)
-    layout = None if cls is None else _layout(cls)
+    mlen = data[1]
+    if data[2] or mlen + _HEADER_AND_CRC != n or mav.signing.secret_key is not None:
+        return _decode_other(mav, data)
+    msg_id = data[7] | data[8] << 8 | data[9] << 16
+    try:
+        layout = _by_id[type(mav)][msg_id]
+    except KeyError:
+        layout = _lookup(mav, msg_id)
     if layout is None:
         return _decode(mav, data)
     end = _HEADER_LEN + mlen
@@ -132,31 +151,49 @@ def decode_datagram(mav: Any, data: bytes) -> list[Any]:
     if crc != data[end] | data[end + 1] << 8:
         return []  # corrupt: pymavlink would raise "invalid MAVLink CRC"
     payload = data[_HEADER_LEN:end]
-    size = layout.size
-    values = layout.unpacker.unpack(
-        payload + bytes(size - mlen) if mlen < size else payload[:size]
-    )
+    pad = layout.size - mlen
+    values = layout.unpacker.unpack(payload + bytes(pad) if pad > 0 else payload[: layout.size])
     try:
-        msg = cls(*[values[i] for i in layout.orders])
+        msg = layout.cls(*layout.reorder(values))
     except Exception:
         return []
     msg._msgbuf = bytearray(data)
     msg._payload = payload
     msg._crc = crc
-    msg._header = mavlink.MAVLink_header(
-        msg_id, 0, compat, mlen, seq, src_system, src_component
-    )
+    header = msg._header  # the constructor's MAVLink_header(msg_id): fill in the rest
+    header.mlen, header.seq, header.srcSystem, header.srcComponent = mlen, data[4], data[5], data[6]
+    header.compat_flags = data[3]
     mav.total_packets_received += 1
     mav.total_bytes_received += n
     return [msg]
+
+
+def _lookup(mav: Any, msg_id: int) -> _Layout | None:
+    """The layout of a message id in the dialect ``mav`` belongs to (remembered)."""
+    dialect = sys.modules[type(mav).__module__]
+    cls = dialect.mavlink_map.get(msg_id)
+    layout = None if cls is None else _layout(cls)
+    _by_id.setdefault(type(mav), {})[msg_id] = layout
+    return layout
+
+
+def _decode_other(mav: Any, data: bytes) -> list[Any]:
+    """A signed packet, several packets, a torn one, or flags this version does not know."""
+    incompat = data[2]
+    if incompat & ~_SIGNED:
+        return []  # pymavlink's parser rejects unknown incompat flags too
+    whole = data[1] + _HEADER_AND_CRC + (_SIGNATURE_LEN if incompat & _SIGNED else 0)
+    if whole != len(data):
+        return _parse(mav, data)
+    return _decode(mav, data)
 
 
 def _decode(mav: Any, data: bytes) -> list[Any]:
     """One whole packet through pymavlink (signature checks, unknown ids, arrays)."""
     try:
         msg = mav.decode(bytearray(data))
-    except mavlink.MAVError:
-        return []  # a bad CRC or signature: dropped, as the stream parser would
+    except Exception:  # MAVError of whichever dialect: a bad CRC or signature
+        return []  # dropped, as the stream parser would
     mav.total_packets_received += 1
     mav.total_bytes_received += len(data)
     return [msg]
@@ -166,6 +203,6 @@ def _parse(mav: Any, data: bytes) -> list[Any]:
     """Anything else (MAVLink 1, several packets) through pymavlink's stream parser."""
     try:
         msgs = mav.parse_buffer(data) or []
-    except mavlink.MAVError:
+    except Exception:  # MAVError of whichever dialect
         return []
     return [m for m in msgs if m.get_type() != "BAD_DATA"]

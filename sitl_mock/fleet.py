@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import math
 import selectors
 import socket
 import threading
@@ -25,6 +26,11 @@ from planner.errors import MavplanError
 from sitl_mock.vehicle import SimVehicle, VehicleConfig, VehicleEvent
 
 HOST = "127.0.0.1"
+# Vehicles that received nothing are polled (heartbeats, streams, timers) at most this often
+# while datagrams keep coming; a vehicle that is flying or holds delayed datagrams is polled
+# after every wake-up. Polling all of them after every datagram made ten vehicles cost ten
+# times the CPU per mission item.
+SWEEP_INTERVAL = 0.005  # s
 
 
 class FleetError(MavplanError):
@@ -160,6 +166,7 @@ class Fleet:
         selector = selectors.DefaultSelector()
         for index, sock in enumerate(self._sockets):
             selector.register(sock, selectors.EVENT_READ, index)
+        next_sweep = -math.inf
         try:
             while not self._stop.is_set():
                 busy = any(v.busy for v in self.vehicles)
@@ -168,8 +175,12 @@ class Fleet:
                     now = time.monotonic()
                     for key, _ in ready:
                         self._guarded(self._read, key.data, now)
-                    for index in range(len(self.vehicles)):
-                        self._guarded(self._flush, index, now)
+                    sweep = now >= next_sweep
+                    if sweep:
+                        next_sweep = now + SWEEP_INTERVAL
+                    for index, vehicle in enumerate(self.vehicles):
+                        if sweep or vehicle.busy:
+                            self._guarded(self._flush, index, now)
         finally:
             selector.close()
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from groundstation import mavlink_wire
 from groundstation.mission_items import Command, MissionItem, MissionType
 from planner.errors import MavplanError
 from planner.frame import LocalFrame
@@ -260,6 +261,10 @@ class SimVehicle:
 
     def _parse(self, data: bytes) -> list:
         """The messages in one datagram (rejected ones as BAD_DATA)."""
+        if self.mav.signing.secret_key is None:
+            # Unsigned: one packet per datagram decoded directly (mavlink_wire, as the ground
+            # station does); a signing vehicle keeps pymavlink's path, which reports rejections.
+            return mavlink_wire.decode_datagram(self.mav, data)
         if _single_v2_packet(data):
             # The usual case, one MAVLink 2 packet per datagram: decode it directly, without
             # pymavlink's byte-by-byte stream parser (a third of the receive cost).
@@ -330,7 +335,7 @@ class SimVehicle:
     def _send(self, msg, now: float) -> None:
         if self._silent:
             return
-        datagram = msg.pack(self.mav)
+        datagram = mavlink_wire.pack(self.mav, msg)
         self.mav.seq = (self.mav.seq + 1) % 256  # pack() does not advance it; send() would
         self.link.send(datagram, now)
 

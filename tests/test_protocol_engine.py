@@ -118,6 +118,25 @@ def test_upload_sends_count_then_each_requested_item_then_succeeds():
     assert up.poll(100.0) == []
 
 
+def test_upcoming_names_the_next_item_which_is_then_the_one_sent():
+    up = upload(3)
+    assert up.upcoming() == []  # not started: nothing is due
+    up.start(0.0)
+    (first,) = up.upcoming()
+    assert (first.get_type(), first.seq) == ("MISSION_ITEM_INT", 0)
+    assert up.receive(request(0), 0.01)[0] is first  # the very message prepared
+    assert [m.seq for m in up.upcoming()] == [1]
+    assert up.progress == (0, 3) and up.stats.sent == 2  # asking changed nothing
+    up.receive(request(1), 0.02)
+    up.receive(request(2), 0.03)
+    assert up.upcoming() == []  # nothing after the last item
+    up.receive(ack(0), 0.04)
+    assert up.done and up.upcoming() == []
+    down = Download(target_system=SYS)
+    down.start(0.0)
+    assert down.upcoming() == []  # the default: no hint
+
+
 @pytest.mark.parametrize(
     "mission_type", [MissionType.MISSION, MissionType.FENCE, MissionType.RALLY]
 )

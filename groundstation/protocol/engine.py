@@ -71,6 +71,8 @@ GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
 
 Message = Any  # a pymavlink MAVLink_message (duck-typed: get_type, get_srcSystem, fields)
 
+_AFTER_ITEM = "waiting for a request after item {item}"
+
 _MISSION_MESSAGES = frozenset(
     {
         "MISSION_REQUEST",
@@ -188,6 +190,7 @@ class Transfer:
         self._last: list[Message] = []  # what a timeout sends again
         self._timeout = self.timeouts.ack
         self._waiting_for = ""  # for the timeout message
+        self._waiting_item = 0
 
     # -- public interface ------------------------------------------------
 
@@ -235,7 +238,7 @@ class Transfer:
         if stalled >= self.timeouts.give_up_after() - 1e-9:
             return self._fail(
                 TransferTimeout,
-                f"timed out {self._waiting_for} "
+                f"timed out {self._waiting_for.format(item=self._waiting_item)} "
                 f"(no answer in {stalled:.3g} s, {self._tries} tries)",
                 item=self._timeout_item(),
             )
@@ -261,6 +264,14 @@ class Transfer:
         if not self.started:
             return []
         return self._emit([self._ack(MissionResult.OPERATION_CANCELLED)])
+
+    def upcoming(self) -> list[Message]:
+        """Messages this transfer will probably send next (nothing changes by asking).
+
+        A transport may prepare them (pack their payload) while it waits for
+        the vehicle, so that answering takes less time once the request comes.
+        """
+        return []
 
     def outcome(self) -> Any:
         """The result, or raise the error. Only valid once ``done``."""
@@ -330,12 +341,15 @@ class Transfer:
         item = self._timeout_item()
         return "" if item is None else f" at item {item}"
 
-    def _wait(self, now: float, timeout: float, what: str, last: list[Message]) -> None:
-        """Arm the timer; ``last`` is what a timeout resends."""
+    def _wait(
+        self, now: float, timeout: float, what: str, last: list[Message], item: int = 0
+    ) -> None:
+        """Arm the timer; ``last`` is what a timeout resends; ``what`` may name ``{item}``."""
         self.deadline = now + timeout
         self._timeout = timeout
         self._tries = 1
         self._waiting_for = what
+        self._waiting_item = item  # formatted into ``what`` only if the transfer times out
         self._last = last
 
     def _progressed(self, now: float) -> None:
@@ -393,9 +407,8 @@ class Upload(Transfer):
             else replace(it, seq=i, mission_type=self.mission_type)
             for i, it in enumerate(items)
         ]
-        self._messages = [
-            item_to_message(it, self.target_system, self.target_component) for it in self.items
-        ]
+        # built when first needed (or asked for by upcoming()), then kept for resends
+        self._messages: list[Message | None] = [None] * len(self.items)
         self._sent: set[int] = set()
         self._highest_request = -1
         self._count_msg: Message | None = None
@@ -435,11 +448,13 @@ class Upload(Transfer):
                 f"(valid items are 0..{n - 1})",
                 item=seq,
             )
-        out = [self._messages[seq]]
-        if seq in self._sent:
+        msg = self._messages[seq]
+        out = [msg if msg is not None else self._message(seq)]
+        sent = self._sent
+        if seq in sent:
             self.stats.resent += 1
         else:
-            self._sent.add(seq)
+            sent.add(seq)
         if seq > self._highest_request:
             self._repeated = False
             if seq == self._highest_request + 1 and self._asked_at is not None:
@@ -447,17 +462,14 @@ class Upload(Transfer):
             self._highest_request = seq
             self._asked_at = now
             self._progressed(now)
-        last = seq == n - 1
-        # the final ACK gets the full item timeout: resending the last item early
-        # only makes the vehicle repeat its ACK, which then arrives late
-        timeout = self.timeouts.item if last else self._item_timeout()
-        what = (
-            "waiting for the final MISSION_ACK"
-            if last
-            else f"waiting for a request after item {seq}"
-        )
-        self._wait(now, timeout, what, out)
-        return self._emit(out)
+        if seq == n - 1:
+            # the final ACK gets the full item timeout: resending the last item early
+            # only makes the vehicle repeat its ACK, which then arrives late
+            self._wait(now, self.timeouts.item, "waiting for the final MISSION_ACK", out)
+        else:
+            self._wait(now, self._item_timeout(), _AFTER_ITEM, out, seq)
+        self.stats.sent += 1
+        return out
 
     def _expects_ack(self) -> bool:
         return True  # an early or a final ACK: both are answers to us
@@ -473,10 +485,25 @@ class Upload(Transfer):
         """
         k, n = self._highest_request, len(self.items)
         self._repeated = k >= 0
-        if not self.send_ahead or k < 0 or k >= n - 1 or self._last != [self._messages[k]]:
+        if not self.send_ahead or k < 0 or k >= n - 1 or self._last != [self._message(k)]:
             return self._last
         self._sent.add(k + 1)
-        return [self._messages[k], self._messages[k + 1]]
+        return [self._message(k), self._message(k + 1)]
+
+    def _message(self, seq: int) -> Message:
+        msg = self._messages[seq]
+        if msg is None:
+            msg = self._messages[seq] = item_to_message(
+                self.items[seq], self.target_system, self.target_component
+            )
+        return msg
+
+    def upcoming(self) -> list[Message]:
+        """The item after the highest one requested: a vehicle asks for the items in order."""
+        seq = self._highest_request + 1
+        if self.done or not self.started or seq >= len(self.items):
+            return []
+        return [self._message(seq)]
 
     def _on_ack(self, result: int, now: float) -> list[Message]:
         n = len(self.items)
@@ -555,7 +582,7 @@ class Download(Transfer):
     def _ask_next(self, now: float) -> list[Message]:
         out = [self._request(len(self.items))]
         self._asked_at = now
-        self._wait(now, self._item_timeout(), f"waiting for item {len(self.items)}", out)
+        self._wait(now, self._item_timeout(), "waiting for item {item}", out, len(self.items))
         return self._emit(out)
 
     def _on_item(self, msg: Message, now: float) -> list[Message]:
