@@ -27,7 +27,7 @@ from typing import Any
 
 from groundstation.atomic_file import write_text_atomic
 from groundstation.mission_items import Command, Frame, MissionItem
-from groundstation.waypoints_file import MissionFileError
+from groundstation.waypoints_file import MissionFileError, read_text
 
 LatLon = tuple[float, float]
 
@@ -179,12 +179,7 @@ def write_plan(
 def read_plan(path: str | os.PathLike[str]) -> PlanFile:
     """Read a ``.plan``; :class:`MissionFileError` names the file and the key that is wrong."""
     source = Path(path)
-    try:
-        text = source.read_bytes().decode("utf-8-sig")
-    except OSError as exc:
-        raise MissionFileError(f"{source}: cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise MissionFileError(f"{source}: not a text file ({exc.reason})") from None
+    text = read_text(source)
     if not text.strip():
         raise MissionFileError(f"{source}: empty file (expected QGroundControl plan JSON)")
     try:

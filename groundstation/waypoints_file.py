@@ -80,14 +80,18 @@ def read_waypoints(
     sequence number out of order, or a current/autocontinue flag other than 0/1.
     A file holding only the header is an empty mission (``[]``).
     """
+    return parse_waypoints(read_text(path), source=str(path), mission_type=mission_type)
+
+
+def read_text(path: str | os.PathLike[str]) -> str:
+    """A mission file's text; :class:`MissionFileError` if it is unreadable or not UTF-8."""
     source = Path(path)
     try:
-        text = source.read_bytes().decode("utf-8-sig")
+        return source.read_bytes().decode("utf-8-sig")
     except OSError as exc:
         raise MissionFileError(f"{source}: cannot read: {exc.strerror or exc}") from None
     except UnicodeDecodeError as exc:
         raise MissionFileError(f"{source}: not a text file ({exc.reason})") from None
-    return parse_waypoints(text, source=str(source), mission_type=mission_type)
 
 
 def parse_waypoints(

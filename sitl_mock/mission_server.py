@@ -211,7 +211,7 @@ class MissionServer:
         return [self._request(up)]
 
     def _on_item(self, msg, sender: Sender, now: float) -> list:
-        item = _item_from_message(msg)
+        item = MissionItem.from_message(msg)
         mission_type = item.mission_type
         up = self._uploads.get(mission_type)
         if up is None:
@@ -378,25 +378,6 @@ class MissionServer:
 
 def _ack(sender: Sender, result: int, mission_type: int):
     return mavlink.MAVLink_mission_ack_message(sender[0], sender[1], result, mission_type)
-
-
-def _item_from_message(msg) -> MissionItem:
-    fields = dict(
-        seq=msg.seq,
-        command=msg.command,
-        frame=msg.frame,
-        current=msg.current,
-        autocontinue=msg.autocontinue,
-        param1=msg.param1,
-        param2=msg.param2,
-        param3=msg.param3,
-        param4=msg.param4,
-        z=msg.z,
-        mission_type=msg.mission_type,
-    )
-    if msg.get_type() == "MISSION_ITEM_INT":
-        return MissionItem.from_wire(x=msg.x, y=msg.y, **fields)
-    return MissionItem(x=msg.x, y=msg.y, **fields)  # legacy float MISSION_ITEM
 
 
 def _item_message(item: MissionItem, sender: Sender, *, as_int: bool):

@@ -6,6 +6,8 @@ from collections.abc import Callable
 
 import click
 
+from groundstation.protocol.timing import Timeouts
+
 SIGNING_KEY_HELP = (
     "MAVLink 2 signing key: a 32-byte file, 64 hex digits or a passphrase "
     "(default: $MAVPLAN_SIGNING_KEY)."
@@ -31,3 +33,12 @@ def link_options(*, system_id: bool) -> Callable[[Callable], Callable]:
         return fn
 
     return decorate
+
+
+def heartbeat_wait(timeout: float | None, timeouts: Timeouts) -> float:
+    """How long to wait for a vehicle's first HEARTBEAT (sent at 1 Hz).
+
+    10 s by default; with ``--timeout``, as long as a transfer would wait for a
+    silent vehicle (at least 3 s, so one lost heartbeat is not fatal).
+    """
+    return 10.0 if timeout is None else max(3.0, timeouts.give_up_after())

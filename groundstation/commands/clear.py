@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from groundstation.commands._options import link_options
+from groundstation.commands._options import heartbeat_wait, link_options
 from groundstation.link import Link
 from groundstation.mission_items import MissionType
 from groundstation.protocol.timing import Timeouts
@@ -34,8 +34,13 @@ def command(
     retries: int | None,
 ) -> None:
     """Clear a vehicle's list (MISSION_CLEAR_ALL) and wait for its ACK."""
+    timeouts = Timeouts.for_link(timeout, retries)
     with Link(connection, signing_key=load_signing_key(signing_key)) as link:
         info = clear_mission(
-            link, TYPES[kind], system_id=system_id, timeouts=Timeouts.for_link(timeout, retries)
+            link,
+            TYPES[kind],
+            system_id=system_id,
+            timeouts=timeouts,
+            heartbeat_timeout=heartbeat_wait(timeout, timeouts),
         )
     click.echo(f"vehicle {info.system_id} ({info.autopilot_name}): {kind} cleared")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from groundstation.commands._options import link_options
+from groundstation.commands._options import heartbeat_wait, link_options
 from groundstation.link import Link
 from groundstation.mission_items import MissionType
 from groundstation.protocol.timing import Timeouts
@@ -37,9 +37,14 @@ def command(
     a home line at the first item's position). Fence and rally lists are
     written as they are, without a home line.
     """
+    timeouts = Timeouts.for_link(timeout, retries)
     with Link(connection, signing_key=load_signing_key(signing_key)) as link:
         items, info = download_mission(
-            link, TYPES[kind], system_id=system_id, timeouts=Timeouts.for_link(timeout, retries)
+            link,
+            TYPES[kind],
+            system_id=system_id,
+            timeouts=timeouts,
+            heartbeat_timeout=heartbeat_wait(timeout, timeouts),
         )
     if TYPES[kind] == MissionType.MISSION:
         items = as_file_items(items, info)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from groundstation.commands._options import link_options
+from groundstation.commands._options import heartbeat_wait, link_options
 from groundstation.console import console as make_console
 from groundstation.protocol.timing import Timeouts
 from groundstation.signing import load_signing_key
@@ -49,11 +49,13 @@ def command(
 ) -> None:
     """Upload a plan directory (or one .waypoints/.plan file) to every vehicle and verify it."""
     targets = targets_from_path(path, parse_to(to), fence=fence)
+    timeouts = Timeouts.for_link(timeout, retries)
     options = UploadOptions(
         backend=backend,
         signing_key=load_signing_key(signing_key),
-        timeouts=Timeouts.for_link(timeout, retries),
+        timeouts=timeouts,
         start=start,
+        heartbeat_timeout=heartbeat_wait(timeout, timeouts),
     )
     console = make_console()
     outcomes = upload_all(targets, options, console=make_console(stderr=True))

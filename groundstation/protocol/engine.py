@@ -106,41 +106,6 @@ def item_to_message(item: MissionItem, target_system: int, target_component: int
     )
 
 
-def item_from_message(msg: Message) -> MissionItem:
-    """A MissionItem from a received MISSION_ITEM_INT (or legacy float MISSION_ITEM)."""
-    if msg.get_type() == "MISSION_ITEM":
-        return MissionItem(
-            seq=msg.seq,
-            command=msg.command,
-            frame=msg.frame,
-            current=msg.current,
-            autocontinue=msg.autocontinue,
-            param1=msg.param1,
-            param2=msg.param2,
-            param3=msg.param3,
-            param4=msg.param4,
-            x=msg.x,
-            y=msg.y,
-            z=msg.z,
-            mission_type=getattr(msg, "mission_type", 0),
-        )
-    return MissionItem.from_wire(
-        seq=msg.seq,
-        command=msg.command,
-        frame=msg.frame,
-        current=msg.current,
-        autocontinue=msg.autocontinue,
-        param1=msg.param1,
-        param2=msg.param2,
-        param3=msg.param3,
-        param4=msg.param4,
-        x=msg.x,
-        y=msg.y,
-        z=msg.z,
-        mission_type=getattr(msg, "mission_type", 0),
-    )
-
-
 @dataclass
 class TransferStats:
     """What happened on the wire (for reports and benchmarks)."""
@@ -594,7 +559,7 @@ class Download(Transfer):
                 self.stats.resent += 1
                 return self._emit([self._request(expected)])  # out of sequence: ask again
             return []  # a duplicate of one we already have
-        self.items.append(item_from_message(msg))
+        self.items.append(MissionItem.from_message(msg))
         if self._tries == 1 and self._asked_at is not None:
             self._rtt_sample(now - self._asked_at)  # only unambiguous samples (Karn)
         self._progressed(now)
