@@ -281,6 +281,9 @@ def targets_from_path(
                 f"--to names vehicle {unknown[0]}, not in {plan_json} "
                 f"(vehicles: {', '.join(str(e.get('id')) for e in entries)})"
             )
+        entries = [e for e in entries if e.get("file")]  # vehicles without tasks fly nothing
+        if not entries:
+            raise UploadInputError(f"{plan_json}: nothing to upload, no vehicle has a mission")
         targets = []
         for e in entries:
             vid = str(e["id"])

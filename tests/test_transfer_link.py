@@ -241,3 +241,16 @@ def test_ctrl_c_cancels_every_vehicle_mid_transfer():
         assert all("cancelled by Ctrl-C" in (o.error or "") for o in outcomes), outcomes
         # every vehicle was told (OPERATION_CANCELLED) and stopped waiting for items
         assert f.wait_for(lambda fl: not any(v.server.uploading() for v in fl.vehicles), 1)
+
+
+def test_vehicles_without_tasks_are_not_uploaded(tmp_path):
+    write_waypoints(tmp_path / "vehicle-2.waypoints", file_items(3))
+    vehicles = [{"id": "1", "file": None}, {"id": "2", "file": "vehicle-2.waypoints"}]
+    (tmp_path / "plan.json").write_text(json.dumps({"vehicles": vehicles}))
+    targets = targets_from_path(tmp_path, {"2": "udpout:127.0.0.1:1"})
+    assert [t.vehicle for t in targets] == ["2"]
+    assert len(targets[0].items) == len(file_items(3))
+
+    (tmp_path / "plan.json").write_text(json.dumps({"vehicles": vehicles[:1]}))
+    with pytest.raises(UploadInputError, match="nothing to upload, no vehicle has a mission"):
+        targets_from_path(tmp_path, {})
