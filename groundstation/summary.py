@@ -8,6 +8,7 @@ from rich.console import Console
 from rich.table import Table
 
 from groundstation.console import console as make_console
+from planner.load import scenario_warnings
 from planner.scenario import Scenario
 
 
@@ -50,6 +51,8 @@ def print_summary(scenario: Scenario, console: Console | None = None) -> None:
                 f"{task.service_time:g}",
             )
         console.print(t)
+    for warning in scenario_warnings(scenario):
+        console.print(f"[yellow]warning[/yellow]: {warning}")
 
 
 def _n(items: tuple, word: str) -> str:

@@ -421,9 +421,6 @@ def _semantic_problems(s: Scenario) -> list[str]:
                 f"tasks[{i}].time_window: end {t.time_window[1]:g} s is before start "
                 f"{t.time_window[0]:g} s"
             )
-        if t.requires is not None and not any(t.requires in v.capabilities for v in s.vehicles):
-            # Not an error (the task stays unassigned), but almost always a typo.
-            pass
 
     polygons: list[tuple[int, NoFlyZone, Polygon]] = []
     for i, z in enumerate(s.zones):
@@ -475,6 +472,17 @@ def _semantic_problems(s: Scenario) -> list[str]:
                                 f"safety_distance {s.safety_distance:g} m"
                             )
     return problems
+
+
+def scenario_warnings(s: Scenario) -> list[str]:
+    """What is valid but probably not meant: tasks no vehicle is able to do."""
+    have = set().union(*(v.capabilities for v in s.vehicles))
+    return [
+        f"tasks[{i}].requires: no vehicle has capability '{t.requires}'; task '{t.id}' "
+        "will stay unassigned"
+        for i, t in enumerate(s.tasks)
+        if t.requires is not None and t.requires not in have
+    ]
 
 
 def _where(reason: str, s: Scenario) -> str:

@@ -246,3 +246,15 @@ def test_cli_version():
     result = CliRunner().invoke(main, ["--version"])
     assert result.exit_code == 0
     assert result.output.startswith("mavplan, version ")
+
+
+def test_validate_warns_about_capabilities_nobody_has(tmp_path: Path):
+    data = copy.deepcopy(BASE)
+    data["tasks"][1]["requires"] = "laser"
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(data))
+    result = CliRunner().invoke(main, ["validate", str(path)])
+    assert result.exit_code == 0
+    assert "tasks[1].requires: no vehicle has capability 'laser'" in result.output
+    clean = CliRunner().invoke(main, ["validate", str(MISSIONS / "tiny-2x4.yaml")])
+    assert "warning" not in clean.output
