@@ -11,6 +11,7 @@ import time
 from pymavlink import mavutil
 
 from groundstation.mission_items import MissionItem
+from groundstation.protocol.engine import item_to_message
 
 
 class TransferTimeout(AssertionError):
@@ -61,23 +62,7 @@ class Gcs:
         return out
 
     def send_item(self, it: MissionItem) -> None:
-        self.m.mav.mission_item_int_send(
-            self.target,
-            1,
-            it.seq,
-            it.frame,
-            it.command,
-            it.current,
-            it.autocontinue,
-            it.param1,
-            it.param2,
-            it.param3,
-            it.param4,
-            it.wire_x,
-            it.wire_y,
-            it.z,
-            it.mission_type,
-        )
+        self.m.mav.send(item_to_message(it, self.target, 1))
 
     def upload(self, items: list[MissionItem], mission_type: int = 0, timeout: float = 10.0):
         """Upload robustly (resend MISSION_COUNT while unanswered); return the final ACK."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from groundstation.mission_items import Command, MissionItem, MissionType
+from groundstation.protocol.engine import item_to_message
 from sitl_mock.mission_server import (
     ACCEPTED,
     DENIED,
@@ -37,23 +38,7 @@ def item(seq: int, mission_type: int = MISSION, command: int = Command.NAV_WAYPO
 
 
 def item_msg(it: MissionItem):
-    return mavlink.MAVLink_mission_item_int_message(
-        1,
-        1,
-        it.seq,
-        it.frame,
-        it.command,
-        it.current,
-        it.autocontinue,
-        it.param1,
-        it.param2,
-        it.param3,
-        it.param4,
-        it.wire_x,
-        it.wire_y,
-        it.z,
-        it.mission_type,
-    )
+    return item_to_message(it, 1, 1)
 
 
 def count_msg(n: int, mission_type: int = MISSION):
