@@ -34,7 +34,6 @@ import numpy as np
 from shapely import LineString, Polygon
 
 from groundstation.fence import fence_items
-from groundstation.mission_items import Command
 from groundstation.plan_output import (
     vehicle_missions,
     waypoints_name,
@@ -42,6 +41,7 @@ from groundstation.plan_output import (
     zones_latlon,
 )
 from groundstation.upload import UploadOptions, UploadTarget, raise_for_failures, upload_all
+from mavproto.items import Command
 from planner.errors import MavplanError
 from planner.load import load_scenario
 from planner.pipeline import plan_scenario

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from groundstation.mission_items import Command, Frame, MissionItem, MissionType
 from groundstation.waypoints_file import MissionFileError
+from mavproto.items import Command, Frame, MissionItem, MissionType
 
 LatLon = tuple[float, float]
 

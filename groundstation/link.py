@@ -9,13 +9,13 @@ vehicles (system ids) can share one link; a transfer per vehicle at a time
 until their transfer ends.
 
 A UDP link is read a datagram at a time and decoded by
-:mod:`groundstation.mavlink_wire` (pymavlink's messages, without its stream
+:mod:`mavproto.wire` (pymavlink's messages, without its stream
 parser); every link packs what it sends there too. While the only transfer
 of the process runs, the thread busy-polls its socket for a moment after each
 send instead of sleeping at once (see SPIN_SECONDS).
 
 We speak MAVLink 2 as system 255, component 190 (MAV_COMP_ID_MISSIONPLANNER).
-With a signing key (:mod:`groundstation.signing`) every message we send is
+With a signing key (:mod:`mavproto.signing`) every message we send is
 signed and any unsigned or wrongly signed message received is dropped by
 pymavlink before we see it.
 """
@@ -32,8 +32,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from groundstation import mavlink_wire
-from groundstation.mavlink2 import mavutil
 from groundstation.protocol.engine import (
     GCS_COMPONENT_ID,
     GCS_SYSTEM_ID,
@@ -46,7 +44,9 @@ from groundstation.protocol.results import (
     LinkError,
     VehicleNotFound,
 )
-from groundstation.signing import enable_signing, load_signing_key
+from mavproto import wire as mavlink_wire
+from mavproto.mavlink2 import mavutil
+from mavproto.signing import enable_signing, load_signing_key
 
 __all__ = [
     "ARDUPILOT",
@@ -55,7 +55,7 @@ __all__ = [
     "LinkPool",
     "ProgressCallback",
     "VehicleInfo",
-    "load_signing_key",  # re-exported from groundstation.signing
+    "load_signing_key",  # re-exported from mavproto.signing
 ]
 
 ARDUPILOT = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA  # 3
@@ -167,7 +167,7 @@ class Link:
         self._spin_share = 1.0  # CPU share the thread got while spinning (moving average)
         self._spin_started: tuple[float, float] | None = None  # (wall, thread CPU) of the last
         # A UDP link carries whole packets, one per datagram: it is read and decoded
-        # directly (groundstation.mavlink_wire) instead of through mavutil's stream parser.
+        # directly (mavproto.wire) instead of through mavutil's stream parser.
         self._datagrams = isinstance(self.conn, mavutil.mavudp)
         self._poller: Any = None
         if self._datagrams:

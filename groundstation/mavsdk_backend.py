@@ -15,7 +15,6 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from groundstation.link import VehicleInfo
-from groundstation.mission_items import MissionItem, MissionType
 from groundstation.protocol.results import (
     LinkError,
     TransferCancelled,
@@ -25,6 +24,7 @@ from groundstation.protocol.results import (
     VehicleNotFound,
 )
 from groundstation.transfer import TransferReport, compare_items, items_for_autopilot
+from mavproto.items import MissionItem, MissionType
 
 if TYPE_CHECKING:
     from groundstation.upload import UploadOptions, UploadTarget

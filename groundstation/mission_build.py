@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from groundstation.mission_items import Command, Frame, MissionItem
+from mavproto.items import Command, Frame, MissionItem
 from planner.scenario import Scenario, Vehicle
 
 TAKEOFF_MIN_PITCH_DEG = 15.0

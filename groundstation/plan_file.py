@@ -26,8 +26,8 @@ from pathlib import Path
 from typing import Any
 
 from groundstation.atomic_file import write_text_atomic
-from groundstation.mission_items import Command, Frame, MissionItem
 from groundstation.waypoints_file import MissionFileError, read_text
+from mavproto.items import Command, Frame, MissionItem
 
 LatLon = tuple[float, float]
 

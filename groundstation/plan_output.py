@@ -23,9 +23,9 @@ from typing import Any
 
 from groundstation.geojson import plan_geojson
 from groundstation.mission_build import build_mission
-from groundstation.mission_items import Command, MissionItem
 from groundstation.plan_file import write_plan
 from groundstation.waypoints_file import write_waypoints
+from mavproto.items import Command, MissionItem
 from planner.errors import MavplanError
 from planner.plan_result import PlanResult
 from planner.scenario import Scenario

@@ -21,10 +21,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from groundstation.link import Link, ProgressCallback, VehicleInfo
-from groundstation.mission_items import MissionItem, MissionType
 from groundstation.protocol.engine import Clear, Download, Upload, mavlink
 from groundstation.protocol.results import VerificationMismatch
 from groundstation.protocol.timing import Timeouts
+from mavproto.items import MissionItem, MissionType
 
 HOME_KEPT = "home kept as seq 0"
 HOME_DROPPED = "home line dropped"
@@ -234,7 +234,7 @@ def as_file_items(items: Sequence[MissionItem], info: VehicleInfo) -> list[Missi
     one is made from the first global item's position (altitude 0, frame 0);
     a file needs a line 0 and the vehicle did not say where home is.
     """
-    from groundstation.mission_items import Command, Frame
+    from mavproto.items import Command, Frame
 
     if info.is_ardupilot:
         out = list(items)

@@ -22,7 +22,6 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from groundstation.link import LinkPool
-from groundstation.mission_items import MissionItem, MissionType
 from groundstation.protocol.results import LinkError, VehicleNotFound
 from groundstation.protocol.timing import Timeouts
 from groundstation.transfer import (
@@ -32,6 +31,7 @@ from groundstation.transfer import (
     start_mission,
     upload_mission,
 )
+from mavproto.items import MissionItem, MissionType
 from planner.errors import MavplanError
 
 PhaseProgress = Callable[[str, int, int], None]  # (phase, done, total)

@@ -19,7 +19,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from groundstation.atomic_file import write_text_atomic
-from groundstation.mission_items import Command, MissionItem, MissionType
+from mavproto.items import Command, MissionItem, MissionType
 from planner.errors import MavplanError
 
 HEADER_110 = "QGC WPL 110"

@@ -35,7 +35,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
 
-from groundstation.mission_items import Command
+from mavproto.items import Command
 
 # Commands flown to their position (the rest are reached at once, or are ends).
 _GOTO_COMMANDS = frozenset(

@@ -37,7 +37,7 @@ from typing import ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from groundstation.mission_items import Command, MissionItem, MissionType
+from mavproto.items import Command, MissionItem, MissionType
 
 Sender = tuple[int, int]  # (system id, component id) of the peer
 

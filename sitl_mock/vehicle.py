@@ -25,8 +25,8 @@ from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from groundstation import mavlink_wire
-from groundstation.mission_items import Command, MissionItem, MissionType
+from mavproto import wire as mavlink_wire
+from mavproto.items import Command, MissionItem, MissionType
 from planner.errors import MavplanError
 from planner.frame import LocalFrame
 from sitl_mock.faults import Faults, FaultyLink

@@ -10,8 +10,8 @@ import time
 
 from pymavlink import mavutil
 
-from groundstation.mission_items import MissionItem
 from groundstation.protocol.engine import item_to_message
+from mavproto.items import MissionItem
 
 
 class TransferTimeout(AssertionError):

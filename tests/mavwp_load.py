@@ -6,13 +6,13 @@ from pathlib import Path
 
 from pymavlink import mavwp
 
-import groundstation.mavlink2  # noqa: F401  (MAVLink 2 classes for mavwp)
+import mavproto.mavlink2  # noqa: F401  (MAVLink 2 classes for mavwp)
 
 
 def mavwp_items(path: str | Path) -> list:
     """The MISSION_ITEM messages pymavlink's ``MAVWPLoader`` reads from ``path``.
 
-    ``groundstation.mavlink2`` keeps pymavlink's MAVLink 2 classes and ``mavwp`` in step.
+    ``mavproto.mavlink2`` keeps pymavlink's MAVLink 2 classes and ``mavwp`` in step.
     """
     loader = mavwp.MAVWPLoader()
     count = loader.load(str(path))

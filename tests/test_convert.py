@@ -8,9 +8,9 @@ from pathlib import Path
 from click.testing import CliRunner
 
 from groundstation.cli import main
-from groundstation.mission_items import Command, Frame, MissionItem
 from groundstation.plan_file import read_plan, write_plan
 from groundstation.waypoints_file import read_waypoints, write_waypoints
+from mavproto.items import Command, Frame, MissionItem
 from tests.mavwp_load import mavwp_items
 
 ZONE = ((45.80, 126.70), (45.80, 126.80), (45.90, 126.75))

@@ -1,4 +1,4 @@
-"""groundstation.mavlink_wire: the same bytes and messages as pymavlink, faster."""
+"""mavproto.wire: the same bytes and messages as pymavlink, faster."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import random
 
 import pytest
 
-from groundstation import mavlink_wire
 from groundstation.protocol.engine import mavlink
+from mavproto import wire as mavlink_wire
 
 
 def _mav(system: int = 255, component: int = 190, seq: int = 0):

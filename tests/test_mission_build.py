@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from groundstation.mission_build import build_mission
-from groundstation.mission_items import Command, Frame
+from mavproto.items import Command, Frame
 from planner.scenario import Scenario
 
 

@@ -12,9 +12,9 @@ from click.testing import CliRunner
 from shapely.geometry import shape
 
 from groundstation.cli import main
-from groundstation.mission_items import Command
 from groundstation.plan_file import read_plan
 from groundstation.waypoints_file import read_waypoints
+from mavproto.items import Command
 from planner.load import load_scenario
 from tests.conftest import MISSIONS
 from tests.mavwp_load import mavwp_items

@@ -9,7 +9,6 @@ from pathlib import Path
 import pytest
 
 from groundstation.fence import fence_items, zones_from_fence_items
-from groundstation.mission_items import Command, Frame, MissionItem, MissionType
 from groundstation.plan_file import (
     FenceCircle,
     FencePolygon,
@@ -18,6 +17,7 @@ from groundstation.plan_file import (
     write_plan,
 )
 from groundstation.waypoints_file import MissionFileError
+from mavproto.items import Command, Frame, MissionItem, MissionType
 
 ZONE = ((45.80, 126.70), (45.80, 126.80), (45.90, 126.75))
 HOME = (45.75, 126.63, 150.0)

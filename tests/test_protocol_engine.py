@@ -9,7 +9,6 @@ import random
 
 import pytest
 
-from groundstation.mission_items import Command, Frame, MissionItem, MissionType
 from groundstation.protocol.engine import (
     Clear,
     Download,
@@ -19,7 +18,6 @@ from groundstation.protocol.engine import (
     mavlink,
 )
 from groundstation.protocol.results import (
-    MissionResult,
     MissionTypeMismatch,
     ProtocolViolation,
     TransferBusy,
@@ -28,6 +26,8 @@ from groundstation.protocol.results import (
     TransferTimeout,
 )
 from groundstation.protocol.timing import Timeouts
+from mavproto.items import Command, Frame, MissionItem, MissionType
+from mavproto.results import MissionResult
 
 SYS, COMP = 2, 1
 T = Timeouts()

@@ -9,7 +9,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from groundstation.mission_items import Command, MissionItem, MissionType
+from mavproto.items import Command, MissionItem, MissionType
 from planner.frame import LocalFrame
 from sitl_mock.flight import Flight, Target, Zone
 from sitl_mock.vehicle import SimVehicle, VehicleConfig

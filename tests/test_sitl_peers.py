@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.mission_items import MissionItem
+from mavproto.items import MissionItem
 from sitl_mock.fleet import Fleet
 from tests._sitl_client import Gcs, waypoints
 

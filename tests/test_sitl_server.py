@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from groundstation.mission_items import Command, MissionItem, MissionType
 from groundstation.protocol.engine import item_to_message
+from mavproto.items import Command, MissionItem, MissionType
 from sitl_mock.mission_server import (
     ACCEPTED,
     DENIED,

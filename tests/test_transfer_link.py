@@ -14,11 +14,9 @@ from click.testing import CliRunner
 from groundstation.cli import main
 from groundstation.fence import fence_items
 from groundstation.link import Link
-from groundstation.mission_items import MissionType
 from groundstation.plan_file import write_plan
 from groundstation.protocol.engine import Download
 from groundstation.protocol.results import TransferBusy, TransferCancelled
-from groundstation.signing import load_signing_key
 from groundstation.transfer import upload_mission
 from groundstation.upload import (
     UploadInputError,
@@ -29,6 +27,8 @@ from groundstation.upload import (
     upload_all,
 )
 from groundstation.waypoints_file import write_waypoints
+from mavproto.items import MissionType
+from mavproto.signing import load_signing_key
 from sitl_mock.faults import Faults
 from sitl_mock.fleet import Fleet
 from sitl_mock.vehicle import VehicleConfig

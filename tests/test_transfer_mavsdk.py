@@ -11,7 +11,6 @@ import time
 import pytest
 
 from groundstation.link import Link
-from groundstation.mission_items import MissionType
 from groundstation.protocol.results import TransferTimeout
 from groundstation.protocol.timing import Timeouts
 from groundstation.transfer import (
@@ -20,6 +19,7 @@ from groundstation.transfer import (
     download_mission,
     upload_mission,
 )
+from mavproto.items import MissionType
 from tests.transfer_helpers import LossyProxy, file_items, free_udp_port, mavsdk_vehicle
 
 pytestmark = pytest.mark.timeout(30)

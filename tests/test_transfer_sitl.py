@@ -11,9 +11,7 @@ from click.testing import CliRunner
 
 from groundstation.cli import main
 from groundstation.link import Link
-from groundstation.mission_items import Command, MissionType
 from groundstation.protocol.results import (
-    MissionResult,
     TransferRejected,
     TransferTimeout,
     VehicleNotFound,
@@ -22,6 +20,8 @@ from groundstation.protocol.timing import Timeouts
 from groundstation.transfer import HOME_DROPPED, HOME_KEPT, download_mission, upload_mission
 from groundstation.upload import UploadOptions, UploadTarget, upload_all
 from groundstation.waypoints_file import read_waypoints, write_waypoints
+from mavproto.items import Command, MissionType
+from mavproto.results import MissionResult
 from sitl_mock.faults import Faults
 from sitl_mock.fleet import Fleet
 from sitl_mock.vehicle import VehicleConfig

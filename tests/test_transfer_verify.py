@@ -7,9 +7,9 @@ from dataclasses import replace
 import pytest
 
 from groundstation.link import ARDUPILOT, VehicleInfo
-from groundstation.mission_items import Frame, MissionType
 from groundstation.protocol.results import VerificationMismatch
 from groundstation.transfer import as_file_items, compare_items, items_for_autopilot
+from mavproto.items import Frame, MissionType
 from tests.transfer_helpers import file_items
 
 ARDU = VehicleInfo(3, 1, ARDUPILOT, 1)

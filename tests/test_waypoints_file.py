@@ -9,13 +9,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from groundstation.mission_items import Command, Frame, MissionItem, MissionType
 from groundstation.waypoints_file import (
     MissionFileError,
     format_waypoints,
     read_waypoints,
     write_waypoints,
 )
+from mavproto.items import Command, Frame, MissionItem, MissionType
 from tests.mavwp_load import mavwp_items, mavwp_save
 
 

@@ -10,7 +10,7 @@ import threading
 import time
 from collections.abc import Iterator
 
-from groundstation.mission_items import Command, Frame, MissionItem
+from mavproto.items import Command, Frame, MissionItem
 
 
 def free_udp_port() -> int:

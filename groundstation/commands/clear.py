@@ -6,10 +6,10 @@ import click
 
 from groundstation.commands._options import heartbeat_wait, link_options
 from groundstation.link import Link
-from groundstation.mission_items import MissionType
 from groundstation.protocol.timing import Timeouts
-from groundstation.signing import load_signing_key
 from groundstation.transfer import clear_mission
+from mavproto.items import MissionType
+from mavproto.signing import load_signing_key
 
 TYPES = {
     "mission": MissionType.MISSION,

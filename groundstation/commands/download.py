@@ -6,11 +6,11 @@ import click
 
 from groundstation.commands._options import heartbeat_wait, link_options
 from groundstation.link import Link
-from groundstation.mission_items import MissionType
 from groundstation.protocol.timing import Timeouts
-from groundstation.signing import load_signing_key
 from groundstation.transfer import as_file_items, download_mission
 from groundstation.waypoints_file import write_waypoints
+from mavproto.items import MissionType
+from mavproto.signing import load_signing_key
 
 TYPES = {"mission": MissionType.MISSION, "fence": MissionType.FENCE, "rally": MissionType.RALLY}
 

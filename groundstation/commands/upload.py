@@ -7,7 +7,6 @@ import click
 from groundstation.commands._options import heartbeat_wait, link_options
 from groundstation.console import console as make_console
 from groundstation.protocol.timing import Timeouts
-from groundstation.signing import load_signing_key
 from groundstation.upload import (
     UploadOptions,
     parse_to,
@@ -16,6 +15,7 @@ from groundstation.upload import (
     targets_from_path,
     upload_all,
 )
+from mavproto.signing import load_signing_key
 
 
 @click.command("upload")

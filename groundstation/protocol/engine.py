@@ -52,9 +52,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.mission_items import MissionItem, MissionType
 from groundstation.protocol.results import (
-    MissionResult,
     MissionTypeMismatch,
     ProtocolViolation,
     TransferBusy,
@@ -65,6 +63,8 @@ from groundstation.protocol.results import (
     mission_type_name,
 )
 from groundstation.protocol.timing import Timeouts
+from mavproto.items import MissionItem, MissionType
+from mavproto.results import MissionResult
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190

@@ -24,7 +24,7 @@ import sys
 from operator import attrgetter, itemgetter
 from typing import Any
 
-from groundstation.mavlink2 import mavutil
+from mavproto.mavlink2 import mavutil
 
 mavlink = mavutil.mavlink
 
