@@ -1,0 +1,521 @@
+"""ArduPlane's L1 guidance flying the paper's kinematic model: what an autopilot makes of waypoints.
+
+The vehicle is the point mass of the paper's section 1.2 (constant speed V,
+turn rate |u| <= u_max, x east, y north, compass heading chi)::
+
+    x' = V sin(chi),  y' = V cos(chi),  chi' = u
+
+The turn rate is what ArduPlane's navigation asks for, leg by leg, as
+``AP_L1_Control::update_waypoint`` computes it (lateral acceleration
+``K_L1 V^2 / L1 * sin(Nu)`` with ``K_L1 = 4 damping^2`` and the L1 distance
+``damping * period * V / pi``, the three branches for behind A / past B / on
+the track, the 45-degree capture angle, the cross-track integrator,
+``_prevent_indecision``), converted to a turn rate ``a / V`` (a coordinated
+turn: ``AP_L1_Control::nav_roll_cd`` banks ``atan(a / g)``, and the turn rate
+of that bank is ``g tan(bank) / V``), clipped to the vehicle's turn rate, and
+reached through a first-order lag with ArduPlane's roll time constant
+(``AP_RollController``, RLL2SRV_TCONST / RLL_TCONST default 0.5 s): the plane
+needs time to roll into and out of a turn, so it never turns sooner than this.
+
+Items are sequenced as ``Plane::verify_nav_wp`` does: each leg runs from the
+previous item (the start position for the first, ``Plane::set_next_WP``) to
+the next, with no look-ahead across legs; an item is done when the vehicle is
+within its acceptance distance (param2 if set, otherwise
+``AP_L1_Control::turn_distance(WP_RADIUS, next_turn_angle)``) or past its
+finish line (``Location::past_interval_finish_line``).
+
+Each step integrates the lagged turn rate exactly for the heading and as a
+constant-rate arc for the position, so the flown radius is never below
+V / u_max. :class:`L1Follower` is the per-step law (the simulator flies with
+it); :func:`fly` flies a whole waypoint list (the planner's flight check).
+Pure NumPy/Python: no MAVLink.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Default roll time constant, s (AP_RollController: gains.tau, RLL2SRV_TCONST default 0.5).
+ROLL_TIME_CONSTANT = 0.5
+#: NAVL1_XTRACK_I default (AP_L1_Control var_info).
+XTRACK_I_GAIN = 0.02
+#: ArduPlane WP_RADIUS default, m.
+WP_RADIUS = 90.0
+#: Guidance laws the model implements.
+LAWS = ("l1",)
+
+_NU_LIMIT = 0.9 * math.pi  # AP_L1_Control::_prevent_indecision
+_INDECISION_BEARING = math.radians(120.0)  # |target bearing - yaw| > 12000 cd
+_CAPTURE_SINE = 0.7071  # sine_Nu1 limit: 45-degree capture angle
+_XTRACK_I_BAND = math.radians(5.0)
+_XTRACK_I_LIMIT = 0.1
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class Guidance:
+    """A vehicle's waypoint guidance: ArduPlane's L1 controller (NAVL1_PERIOD, NAVL1_DAMPING).
+
+    Scenario form: ``guidance: {law: l1, period: 20, damping: 0.75}`` (the library
+    defaults). ``xtrack_i`` is NAVL1_XTRACK_I and ``roll_tau`` the roll time constant.
+    """
+
+    law: str = "l1"
+    period: float = 20.0  # s, NAVL1_PERIOD
+    damping: float = 0.75  # NAVL1_DAMPING
+    xtrack_i: float = XTRACK_I_GAIN
+    roll_tau: float = ROLL_TIME_CONSTANT
+
+    def l1_distance(self, speed: float) -> float:
+        """L1 distance, m: ``damping * period * speed / pi`` (AP_L1_Control::update_waypoint)."""
+        return self.damping * self.period * speed / math.pi
+
+    def turn_distance(self, wp_radius: float, speed: float, turn_angle_deg: float) -> float:
+        """How early an item is taken for a turn of this angle, m.
+
+        ``AP_L1_Control::turn_distance(wp_radius, turn_angle)``: min(WP_RADIUS, L1)
+        for 90 degrees or more, linearly less for smaller turns (EAS2TAS taken as 1).
+        """
+        distance_90 = min(wp_radius, self.l1_distance(speed))
+        turn = abs(turn_angle_deg)
+        return distance_90 if turn >= 90.0 else distance_90 * turn / 90.0
+
+    def acceptance(
+        self, param2: float, wp_radius: float, speed: float, turn_angle_deg: float
+    ) -> float:
+        """An item's acceptance distance, m (``Plane::verify_nav_wp``): param2 if set,
+        otherwise :meth:`turn_distance`."""
+        if param2 > 0:
+            return float(param2)
+        return self.turn_distance(wp_radius, speed, turn_angle_deg)
+
+
+def next_turn_angle(
+    prev: tuple[float, float], nxt: tuple[float, float], after: tuple[float, float] | None
+) -> float:
+    """Turn at ``nxt`` from leg prev->nxt onto nxt->after, degrees in [-180, 180);
+    90 when there is no next leg (``Plane::setup_turn_angle``)."""
+    if after is None:
+        return 90.0
+    course = math.degrees(math.atan2(nxt[0] - prev[0], nxt[1] - prev[1]))
+    next_course = math.degrees(math.atan2(after[0] - nxt[0], after[1] - nxt[1]))
+    return (next_course - course + 180.0) % 360.0 - 180.0
+
+
+def past_finish_line(
+    x: float, y: float, prev: tuple[float, float], nxt: tuple[float, float]
+) -> bool:
+    """Whether (x, y) is past the line through ``nxt`` perpendicular to prev->nxt
+    (``Location::past_interval_finish_line``; a leg under ~3 cm counts as passed)."""
+    lx, ly = nxt[0] - prev[0], nxt[1] - prev[1]
+    d2 = lx * lx + ly * ly
+    if d2 < 0.001:  # Location::line_path_proportion
+        return True
+    return ((x - prev[0]) * lx + (y - prev[1]) * ly) / d2 >= 1.0
+
+
+class L1Follower:
+    """The vehicle and its L1 controller state; one call of a ``*_step`` is one control step.
+
+    Position in local metres (x east, y north), heading ``chi`` in radians (compass),
+    ``rate`` the turn rate flown (rad/s, positive clockwise).
+    """
+
+    __slots__ = (
+        "_chi",
+        "_cos_chi",
+        "_decay",
+        "_lag_dt",
+        "_lag_gain",
+        "_last_nu",
+        "_leg",
+        "_sin_chi",
+        "_xtrack_i",
+        "guidance",
+        "k_l1",
+        "l1",
+        "r_min",
+        "rate",
+        "speed",
+        "u_max",
+        "x",
+        "y",
+    )
+
+    def __init__(
+        self,
+        guidance: Guidance,
+        speed: float,
+        max_turn_rate_deg: float,
+        x: float,
+        y: float,
+        heading_deg: float,
+        rate_deg: float = 0.0,
+    ) -> None:
+        if speed <= 0 or max_turn_rate_deg <= 0:
+            raise ValueError("speed and max_turn_rate must be positive")
+        if guidance.law not in LAWS:
+            raise ValueError(f"unknown guidance law {guidance.law!r}")
+        self.guidance = guidance
+        self.speed = float(speed)
+        self.u_max = math.radians(max_turn_rate_deg)
+        self.r_min = self.speed / self.u_max
+        self.l1 = guidance.l1_distance(self.speed)
+        self.k_l1 = 4.0 * guidance.damping * guidance.damping
+        self.x = float(x)
+        self.y = float(y)
+        self.chi = math.radians(heading_deg)
+        self._leg: tuple = ((), (), 0.0, 0.0, 0.0)  # prev, next, unit AB (N, E), |AB|
+        self.rate = math.radians(rate_deg)
+        self._last_nu = 0.0
+        self._xtrack_i = 0.0
+        self._lag_dt = -1.0
+        self._decay = 0.0
+        self._lag_gain = 0.0
+
+    @property
+    def chi(self) -> float:
+        """Compass heading, rad in [0, 2 pi)."""
+        return self._chi
+
+    @chi.setter
+    def chi(self, value: float) -> None:
+        self._chi = value % _TWO_PI
+        self._sin_chi = math.sin(self._chi)
+        self._cos_chi = math.cos(self._chi)
+
+    @property
+    def heading_deg(self) -> float:
+        return math.degrees(self.chi) % 360.0
+
+    # -- the law -----------------------------------------------------------------
+
+    def waypoint_demand(
+        self, prev: tuple[float, float], nxt: tuple[float, float], dt: float
+    ) -> float:
+        """Turn-rate demand (rad/s, unclipped) to fly the leg prev->nxt.
+
+        ``AP_L1_Control::update_waypoint``, in its north/east vectors.
+        """
+        v = self.speed
+        l1 = self.l1
+        sin_chi, cos_chi = self._sin_chi, self._cos_chi
+        vn, ve = v * cos_chi, v * sin_chi  # ground speed vector (N, E)
+        leg = self._leg
+        if leg[0] is prev and leg[1] is nxt:
+            abn, abe, ab_length = leg[2], leg[3], leg[4]
+        else:
+            abn, abe = nxt[1] - prev[1], nxt[0] - prev[0]
+            ab_length = math.hypot(abn, abe)
+            if ab_length >= 1.0e-6:
+                abn, abe = abn / ab_length, abe / ab_length
+                self._leg = (prev, nxt, abn, abe, ab_length)
+        if ab_length < 1.0e-6:  # zero-length leg: track directly to the destination
+            abn, abe = nxt[1] - self.y, nxt[0] - self.x
+            length = math.hypot(abn, abe)
+            if length < 1.0e-6:
+                abn, abe, length = cos_chi, sin_chi, 1.0
+            abn, abe = abn / length, abe / length
+        an, ae = self.y - prev[1], self.x - prev[0]  # A_air
+        crosstrack = an * abe - ae * abn  # A_air % AB
+        wp_a_dist = math.hypot(an, ae)
+        along = an * abn + ae * abe
+        if wp_a_dist > l1 and along / max(wp_a_dist, 1.0) < -0.7071:
+            # Behind WP A by more than L1: fly to A.
+            un, ue = -an / wp_a_dist, -ae / wp_a_dist
+            nu = math.atan2(vn * ue - ve * un, vn * un + ve * ue)
+        elif along > ab_length + v * 3.0:
+            # Passed B by 3 seconds: head back to B.
+            bn, be = self.y - nxt[1], self.x - nxt[0]
+            b_len = max(math.hypot(bn, be), 1.0e-9)
+            un, ue = -bn / b_len, -be / b_len
+            nu = math.atan2(vn * ue - ve * un, vn * un + ve * ue)
+        else:
+            nu2 = math.atan2(vn * abe - ve * abn, vn * abn + ve * abe)
+            sine_nu1 = crosstrack / max(l1, 0.1)
+            sine_nu1 = min(_CAPTURE_SINE, max(-_CAPTURE_SINE, sine_nu1))
+            nu1 = math.asin(sine_nu1)
+            gain = self.guidance.xtrack_i
+            if gain <= 0:
+                self._xtrack_i = 0.0
+            elif abs(nu1) < _XTRACK_I_BAND:
+                self._xtrack_i += nu1 * gain * dt
+                self._xtrack_i = min(_XTRACK_I_LIMIT, max(-_XTRACK_I_LIMIT, self._xtrack_i))
+            nu = nu1 + self._xtrack_i + nu2
+        nu = self._prevent_indecision(nu, nxt)
+        self._last_nu = nu
+        nu = min(1.5708, max(-1.5708, nu))
+        lat_acc = self.k_l1 * v * v / l1 * math.sin(nu)
+        return lat_acc / v
+
+    def loiter_demand(self, centre: tuple[float, float], radius: float, direction: int) -> float:
+        """Turn-rate demand (rad/s, unclipped) to circle ``centre`` (direction +1 clockwise).
+
+        ``AP_L1_Control::update_loiter`` (no altitude scaling of the radius).
+        """
+        g = self.guidance
+        omega = _TWO_PI / g.period
+        kx = omega * omega
+        kv = 2.0 * g.damping * omega
+        v = max(self.speed, 1.0)
+        sin_chi, cos_chi = self._sin_chi, self._cos_chi
+        vn, ve = v * cos_chi, v * sin_chi
+        an, ae = self.y - centre[1], self.x - centre[0]
+        a_len = math.hypot(an, ae)
+        if a_len > 0.1:
+            un, ue = an / a_len, ae / a_len
+        else:
+            un, ue = cos_chi, sin_chi
+        xtrack_vel_cap = un * ve - ue * vn  # A_air_unit % v
+        ltrack_vel_cap = -(vn * un + ve * ue)
+        nu = math.atan2(xtrack_vel_cap, ltrack_vel_cap)
+        nu = self._prevent_indecision(nu, centre)
+        self._last_nu = nu
+        nu = min(math.pi / 2, max(-math.pi / 2, nu))
+        lat_acc_cap = self.k_l1 * v * v / self.l1 * math.sin(nu)
+        xtrack_vel_circ = -ltrack_vel_cap
+        xtrack_err_circ = a_len - radius
+        lat_acc_pd = xtrack_err_circ * kx + xtrack_vel_circ * kv
+        vel_tangent = xtrack_vel_cap * direction
+        if ltrack_vel_cap < 0.0 and vel_tangent < 0.0:
+            lat_acc_pd = max(lat_acc_pd, 0.0)
+        lat_acc_ctr = vel_tangent * vel_tangent / max(0.5 * radius, radius + xtrack_err_circ)
+        lat_acc_circ = direction * (lat_acc_pd + lat_acc_ctr)
+        if xtrack_err_circ > 0.0 and direction * lat_acc_cap < direction * lat_acc_circ:
+            lat_acc = lat_acc_cap
+        else:
+            lat_acc = lat_acc_circ
+        return lat_acc / v
+
+    def _prevent_indecision(self, nu: float, target: tuple[float, float]) -> float:
+        # AP_L1_Control::_prevent_indecision: keep the last turn direction when pointing
+        # away from the target and the sign of Nu flips.
+        last = self._last_nu
+        if abs(nu) > _NU_LIMIT and abs(last) > _NU_LIMIT and nu * last < 0.0:
+            bearing = math.atan2(target[0] - self.x, target[1] - self.y)
+            off = (bearing - self.chi + math.pi) % _TWO_PI - math.pi
+            if abs(off) > _INDECISION_BEARING:
+                return last
+        return nu
+
+    # -- the vehicle ---------------------------------------------------------------
+
+    def advance(self, demand: float, dt: float) -> None:
+        """Fly dt seconds with this turn-rate demand (rad/s).
+
+        The demand is clipped to the vehicle's turn rate and reached through the roll
+        lag ``rate' = (demand - rate) / tau``, solved exactly over the step; the
+        position follows the arc of the step's mean turn rate.
+        """
+        u = min(self.u_max, max(-self.u_max, demand))
+        tau = self.guidance.roll_tau
+        if tau > 0.0:
+            if dt != self._lag_dt:
+                self._lag_dt = dt
+                self._decay = math.exp(-dt / tau)
+                self._lag_gain = tau * (1.0 - self._decay)
+            turned = u * dt + (self.rate - u) * self._lag_gain
+            self.rate = u + (self.rate - u) * self._decay
+        else:
+            turned = u * dt
+            self.rate = u
+        sin0, cos0 = self._sin_chi, self._cos_chi
+        chi1 = (self._chi + turned) % _TWO_PI
+        sin1, cos1 = math.sin(chi1), math.cos(chi1)
+        if -1e-9 < turned < 1e-9:
+            d = self.speed * dt
+            self.x += d * sin0
+            self.y += d * cos0
+        else:
+            radius = self.speed * dt / turned  # signed
+            self.x += radius * (cos0 - cos1)
+            self.y += radius * (sin1 - sin0)
+        self._chi, self._sin_chi, self._cos_chi = chi1, sin1, cos1
+
+    def waypoint_step(self, prev: tuple[float, float], nxt: tuple[float, float], dt: float) -> None:
+        """One control step on the leg prev->nxt: the L1 demand, then dt of flight."""
+        self.advance(self.waypoint_demand(prev, nxt, dt), dt)
+
+    def loiter_step(
+        self, centre: tuple[float, float], radius: float, direction: int, dt: float
+    ) -> None:
+        """One control step circling ``centre``."""
+        self.advance(self.loiter_demand(centre, radius, direction), dt)
+
+
+@dataclass(frozen=True, eq=False)
+class FlownPath:
+    """A flown waypoint list.
+
+    Samples: ``times`` (s), ``positions`` (m, local, (k, 2)), ``headings`` (deg,
+    compass), ``turn_rates`` (deg/s, positive clockwise). Per waypoint: ``miss_m``
+    (closest approach, m; nan if never made current), ``closest_time_s`` (when),
+    ``completed_by`` ("radius", "finish_line", or "" if not completed),
+    ``acceptance_m`` (the acceptance distance it was flown with).
+    """
+
+    times: np.ndarray
+    positions: np.ndarray
+    headings: np.ndarray
+    turn_rates: np.ndarray
+    miss_m: np.ndarray
+    closest_time_s: np.ndarray
+    completed_by: tuple[str, ...]
+    acceptance_m: np.ndarray
+
+    @property
+    def length(self) -> float:
+        """Flown distance, m."""
+        if len(self.positions) < 2:
+            return 0.0
+        return float(np.hypot(*np.diff(self.positions, axis=0).T).sum())
+
+    @property
+    def completed(self) -> bool:
+        """Whether every waypoint was completed."""
+        return all(self.completed_by)
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1]) if len(self.times) else 0.0
+
+
+def fly(
+    waypoints: np.ndarray,
+    start: tuple[float, float],
+    heading_deg: float,
+    speed: float,
+    max_turn_rate_deg: float,
+    guidance: Guidance = Guidance(),
+    acceptance: np.ndarray | float = 0.0,
+    wp_radius: float = WP_RADIUS,
+    dt: float = 0.1,
+    max_time: float | None = None,
+) -> FlownPath:
+    """Fly ``waypoints`` ((n, 2), local m, the mission's NAV items in order) from ``start``.
+
+    Leg by leg as ArduPlane does (``Plane::verify_nav_wp``): the first leg from the
+    start, then from each item to the next; item k is done within its acceptance
+    distance (``acceptance[k]`` = param2, or 0 for ``turn_distance(wp_radius, next
+    turn)``) or past its finish line, checked once per step as the autopilot checks
+    once per navigation cycle. Stops when the last item is done or at ``max_time``
+    (default: twice the polyline's flying time plus ten minutes). Every item's
+    closest approach (on the flown chords, not only at the samples) is measured
+    while it is current and on until the distance grows again after it is done.
+    """
+    pts = np.asarray(waypoints, dtype=float).reshape(-1, 2)
+    n = len(pts)
+    acc_in = np.broadcast_to(np.asarray(acceptance, dtype=float), (n,))
+    follower = L1Follower(guidance, speed, max_turn_rate_deg, start[0], start[1], heading_deg)
+    if max_time is None:
+        poly = np.vstack([np.asarray(start, dtype=float)[None, :], pts])
+        max_time = 2.0 * float(np.hypot(*np.diff(poly, axis=0).T).sum()) / speed + 600.0
+    steps_max = math.ceil(max_time / dt)
+    targets = [(float(p[0]), float(p[1])) for p in pts]
+    turns = [
+        next_turn_angle(
+            targets[j - 1] if j else (float(start[0]), float(start[1])),
+            targets[j],
+            targets[j + 1] if j + 1 < n else None,
+        )
+        for j in range(n)
+    ]
+    acc_used = np.array(
+        [guidance.acceptance(float(acc_in[j]), wp_radius, speed, turns[j]) for j in range(n)]
+    )
+
+    x, y = follower.x, follower.y
+    ts = [0.0]
+    xs = [x]
+    ys = [y]
+    hs = [follower.chi]
+    rs = [follower.rate]
+    miss = np.full(n, np.nan)
+    miss_t = np.full(n, np.nan)
+    how = [""] * n
+
+    prev = (x, y)
+    k = 0
+    step = 0
+    t = 0.0
+    if n:
+        miss[0] = math.hypot(x - targets[0][0], y - targets[0][1])
+        miss_t[0] = 0.0
+    # After item j is done, its distance is still measured until it grows: the closest
+    # approach usually comes just after entering the acceptance circle.
+    trailing = -1
+    while k < n or trailing >= 0:
+        if k < n:
+            nxt = targets[k]
+            # Plane::verify_nav_wp at the current position, before the next control step.
+            if math.hypot(x - nxt[0], y - nxt[1]) <= acc_used[k]:
+                how[k] = "radius"
+            elif past_finish_line(x, y, prev, nxt):
+                how[k] = "finish_line"
+            if how[k]:
+                trailing = k
+                prev = nxt  # Plane::set_next_WP: prev_WP_loc = next_WP_loc
+                k += 1
+                if k < n:
+                    miss[k] = math.hypot(x - targets[k][0], y - targets[k][1])
+                    miss_t[k] = t
+                continue
+            follower.waypoint_step(prev, nxt, dt)
+        else:
+            # Past the last item: on along its leg only to finish measuring it.
+            follower.waypoint_step(
+                targets[n - 2] if n > 1 else (float(start[0]), float(start[1])),
+                targets[n - 1],
+                dt,
+            )
+        if step >= steps_max:
+            break
+        step += 1
+        x0, y0 = x, y
+        x, y = follower.x, follower.y
+        t = step * dt
+        if k < n:
+            ts.append(t)
+            xs.append(x)
+            ys.append(y)
+            hs.append(follower.chi)
+            rs.append(follower.rate)
+            d, f = _segment_distance(targets[k], x0, y0, x, y)
+            if d < miss[k]:
+                miss[k] = d
+                miss_t[k] = t - dt + f * dt
+        if trailing >= 0:
+            d, f = _segment_distance(targets[trailing], x0, y0, x, y)
+            if d < miss[trailing]:
+                miss[trailing] = d
+                miss_t[trailing] = t - dt + f * dt
+            if f < 1.0:  # the closest point is behind us: moving away again
+                trailing = -1
+
+    return FlownPath(
+        times=np.asarray(ts),
+        positions=np.column_stack([xs, ys]),
+        headings=np.degrees(np.asarray(hs)) % 360.0,
+        turn_rates=np.degrees(np.asarray(rs)),
+        miss_m=miss,
+        closest_time_s=miss_t,
+        completed_by=tuple(how),
+        acceptance_m=acc_used,
+    )
+
+
+def _segment_distance(
+    p: tuple[float, float], x0: float, y0: float, x1: float, y1: float
+) -> tuple[float, float]:
+    """Distance from p to the segment (x0, y0)-(x1, y1), and the fraction along it of the
+    closest point."""
+    sx, sy = x1 - x0, y1 - y0
+    s2 = sx * sx + sy * sy
+    if s2 <= 0.0:
+        return math.hypot(p[0] - x0, p[1] - y0), 1.0
+    f = ((p[0] - x0) * sx + (p[1] - y0) * sy) / s2
+    f = 0.0 if f < 0.0 else (1.0 if f > 1.0 else f)
+    return math.hypot(p[0] - x0 - f * sx, p[1] - y0 - f * sy), f
