@@ -14,6 +14,7 @@ removed, so the directory never offers a mission that is not part of this plan.
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -27,7 +28,7 @@ from groundstation.plan_file import write_plan
 from groundstation.waypoints_file import write_waypoints
 from mavproto.items import Command, MissionItem
 from planner.errors import MavplanError
-from planner.plan_result import PlanResult
+from planner.plan_result import PlanResult, VehiclePlan
 from planner.scenario import Scenario
 
 PLAN_JSON = "plan.json"
@@ -105,6 +106,7 @@ def plan_json(
                 # For `mavplan upload DIR`: where the vehicle is reached, when the scenario says.
                 "connection": plan.vehicle.connection,
                 "system_id": plan.vehicle.system_id,
+                "flight": _flight_json(plan),
             }
         )
     return {
@@ -118,7 +120,9 @@ def plan_json(
         "unassigned_reasons": {str(k): v for k, v in result.unassigned_reasons.items()},
         "solver": {"name": result.assignment.solver, "seed": int(result.assignment.seed)},
         "timings_s": {
-            k: float(result.timings_s[k]) for k in ("paths", "assign", "smooth", "total")
+            k: float(result.timings_s[k])
+            for k in ("paths", "assign", "smooth", "fly", "total")
+            if k in result.timings_s
         },
         "mavplan": _version(),
     }
@@ -188,6 +192,45 @@ def _write_json(path: Path, document: dict[str, Any], indent: int | None = 2) ->
     separators = (",", ": ") if indent else (",", ":")
     text = json.dumps(document, indent=indent, separators=separators, allow_nan=False)
     path.write_text(text + "\n", encoding="utf-8")
+
+
+def _flight_json(plan: VehiclePlan) -> dict[str, Any] | None:
+    """``vehicles[].flight``: the plan-time flight check (null for a vehicle without tasks)."""
+    flight = plan.flight
+    if flight is None:
+        return None
+    g = plan.vehicle.guidance
+    return {
+        "guidance": {
+            "law": g.law,
+            "period": g.period,
+            "damping": g.damping,
+            "wp_radius": g.wp_radius,
+        },
+        "length_m": _round(flight.length_m),
+        "duration_s": _round(flight.duration_s),
+        "clearance_m": _finite(flight.clearance_m),
+        "zone_clearance_m": {str(k): _finite(v) for k, v in flight.zone_clearance_m.items()},
+        "objective": flight.objective,
+        "completed": flight.completed,
+        "misses": len(flight.misses),
+        "tasks": [
+            {
+                "id": str(t.task_id),
+                "miss_m": _finite(t.miss_m),
+                "time_s": _finite(t.time_s),
+                "radius_m": t.radius_m,
+                "within": t.within,
+                "completed_by": t.completed_by or None,
+            }
+            for t in flight.tasks
+        ],
+    }
+
+
+def _finite(value: float) -> float | None:
+    """A number for JSON: rounded, or null when infinite (never flown to, no zones)."""
+    return _round(value) if math.isfinite(value) else None
 
 
 def _round(value: float) -> float:

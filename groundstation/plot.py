@@ -125,6 +125,7 @@ def draw_plan(ax: Axes, scenario: Scenario, result: PlanResult | None = None) ->
                 markeredgewidth=0.8,
                 zorder=6,
             )
+            _draw_flight(ax, scenario, plan, colour)
 
     arrow = 0.06 * _extent_km(scenario)
     for vehicle in scenario.vehicles:
@@ -204,6 +205,48 @@ def draw_plan(ax: Axes, scenario: Scenario, result: PlanResult | None = None) ->
     return colours
 
 
+MISS = "#d62728"
+
+
+def _draw_flight(ax: Axes, scenario: Scenario, plan, colour: str) -> None:
+    """The plan-time flown path (thin dotted) and a red ring on each task passed outside
+    its acceptance radius, labelled with the miss."""
+    flight = plan.flight
+    if flight is None:
+        return
+    flown = np.asarray(flight.path.positions) / KM
+    # Thin every few samples: the path is smooth, the plot need not carry 10^4 points.
+    step = max(1, len(flown) // 4000)
+    flown = np.vstack([flown[::step], flown[-1:]])
+    ax.plot(
+        flown[:, 0], flown[:, 1], color=colour, linewidth=0.8, linestyle=":", alpha=0.9, zorder=6
+    )
+    for task in flight.misses:
+        x, y = np.asarray(scenario.task(task.task_id).position) / KM
+        ax.plot(
+            x,
+            y,
+            marker="o",
+            markersize=13,
+            markerfacecolor="none",
+            markeredgecolor=MISS,
+            markeredgewidth=1.6,
+            linestyle="none",
+            zorder=10,
+        )
+        miss = f"{task.miss_m:.0f} m" if np.isfinite(task.miss_m) else "not flown"
+        ax.annotate(
+            f"missed {miss}",
+            (x, y),
+            xytext=(6, -11),
+            textcoords="offset points",
+            fontsize=6.5,
+            color=MISS,
+            weight="bold",
+            zorder=10,
+        )
+
+
 def _extent_km(scenario: Scenario) -> float:
     """The larger side of the box holding every start, task and zone vertex, km."""
     pts = [*scenario.points, *(p for z in scenario.zones for p in z.polygon)]
@@ -229,6 +272,9 @@ def legend_handles(scenario: Scenario, result: PlanResult | None) -> list:
         )
     handles += [
         Line2D([], [], color="black", linewidth=1.8, label="smoothed track"),
+        Line2D(
+            [], [], color="black", linestyle=":", linewidth=0.8, label="flown by guidance model"
+        ),
         Line2D(
             [], [], color="black", linestyle=(0, (5, 3)), linewidth=1.0, label="predicted route"
         ),
@@ -270,6 +316,20 @@ def legend_handles(scenario: Scenario, result: PlanResult | None) -> list:
             label=f"safety margin ({scenario.safety_distance / KM:g} km)",
         ),
     ]
+    if result is not None and result.misses:
+        handles.append(
+            Line2D(
+                [],
+                [],
+                linestyle="none",
+                marker="o",
+                markersize=9,
+                markerfacecolor="none",
+                markeredgecolor=MISS,
+                markeredgewidth=1.6,
+                label="task passed outside its acceptance radius",
+            )
+        )
     if result is not None and result.unassigned:
         handles.append(
             Line2D(

@@ -44,6 +44,11 @@ ROLL_TIME_CONSTANT = 0.5
 XTRACK_I_GAIN = 0.02
 #: ArduPlane WP_RADIUS default, m.
 WP_RADIUS = 90.0
+#: The model's control step, s. ArduPlane navigates at 10 Hz; the model holds each demand
+#: for 0.2 s (a longer hold is more lag, never less), which keeps the plan-time check of
+#: the paper's scenario to a few hundredths of a second. The planner's check and the
+#: simulator step with it alike, so their flights agree.
+NAV_DT = 0.2
 #: Guidance laws the model implements.
 LAWS = ("l1",)
 
@@ -59,13 +64,15 @@ _TWO_PI = 2.0 * math.pi
 class Guidance:
     """A vehicle's waypoint guidance: ArduPlane's L1 controller (NAVL1_PERIOD, NAVL1_DAMPING).
 
-    Scenario form: ``guidance: {law: l1, period: 20, damping: 0.75}`` (the library
-    defaults). ``xtrack_i`` is NAVL1_XTRACK_I and ``roll_tau`` the roll time constant.
+    Scenario form: ``guidance: {law: l1, period: 20, damping: 0.75, wp_radius: 90}``
+    (ArduPlane's defaults). ``xtrack_i`` is NAVL1_XTRACK_I, ``roll_tau`` the roll time
+    constant.
     """
 
     law: str = "l1"
     period: float = 20.0  # s, NAVL1_PERIOD
     damping: float = 0.75  # NAVL1_DAMPING
+    wp_radius: float = WP_RADIUS  # m, WP_RADIUS: acceptance of items without param2
     xtrack_i: float = XTRACK_I_GAIN
     roll_tau: float = ROLL_TIME_CONSTANT
 
@@ -132,7 +139,9 @@ class L1Follower:
         "_lag_gain",
         "_last_nu",
         "_leg",
+        "_rate_gain",
         "_sin_chi",
+        "_xtrack_gain",
         "_xtrack_i",
         "guidance",
         "k_l1",
@@ -172,6 +181,8 @@ class L1Follower:
         self.rate = math.radians(rate_deg)
         self._last_nu = 0.0
         self._xtrack_i = 0.0
+        self._xtrack_gain = guidance.xtrack_i
+        self._rate_gain = self.k_l1 * self.speed / self.l1
         self._lag_dt = -1.0
         self._decay = 0.0
         self._lag_gain = 0.0
@@ -223,33 +234,45 @@ class L1Follower:
         crosstrack = an * abe - ae * abn  # A_air % AB
         wp_a_dist = math.hypot(an, ae)
         along = an * abn + ae * abe
-        if wp_a_dist > l1 and along / max(wp_a_dist, 1.0) < -0.7071:
+        if wp_a_dist > l1 and along / (wp_a_dist if wp_a_dist > 1.0 else 1.0) < -0.7071:
             # Behind WP A by more than L1: fly to A.
             un, ue = -an / wp_a_dist, -ae / wp_a_dist
             nu = math.atan2(vn * ue - ve * un, vn * un + ve * ue)
         elif along > ab_length + v * 3.0:
             # Passed B by 3 seconds: head back to B.
             bn, be = self.y - nxt[1], self.x - nxt[0]
-            b_len = max(math.hypot(bn, be), 1.0e-9)
+            b_len = math.hypot(bn, be) or 1.0e-9
             un, ue = -bn / b_len, -be / b_len
             nu = math.atan2(vn * ue - ve * un, vn * un + ve * ue)
         else:
             nu2 = math.atan2(vn * abe - ve * abn, vn * abn + ve * abe)
-            sine_nu1 = crosstrack / max(l1, 0.1)
-            sine_nu1 = min(_CAPTURE_SINE, max(-_CAPTURE_SINE, sine_nu1))
+            sine_nu1 = crosstrack / (l1 if l1 > 0.1 else 0.1)
+            # Limit sine of Nu1 to provide a controlled track capture angle of 45 deg.
+            if sine_nu1 > _CAPTURE_SINE:
+                sine_nu1 = _CAPTURE_SINE
+            elif sine_nu1 < -_CAPTURE_SINE:
+                sine_nu1 = -_CAPTURE_SINE
             nu1 = math.asin(sine_nu1)
-            gain = self.guidance.xtrack_i
+            gain = self._xtrack_gain
             if gain <= 0:
                 self._xtrack_i = 0.0
-            elif abs(nu1) < _XTRACK_I_BAND:
-                self._xtrack_i += nu1 * gain * dt
-                self._xtrack_i = min(_XTRACK_I_LIMIT, max(-_XTRACK_I_LIMIT, self._xtrack_i))
+            elif -_XTRACK_I_BAND < nu1 < _XTRACK_I_BAND:
+                xi = self._xtrack_i + nu1 * gain * dt
+                self._xtrack_i = (
+                    _XTRACK_I_LIMIT
+                    if xi > _XTRACK_I_LIMIT
+                    else (-_XTRACK_I_LIMIT if xi < -_XTRACK_I_LIMIT else xi)
+                )
             nu = nu1 + self._xtrack_i + nu2
-        nu = self._prevent_indecision(nu, nxt)
+        if nu > _NU_LIMIT or nu < -_NU_LIMIT:
+            nu = self._prevent_indecision(nu, nxt)
         self._last_nu = nu
-        nu = min(1.5708, max(-1.5708, nu))
-        lat_acc = self.k_l1 * v * v / l1 * math.sin(nu)
-        return lat_acc / v
+        if nu > 1.5708:
+            nu = 1.5708
+        elif nu < -1.5708:
+            nu = -1.5708
+        # _latAccDem = K_L1 V^2 / L1 sin(Nu); the turn rate of that acceleration is a / V.
+        return self._rate_gain * math.sin(nu)
 
     def loiter_demand(self, centre: tuple[float, float], radius: float, direction: int) -> float:
         """Turn-rate demand (rad/s, unclipped) to circle ``centre`` (direction +1 clockwise).
@@ -310,7 +333,8 @@ class L1Follower:
         lag ``rate' = (demand - rate) / tau``, solved exactly over the step; the
         position follows the arc of the step's mean turn rate.
         """
-        u = min(self.u_max, max(-self.u_max, demand))
+        u_max = self.u_max
+        u = u_max if demand > u_max else (-u_max if demand < -u_max else demand)
         tau = self.guidance.roll_tau
         if tau > 0.0:
             if dt != self._lag_dt:
@@ -391,23 +415,26 @@ def fly(
     max_turn_rate_deg: float,
     guidance: Guidance = Guidance(),
     acceptance: np.ndarray | float = 0.0,
-    wp_radius: float = WP_RADIUS,
-    dt: float = 0.1,
+    wp_radius: float | None = None,
+    dt: float = NAV_DT,
     max_time: float | None = None,
 ) -> FlownPath:
     """Fly ``waypoints`` ((n, 2), local m, the mission's NAV items in order) from ``start``.
 
     Leg by leg as ArduPlane does (``Plane::verify_nav_wp``): the first leg from the
-    start, then from each item to the next; item k is done within its acceptance
-    distance (``acceptance[k]`` = param2, or 0 for ``turn_distance(wp_radius, next
-    turn)``) or past its finish line, checked once per step as the autopilot checks
-    once per navigation cycle. Stops when the last item is done or at ``max_time``
-    (default: twice the polyline's flying time plus ten minutes). Every item's
-    closest approach (on the flown chords, not only at the samples) is measured
-    while it is current and on until the distance grows again after it is done.
+    start, then from each item to the next. Item k is done within its acceptance
+    distance (``acceptance[k]`` = its param2, or 0 for ``turn_distance(wp_radius,
+    next turn)``; ``wp_radius`` defaults to the guidance's) or past its finish line,
+    checked once per step as the autopilot checks once per navigation cycle. Stops
+    when the last item is done or at ``max_time`` (default: twice the polyline's
+    flying time plus ten minutes). Every item's closest approach (on the flown
+    chords, not only at the samples) is measured while it is current and on until
+    the distance grows again after it is done.
     """
     pts = np.asarray(waypoints, dtype=float).reshape(-1, 2)
     n = len(pts)
+    if wp_radius is None:
+        wp_radius = guidance.wp_radius
     acc_in = np.broadcast_to(np.asarray(acceptance, dtype=float), (n,))
     follower = L1Follower(guidance, speed, max_turn_rate_deg, start[0], start[1], heading_deg)
     if max_time is None:
@@ -447,53 +474,55 @@ def fly(
     # After item j is done, its distance is still measured until it grows: the closest
     # approach usually comes just after entering the acceptance circle.
     trailing = -1
-    while k < n or trailing >= 0:
-        if k < n:
-            nxt = targets[k]
-            # Plane::verify_nav_wp at the current position, before the next control step.
-            if math.hypot(x - nxt[0], y - nxt[1]) <= acc_used[k]:
-                how[k] = "radius"
-            elif past_finish_line(x, y, prev, nxt):
-                how[k] = "finish_line"
-            if how[k]:
-                trailing = k
-                prev = nxt  # Plane::set_next_WP: prev_WP_loc = next_WP_loc
-                k += 1
-                if k < n:
-                    miss[k] = math.hypot(x - targets[k][0], y - targets[k][1])
-                    miss_t[k] = t
-                continue
-            follower.waypoint_step(prev, nxt, dt)
-        else:
-            # Past the last item: on along its leg only to finish measuring it.
-            follower.waypoint_step(
-                targets[n - 2] if n > 1 else (float(start[0]), float(start[1])),
-                targets[n - 1],
-                dt,
-            )
+    acc_list = acc_used.tolist()
+    reach = speed * dt  # no point of a step is nearer a target than its end minus this
+    d = math.hypot(x - targets[0][0], y - targets[0][1]) if n else 0.0
+    while k < n:
+        nxt = targets[k]
+        # Plane::verify_nav_wp at the current position, before the next control step.
+        if d <= acc_list[k]:
+            how[k] = "radius"
+        elif past_finish_line(x, y, prev, nxt):
+            how[k] = "finish_line"
+        if how[k]:
+            trailing = k
+            prev = nxt  # Plane::set_next_WP: prev_WP_loc = next_WP_loc
+            k += 1
+            if k < n:
+                d = math.hypot(x - targets[k][0], y - targets[k][1])
+                miss[k] = d
+                miss_t[k] = t
+            continue
         if step >= steps_max:
             break
+        follower.waypoint_step(prev, nxt, dt)
         step += 1
         x0, y0 = x, y
         x, y = follower.x, follower.y
         t = step * dt
-        if k < n:
-            ts.append(t)
-            xs.append(x)
-            ys.append(y)
-            hs.append(follower.chi)
-            rs.append(follower.rate)
-            d, f = _segment_distance(targets[k], x0, y0, x, y)
-            if d < miss[k]:
-                miss[k] = d
+        ts.append(t)
+        xs.append(x)
+        ys.append(y)
+        hs.append(follower.chi)
+        rs.append(follower.rate)
+        d = math.hypot(x - nxt[0], y - nxt[1])
+        if d - reach < miss[k]:
+            ds, f = _segment_distance(nxt, x0, y0, x, y)
+            if ds < miss[k]:
+                miss[k] = ds
                 miss_t[k] = t - dt + f * dt
         if trailing >= 0:
-            d, f = _segment_distance(targets[trailing], x0, y0, x, y)
-            if d < miss[trailing]:
-                miss[trailing] = d
-                miss_t[trailing] = t - dt + f * dt
-            if f < 1.0:  # the closest point is behind us: moving away again
-                trailing = -1
+            trailing = _trail(miss, miss_t, trailing, targets[trailing], x0, y0, x, y, t, dt)
+    # Past the last item: on along its leg only to finish measuring it.
+    if k >= n and trailing >= 0:
+        a_pt = targets[n - 2] if n > 1 else (float(start[0]), float(start[1]))
+        while trailing >= 0 and step < steps_max:
+            follower.waypoint_step(a_pt, targets[n - 1], dt)
+            step += 1
+            x0, y0 = x, y
+            x, y = follower.x, follower.y
+            t = step * dt
+            trailing = _trail(miss, miss_t, trailing, targets[trailing], x0, y0, x, y, t, dt)
 
     return FlownPath(
         times=np.asarray(ts),
@@ -505,6 +534,26 @@ def fly(
         completed_by=tuple(how),
         acceptance_m=acc_used,
     )
+
+
+def _trail(
+    miss: np.ndarray,
+    miss_t: np.ndarray,
+    j: int,
+    p: tuple[float, float],
+    x0: float,
+    y0: float,
+    x1: float,
+    y1: float,
+    t: float,
+    dt: float,
+) -> int:
+    """Measure item j (done) on one more step; return j, or -1 once moving away from it."""
+    d, f = _segment_distance(p, x0, y0, x1, y1)
+    if d < miss[j]:
+        miss[j] = d
+        miss_t[j] = t - dt + f * dt
+    return j if f >= 1.0 else -1
 
 
 def _segment_distance(

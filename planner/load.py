@@ -26,6 +26,7 @@ from shapely.geometry import Polygon
 from shapely.validation import explain_validity
 
 from planner.errors import ScenarioError
+from planner.flight import Guidance
 from planner.frame import LocalFrame
 from planner.scenario import MissionSettings, NoFlyZone, Origin, Scenario, Task, Vehicle
 
@@ -55,6 +56,14 @@ class _Mission(_Strict):
     takeoff: StrictBool = False
 
 
+class _Guidance(_Strict):
+    # ArduPlane's NAVL1_PERIOD / NAVL1_DAMPING / WP_RADIUS (AP_L1_Control var_info ranges).
+    law: Literal["l1"] = "l1"
+    period: Annotated[float, Field(gt=0, le=60, allow_inf_nan=False)] = 20.0
+    damping: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 0.75
+    wp_radius: Positive = 90.0
+
+
 class _Vehicle(_Strict):
     id: Ident
     position: Position
@@ -66,6 +75,7 @@ class _Vehicle(_Strict):
     capabilities: list[str] = []
     connection: str | None = None
     system_id: Annotated[int, Field(ge=1, le=255)] | None = None
+    guidance: _Guidance = _Guidance()
 
     @field_validator("id", mode="before")
     @classmethod
@@ -344,6 +354,7 @@ def _build(model: _Scenario, path: Path | None, problems: list[str]) -> Scenario
             system_id=v.system_id
             if v.system_id is not None
             else (v.id if isinstance(v.id, int) and 1 <= v.id <= 255 else None),
+            guidance=Guidance(**v.guidance.model_dump()),
         )
         for i, v in enumerate(model.vehicles)
     )

@@ -3,7 +3,9 @@
 1. path prediction: the cost matrix of safe shortest paths (paper section 2);
 2. task assignment: who does which task in which order (section 3);
 3. track smoothing and sampling: a flyable B-spline per vehicle (section 4),
-   sampled into as few waypoints as keep within ``mission.max_deviation``.
+   sampled into as few waypoints as keep within ``mission.max_deviation``;
+4. the flight check: each vehicle's waypoints flown by its autopilot's guidance
+   (:mod:`planner.flight_check`), per task the miss distance and arrival time.
 
 Pure computation: no files, no MAVLink. :func:`plan_scenario` returns a
 :class:`planner.plan_result.PlanResult`; the ground station writes it out.
@@ -22,6 +24,7 @@ import shapely
 
 from planner.assign import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
+from planner.flight_check import check_flight
 from planner.objective import objective_from_legs
 from planner.paths import CostMatrix, PathPlanner, scenario_planner, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
@@ -31,7 +34,7 @@ from planner.scenario import Scenario, Vehicle
 from planner.smooth import smooth_route
 from planner.track import Track
 
-STAGES = ("paths", "assign", "smooth")
+STAGES = ("paths", "assign", "smooth", "fly")
 
 
 def plan_scenario(
@@ -78,6 +81,13 @@ def plan_scenario(
         for i in range(len(scenario.vehicles))
     )
     timings["smooth"] = time.perf_counter() - t0
+
+    t0 = stage("fly")
+    plans = tuple(
+        dataclasses.replace(p, flight=check_flight(scenario, problem, i, p)) if p.has_tasks else p
+        for i, p in enumerate(plans)
+    )
+    timings["fly"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
 
     unassigned = sorted(assignment.unassigned)

@@ -12,11 +12,46 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from planner.flight import FlownPath
 from planner.scenario import Vehicle
 from planner.track import Track
 
 if TYPE_CHECKING:
     from planner.assign import Assignment
+
+
+@dataclass(frozen=True)
+class TaskFlight:
+    """How the flight model passed one task: closest approach and when."""
+
+    task_id: str
+    miss_m: float  # closest approach of the flown path to the task, m (inf: never flown to)
+    time_s: float  # when, s after the mission start
+    radius_m: float  # the acceptance radius it must be passed within, m
+    completed_by: str  # "radius", "finish_line" (Plane::verify_nav_wp) or "" (not reached)
+
+    @property
+    def within(self) -> bool:
+        return self.miss_m <= self.radius_m
+
+
+@dataclass(frozen=True, eq=False)
+class VehicleFlight:
+    """A vehicle's waypoints flown by its guidance model (:mod:`planner.flight`) at plan time."""
+
+    tasks: tuple[TaskFlight, ...]  # visiting order
+    length_m: float  # flown distance, m
+    duration_s: float
+    clearance_m: float  # min distance of the flown path to any zone, m (inf: no zones)
+    zone_clearance_m: Mapping[str, float]  # zone id -> min distance of the flown path, m
+    objective: float  # the vehicle's objective at the flown arrival times, missed tasks 0
+    completed: bool  # every waypoint reached (within its radius or past its finish line)
+    path: FlownPath
+
+    @property
+    def misses(self) -> tuple[TaskFlight, ...]:
+        """Tasks passed outside their acceptance radius (or never reached)."""
+        return tuple(t for t in self.tasks if not t.within)
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,6 +71,7 @@ class VehiclePlan:
     flown_leg_lengths: tuple[float, ...] = ()  # m, start->task1, task1->task2, ... on waypoints
     flown_objective: float = 0.0
     notes: tuple[str, ...] = ()  # what smoothing had to do beyond the paper's construction
+    flight: VehicleFlight | None = None  # the plan-time flight check (None: no tasks)
 
     @property
     def has_tasks(self) -> bool:
@@ -57,7 +93,13 @@ class PlanResult:
     flown_objective: float
     unassigned: tuple[str, ...]  # task ids, scenario order
     unassigned_reasons: Mapping[str, str]  # task id -> why
-    timings_s: Mapping[str, float]  # paths, assign, smooth, total
+    timings_s: Mapping[str, float]  # paths, assign, smooth, fly, total
+
+    @property
+    def misses(self) -> tuple[tuple[str, TaskFlight], ...]:
+        """(vehicle id, task) for every task the flight check passed outside its radius."""
+        flights = [(p.vehicle.id, p.flight) for p in self.vehicles if p.flight is not None]
+        return tuple((vid, t) for vid, flight in flights for t in flight.misses)
 
     def vehicle(self, vehicle_id: str) -> VehiclePlan:
         for plan in self.vehicles:

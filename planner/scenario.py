@@ -14,6 +14,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Literal
 
+from planner.flight import Guidance
 from planner.frame import LocalFrame
 
 Point = tuple[float, float]
@@ -59,6 +60,7 @@ class Vehicle:
     capabilities: frozenset[str] = frozenset()
     connection: str | None = None
     system_id: int | None = None
+    guidance: Guidance = field(default_factory=Guidance)  # its autopilot's (ArduPlane L1)
 
     @property
     def r_min(self) -> float:

@@ -16,6 +16,7 @@ STAGE_TEXT = {
     "paths": "path prediction: safe shortest paths between all points",
     "assign": "task assignment",
     "smooth": "smoothing tracks and sampling waypoints",
+    "fly": "flight check: waypoints flown by each vehicle's guidance",
     "write": "writing mission files, plan.json, plan.geojson, plan.png",
 }
 
@@ -36,8 +37,18 @@ STAGE_TEXT = {
     help="Assignment solver: auto, pso, exact, lns, greedy, regret.",
 )
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed.")
-def command(scenario: str, out_dir: str, solver: str, seed: int) -> None:
-    """Plan SCENARIO and write one mission per vehicle with tasks into DIR."""
+@click.option(
+    "--allow-misses",
+    is_flag=True,
+    help="Write the plan even if the flight check passes a task outside its acceptance radius.",
+)
+def command(scenario: str, out_dir: str, solver: str, seed: int, allow_misses: bool) -> None:
+    """Plan SCENARIO and write one mission per vehicle with tasks into DIR.
+
+    Before writing, every vehicle's waypoints are flown by its guidance model
+    (ArduPlane's L1); a task passed outside its acceptance radius is an error
+    (nothing is written) unless --allow-misses.
+    """
     progress = _Progress(make_console(stderr=True))
     try:
         progress("load")
@@ -47,12 +58,23 @@ def command(scenario: str, out_dir: str, solver: str, seed: int) -> None:
 
         loaded = load_scenario(scenario)
         result = plan_scenario(loaded, solver=solver, seed=seed, progress=progress)
+        if result.misses and not allow_misses:
+            from planner.flight_check import FlightCheckError, misses_message
+
+            raise FlightCheckError(misses_message(result.misses))
         progress("write")
         paths = write_plan_outputs(result, loaded, out_dir)
         progress.done()
     finally:
         progress.stop()
     _print_summary(make_console(), result, out_dir, len(paths))
+
+
+def _worst_miss(plan) -> str:
+    if plan.flight is None or not plan.flight.tasks:
+        return "-"
+    worst = max(t.miss_m for t in plan.flight.tasks)
+    return f"{worst:.0f}" + ("" if all(t.within for t in plan.flight.tasks) else " !")
 
 
 class _Progress:
@@ -98,6 +120,7 @@ def _print_summary(console: Console, result, out_dir: str, n_files: int) -> None
         ("wps", "right"),
         ("obj. pred.", "right"),
         ("obj. flown", "right"),
+        ("worst miss m", "right"),
     ):
         table.add_column(name, justify=justify)
     for plan in result.vehicles:
@@ -109,6 +132,7 @@ def _print_summary(console: Console, result, out_dir: str, n_files: int) -> None
             str(max(len(plan.waypoints) - 1, 0)),
             f"{plan.predicted_objective:.2f}",
             f"{plan.flown_objective:.2f}",
+            _worst_miss(plan),
         )
     console.print(table)
     console.print(
@@ -120,6 +144,21 @@ def _print_summary(console: Console, result, out_dir: str, n_files: int) -> None
     for task_id in result.unassigned:
         console.print(
             f"unassigned task {task_id}: {result.unassigned_reasons.get(task_id, '?')}",
+            highlight=False,
+        )
+    flights = [p.flight for p in result.vehicles if p.flight is not None]
+    n_tasks = sum(len(f.tasks) for f in flights)
+    if flights:
+        radius = flights[0].tasks[0].radius_m
+        console.print(
+            f"flight check (each vehicle's guidance): {n_tasks - len(result.misses)} of "
+            f"{n_tasks} tasks passed within {radius:g} m",
+            highlight=False,
+        )
+    for vid, task in result.misses:
+        console.print(
+            f"vehicle {vid}: task {task.task_id} missed by the flight check: "
+            f"{task.miss_m:.0f} m (radius {task.radius_m:g} m)",
             highlight=False,
         )
     for plan in result.vehicles:

@@ -1,0 +1,107 @@
+"""The plan-time flight check: fly a vehicle's waypoints with its guidance model.
+
+A track that meets the turn radius on paper is not what an autopilot flies:
+ArduPlane's L1 guidance (:mod:`planner.flight`) cuts and overshoots turns taken
+at r_min. The check flies the mission's NAV waypoints as the autopilot would
+and measures, per task, how close the flown path passes (and when), and per
+vehicle the flown length and the flown clearance to every zone.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import shapely
+
+from planner.errors import PlanningError
+from planner.flight import fly
+from planner.objective import values_from_legs
+from planner.plan_result import TaskFlight, VehicleFlight, VehiclePlan
+from planner.problem import Problem
+from planner.scenario import Scenario
+
+
+def check_flight(scenario: Scenario, problem: Problem, i: int, plan: VehiclePlan) -> VehicleFlight:
+    """Fly vehicle i's waypoints (rows after the start, as its mission's NAV items) with
+    its guidance, its tasks' acceptance radius as their param2 (0 elsewhere, as
+    :func:`groundstation.mission_build.build_mission` writes them).
+
+    A task must be passed within the mission's acceptance radius (the guidance's
+    WP_RADIUS when that is 0).
+    """
+    vehicle = plan.vehicle
+    mission = scenario.mission
+    g = vehicle.guidance
+    items = np.asarray(plan.waypoints, dtype=float)[1:]
+    rows = [k - 1 for k in plan.task_waypoint_indices]  # NAV item index of each task
+    param2 = np.zeros(len(items))
+    param2[rows] = mission.acceptance_radius
+    heading = vehicle.heading
+    if heading is None:  # no heading given: the planner assumed it points at the first item
+        dx, dy = items[0] - np.asarray(vehicle.position)
+        heading = math.degrees(math.atan2(dx, dy)) % 360.0
+    path = fly(items, vehicle.position, heading, vehicle.speed, vehicle.max_turn_rate, g, param2)
+    radius = mission.acceptance_radius if mission.acceptance_radius > 0 else g.wp_radius
+    tasks = tuple(
+        TaskFlight(
+            task_id=tid,
+            miss_m=_finite_or_inf(path.miss_m[r]),
+            time_s=_finite_or_inf(path.closest_time_s[r]),
+            radius_m=float(radius),
+            completed_by=path.completed_by[r],
+        )
+        for tid, r in zip(plan.task_ids, rows, strict=True)
+    )
+    zone_clearance = _zone_clearance(scenario, path.positions)
+    times = np.array([t.time_s for t in tasks])
+    if np.all(np.isfinite(times)):
+        legs = np.diff(np.concatenate([[0.0], times])) * vehicle.speed
+        values = values_from_legs(problem, i, plan.task_indices, legs)
+        objective = float(sum(v for v, t in zip(values, tasks, strict=True) if t.within))
+    else:
+        objective = 0.0
+    return VehicleFlight(
+        tasks=tasks,
+        length_m=path.length,
+        duration_s=path.duration,
+        clearance_m=min(zone_clearance.values(), default=math.inf),
+        zone_clearance_m=zone_clearance,
+        objective=objective,
+        completed=path.completed,
+        path=path,
+    )
+
+
+def _finite_or_inf(value: float) -> float:
+    return float(value) if np.isfinite(value) else math.inf
+
+
+def _zone_clearance(scenario: Scenario, positions: np.ndarray) -> dict[str, float]:
+    """Min distance of the flown polyline to each zone, m (0 where it enters one)."""
+    if not scenario.zones or len(positions) == 0:
+        return {}
+    line = shapely.LineString(positions) if len(positions) > 1 else shapely.Point(positions[0])
+    polys = [shapely.Polygon(z.polygon) for z in scenario.zones]
+    return {
+        z.id: float(d) for z, d in zip(scenario.zones, shapely.distance(line, polys), strict=True)
+    }
+
+
+class FlightCheckError(PlanningError):
+    """The flight check found tasks passed outside their acceptance radius."""
+
+
+def misses_message(misses: Sequence[tuple[str, TaskFlight]]) -> str:
+    """One line naming the worst missed task (vehicle, task, miss) and how many there are."""
+    vid, worst = max(misses, key=lambda m: m[1].miss_m)
+    how = (
+        f"passed {worst.miss_m:.0f} m from it" if math.isfinite(worst.miss_m) else "never flown to"
+    )
+    more = f"; {len(misses)} tasks missed in all" if len(misses) > 1 else ""
+    return (
+        f"vehicle {vid}: task {worst.task_id} {how} (acceptance radius "
+        f"{worst.radius_m:g} m) when its waypoints are flown by its guidance{more}; "
+        "use --allow-misses to write the plan anyway"
+    )
