@@ -77,10 +77,11 @@ def plan_json(
 
     SPEC keys: scenario, objective {predicted, flown}, vehicles [{id, tasks,
     predicted_length_m, track_length_m, waypoints, file}], unassigned, solver
-    {name, seed}, timings_s {paths, assign, smooth, total}. Extra: per vehicle
-    plan_file, mission_items, waypoint_length_m, r_min_m, objective, notes, connection and
-    system_id (null when the scenario gives none); unassigned_reasons; mavplan version. A
-    vehicle without tasks is listed with ``tasks: []`` and ``file: null``.
+    {name, seed}, timings_s {paths, assign, smooth, total}; per vehicle ``flight``, the
+    plan-time flight check (null without tasks). Extra: per vehicle plan_file,
+    mission_items, waypoint_length_m, r_min_m, objective, notes, connection and system_id
+    (null when the scenario gives none); unassigned_reasons; ``flight_check`` (its summary);
+    mavplan version. A vehicle without tasks is listed with ``tasks: []`` and ``file: null``.
     """
     vehicles = []
     for plan in result.vehicles:
@@ -120,10 +121,9 @@ def plan_json(
         "unassigned_reasons": {str(k): v for k, v in result.unassigned_reasons.items()},
         "solver": {"name": result.assignment.solver, "seed": int(result.assignment.seed)},
         "timings_s": {
-            k: float(result.timings_s[k])
-            for k in ("paths", "assign", "smooth", "fly", "total")
-            if k in result.timings_s
+            k: float(result.timings_s[k]) for k in ("paths", "assign", "smooth", "total")
         },
+        "flight_check": _flight_check_json(result),
         "mavplan": _version(),
     }
 
@@ -225,6 +225,18 @@ def _flight_json(plan: VehiclePlan) -> dict[str, Any] | None:
             }
             for t in flight.tasks
         ],
+    }
+
+
+def _flight_check_json(result: PlanResult) -> dict[str, Any]:
+    """Top-level summary of the flight check (its time is part of ``timings_s.total``)."""
+    tasks = [t for p in result.vehicles if p.flight is not None for t in p.flight.tasks]
+    worst = max((t.miss_m for t in tasks), default=0.0)
+    return {
+        "tasks": len(tasks),
+        "within": sum(1 for t in tasks if t.within),
+        "worst_miss_m": _finite(worst),
+        "compute_s": float(result.timings_s.get("fly", 0.0)),
     }
 
 
