@@ -143,6 +143,7 @@ class L1Follower:
         "_sin_chi",
         "_xtrack_gain",
         "_xtrack_i",
+        "circling",
         "guidance",
         "k_l1",
         "l1",
@@ -181,6 +182,7 @@ class L1Follower:
         self.rate = math.radians(rate_deg)
         self._last_nu = 0.0
         self._xtrack_i = 0.0
+        self.circling = False  # _WPcircle: update_loiter is on its circle, not capturing
         self._xtrack_gain = guidance.xtrack_i
         self._rate_gain = self.k_l1 * self.speed / self.l1
         self._lag_dt = -1.0
@@ -211,6 +213,7 @@ class L1Follower:
 
         ``AP_L1_Control::update_waypoint``, in its north/east vectors.
         """
+        self.circling = False
         v = self.speed
         l1 = self.l1
         sin_chi, cos_chi = self._sin_chi, self._cos_chi
@@ -309,8 +312,10 @@ class L1Follower:
         lat_acc_circ = direction * (lat_acc_pd + lat_acc_ctr)
         if xtrack_err_circ > 0.0 and direction * lat_acc_cap < direction * lat_acc_circ:
             lat_acc = lat_acc_cap
+            self.circling = False
         else:
             lat_acc = lat_acc_circ
+            self.circling = True
         return lat_acc / v
 
     def _prevent_indecision(self, nu: float, target: tuple[float, float]) -> float:
@@ -507,7 +512,7 @@ def fly(
         rs.append(follower.rate)
         d = math.hypot(x - nxt[0], y - nxt[1])
         if d - reach < miss[k]:
-            ds, f = _segment_distance(nxt, x0, y0, x, y)
+            ds, f = segment_distance(nxt, x0, y0, x, y)
             if ds < miss[k]:
                 miss[k] = ds
                 miss_t[k] = t - dt + f * dt
@@ -549,14 +554,14 @@ def _trail(
     dt: float,
 ) -> int:
     """Measure item j (done) on one more step; return j, or -1 once moving away from it."""
-    d, f = _segment_distance(p, x0, y0, x1, y1)
+    d, f = segment_distance(p, x0, y0, x1, y1)
     if d < miss[j]:
         miss[j] = d
         miss_t[j] = t - dt + f * dt
     return j if f >= 1.0 else -1
 
 
-def _segment_distance(
+def segment_distance(
     p: tuple[float, float], x0: float, y0: float, x1: float, y1: float
 ) -> tuple[float, float]:
     """Distance from p to the segment (x0, y0)-(x1, y1), and the fraction along it of the

@@ -1,29 +1,31 @@
-"""Flying a mission: the paper's kinematic model with path-following guidance.
+"""Flying a mission: the paper's kinematic model under ArduPlane's L1 guidance.
 
-The vehicle is the point-mass model of the paper's section 1.2: it flies at a
-constant speed V and turns at a rate u with |u| <= u_max, so its turn radius
-is never below r_min = V / u_max::
+The vehicle and its guidance are :class:`planner.flight.L1Follower`, the same
+code the planner's flight check flies: constant speed, turn rate |u| <= u_max
+reached through the roll lag, and the demand of
+``AP_L1_Control::update_waypoint`` leg by leg, from the previous item to the
+next (``Plane::set_next_WP``), never looking ahead across legs.
 
-    x' = V sin(chi),  y' = V cos(chi),  chi' = u        (chi: compass heading)
+Items are sequenced as ArduPlane's mission does:
 
-Guidance is pure pursuit along the mission legs, the geometry of ArduPilot's
-L1 controller: a reference point a look-ahead distance L ahead of the
-vehicle's projection on the current leg (continuing onto the following legs),
-and the lateral acceleration ``a = 2 V^2 sin(eta) / L`` toward it, i.e.
-``u = 2 V sin(eta) / L`` clipped to u_max. L defaults to 4 V (ArduPlane's
-L1 distance for its default period and damping). On an arc of radius R the
-command is exactly V / R, so a flyable track is followed without lag.
+- a NAV_WAYPOINT (and LAND / LOITER_TURNS / LOITER_TIME / LOITER_TO_ALT, flown
+  to in this 2-D model) is done within its acceptance distance (param2, or
+  ``turn_distance(WP_RADIUS, next_turn_angle)``) or past its finish line
+  (``Plane::verify_nav_wp``); its closest approach is measured while it is
+  current and on until the distance grows again;
+- DO_ / CONDITION_ commands and position-less NAV items are done at once;
+- NAV_RETURN_TO_LAUNCH and the end of the mission (``exit_mission_callback``:
+  RTL) fly home on ``AP_L1_Control::update_loiter`` and count as reached within
+  WP_RADIUS of home or once circling (``Plane::verify_RTL``), then circle it;
+- NAV_LOITER_UNLIM circles its item (radius |param3|; ``update_loiter``) and
+  counts as reached once circling.
 
-An item is reached, as in ArduPlane, when the vehicle comes within the item's
-acceptance radius (param2, or the vehicle's default) or crosses the line
-through the item perpendicular to its leg; the closest approach is recorded
-either way. RTL flies back to home and circles it, LOITER_UNLIM circles the
-item (radius |param3|, never below 1.05 r_min); the mission then counts as
-finished. Entering a FENCE exclusion polygon or circle is reported once per
-entry.
-
-Everything is in a local frame in metres (x east, y north) around home;
-:mod:`sitl_mock.vehicle` converts to and from latitude/longitude.
+Loiter circles are never tighter than 1.05 r_min (ArduPlane's WP_LOITER_RAD
+default of 60 m is tighter than these vehicles can turn; the controller would
+saturate the turn rate and circle at r_min anyway). Entering a FENCE exclusion
+polygon or circle is reported once per entry. Everything is in a local frame in
+metres (x east, y north) around home; :mod:`sitl_mock.vehicle` converts to and
+from latitude/longitude.
 """
 
 from __future__ import annotations
@@ -36,6 +38,13 @@ import shapely
 from shapely.geometry import Point, Polygon
 
 from mavproto.items import Command
+from planner.flight import (
+    Guidance,
+    L1Follower,
+    next_turn_angle,
+    past_finish_line,
+    segment_distance,
+)
 
 # Commands flown to their position (the rest are reached at once, or are ends).
 _GOTO_COMMANDS = frozenset(
@@ -48,6 +57,7 @@ _GOTO_COMMANDS = frozenset(
     }
 )
 _NAV_COMMAND_MAX = 95  # MAV_CMD below this are NAV commands; DO_/CONDITION_ are not flown
+_LOITER_MARGIN = 1.05  # loiter circles at least this times r_min
 
 
 @dataclass(frozen=True)
@@ -58,7 +68,7 @@ class Target:
     command: int
     x: float
     y: float
-    radius: float  # acceptance radius, m
+    radius: float  # param2 acceptance radius, m (0: turn_distance(WP_RADIUS, next turn))
     loiter_radius: float = 0.0  # signed, m (negative: counter-clockwise)
     has_position: bool = True
 
@@ -77,9 +87,10 @@ class FlightEvent:
 @dataclass(frozen=True)
 class Reached:
     seq: int
-    t: float  # simulated time, s since start
+    t: float  # simulated time it was done, s since start
     distance: float  # closest approach to the item, m
-    radius: float  # its acceptance radius, m
+    radius: float  # the acceptance distance it was flown with, m
+    closest_t: float = math.nan  # when the closest approach was, s
 
     @property
     def within_radius(self) -> bool:
@@ -168,36 +179,36 @@ class Flight:
         speed: float,
         max_turn_rate: float,
         home: tuple[float, float] = (0.0, 0.0),
-        default_radius: float = 90.0,
+        default_radius: float | None = None,
         zones: list[Zone] | None = None,
         end_action: str = "rtl",
-        lookahead: float | None = None,
+        guidance: Guidance | None = None,
     ) -> None:
-        if speed <= 0 or max_turn_rate <= 0:
-            raise ValueError("speed and max_turn_rate must be positive")
+        self.guidance = guidance if guidance is not None else Guidance()
+        self.vehicle = L1Follower(self.guidance, speed, max_turn_rate, start[0], start[1], heading)
         self.targets = targets
         self.speed = float(speed)
         self.max_turn_rate = float(max_turn_rate)  # deg/s
-        self.u_max = math.radians(max_turn_rate)
-        self.r_min = self.speed / self.u_max
-        self.lookahead = lookahead if lookahead is not None else 4.0 * self.speed
+        self.r_min = self.vehicle.r_min
         self.home = home
-        self.default_radius = default_radius
+        # WP_RADIUS: acceptance of items without param2 and of home on RTL.
+        self.default_radius = (
+            float(default_radius) if default_radius is not None else self.guidance.wp_radius
+        )
         self.zones = zones or []
         self.end_action = end_action  # what to do after the last item: rtl | loiter
-        self.x, self.y = float(start[0]), float(start[1])
-        self.chi = math.radians(heading)
         self.t = 0.0
-        self.rate = 0.0  # deg/s, last commanded
+        self.rate = 0.0  # deg/s, flown
         self.track = Track()
-        self.track.append(0.0, self.x, self.y, math.degrees(self.chi) % 360.0, 0.0)
+        self.track.append(0.0, self.x, self.y, self.heading, 0.0)
         self.reached: list[Reached] = []
         self.breaches: list[tuple[float, int]] = []  # (t, zone index)
         self.finished = False
         self._index = 0  # into targets
-        self._leg_start = (self.x, self.y)
+        self._leg_start = (self.x, self.y)  # prev_WP_loc
+        self._radius = -1.0  # acceptance distance of the current item (-1: not worked out)
         self._closest = math.inf
-        self._target_t0 = self.t  # when the current item became current
+        self._closest_t = math.nan
         self._inside: set[int] = set()
         self._loiter: tuple[float, float, float] | None = None  # (cx, cy, signed radius)
         self._returning = False
@@ -208,6 +219,14 @@ class Flight:
     # -- state ---------------------------------------------------------------
 
     @property
+    def x(self) -> float:
+        return self.vehicle.x
+
+    @property
+    def y(self) -> float:
+        return self.vehicle.y
+
+    @property
     def current(self) -> Target | None:
         """The item being flown to, or None once past the last one."""
         return self.targets[self._index] if self._index < len(self.targets) else None
@@ -215,7 +234,7 @@ class Flight:
     @property
     def heading(self) -> float:
         """Compass heading, degrees."""
-        return math.degrees(self.chi) % 360.0
+        return self.vehicle.heading_deg
 
     @property
     def returning(self) -> bool:
@@ -238,8 +257,7 @@ class Flight:
             if target.seq == seq:
                 self._index = i
                 self._leg_start = (self.x, self.y)
-                self._closest = math.inf
-                self._target_t0 = self.t  # when the current item became current
+                self._begin_item()
                 self._loiter = None
                 self._returning = False
                 self.finished = False
@@ -252,17 +270,30 @@ class Flight:
         """Advance by dt seconds of simulated time; return what happened."""
         events: list[FlightEvent] = []
         self._advance_items(events)
-        u = self._turn_rate_command()
-        # Constant turn rate over the step: integrate the arc at its mid heading.
-        chi_mid = self.chi + 0.5 * u * dt
-        self.x += self.speed * dt * math.sin(chi_mid)
-        self.y += self.speed * dt * math.cos(chi_mid)
-        self.chi = (self.chi + u * dt) % (2.0 * math.pi)
+        x0, y0 = self.x, self.y
+        v = self.vehicle
+        if self._loiter is not None:
+            cx, cy, signed_r = self._loiter
+            v.loiter_step((cx, cy), abs(signed_r), -1 if signed_r < 0 else 1, dt)
+        elif self._returning or self.current is None:
+            # RTL (Plane::verify_RTL): update_loiter on home, capture then circle.
+            v.loiter_step(self.home, self._loiter_radius(0.0), 1, dt)
+        elif self.current.command == Command.NAV_LOITER_UNLIM:
+            target = self.current
+            v.loiter_step(
+                (target.x, target.y),
+                self._loiter_radius(target.loiter_radius),
+                -1 if target.loiter_radius < 0 else 1,
+                dt,
+            )
+        else:
+            target = self.current
+            v.waypoint_step(self._leg_start, (target.x, target.y), dt)
         self.t += dt
-        self.rate = math.degrees(u)
+        self.rate = math.degrees(v.rate)
         if not self.finished:
             self.track.append(self.t, self.x, self.y, self.heading, self.rate)
-        self._refine_approach()
+        self._measure(x0, y0, dt)
         self._check_zones(events)
         return events
 
@@ -270,13 +301,12 @@ class Flight:
         # Several items may be passed in one step (DO_ commands, items at the same place).
         while self._loiter is None:
             if self._returning:
-                hx, hy = self.home
-                home = Target(-1, Command.NAV_WAYPOINT, hx, hy, self.default_radius)
-                if self._reached_point(home):
+                if self._home_reached():
                     if self._rtl_target is not None:
+                        hx, hy = self.home
                         self._mark_reached(replace(self._rtl_target, x=hx, y=hy), events)
                         self._rtl_target = None
-                    self._start_loiter(hx, hy, 0.0)
+                    self._start_loiter(self.home[0], self.home[1], 0.0)
                     self._finish(events)
                 return
             if self.finished:
@@ -291,8 +321,9 @@ class Flight:
                     self._rtl_target = target
                     self._leg_start = (self.x, self.y)
                     continue
-                if target.command == Command.NAV_LOITER_UNLIM:
-                    if self._reached_point(target):
+                if target.command == Command.NAV_LOITER_UNLIM and target.has_position:
+                    # verify_loiter_unlim never completes: circling is as far as it gets.
+                    if self.vehicle.circling:
                         self._mark_reached(target, events)
                         self._start_loiter(target.x, target.y, target.loiter_radius)
                         self._finish(events)
@@ -302,57 +333,98 @@ class Flight:
                     self._mark_reached(target, events)
                 self._next(events)
                 continue
-            if not self._reached_point(target):
+            if not self._waypoint_done(target):
                 return
             self._mark_reached(target, events)
             self._next(events)
 
-    def _reached_point(self, target: Target) -> bool:
+    def _waypoint_done(self, target: Target) -> bool:
+        """Plane::verify_nav_wp: within the acceptance distance or past the finish line."""
+        if self._radius < 0:
+            self._begin_item()
         d = math.hypot(self.x - target.x, self.y - target.y)
-        self._closest = min(self._closest, d)
-        if d <= target.radius:
+        if d < self._closest:
+            self._closest, self._closest_t = d, self.t
+        if d <= self._radius:
             return True
-        # Past the finish line: the line through the item perpendicular to its leg.
-        sx, sy = self._leg_start
-        lx, ly = target.x - sx, target.y - sy
-        if lx * lx + ly * ly < 1.0:
-            # Two items at one place: reached as well as the first one was (pure pursuit of a
-            # point just outside the turning circle would circle it for ever).
-            return True
-        return (self.x - target.x) * lx + (self.y - target.y) * ly > 0.0
+        return past_finish_line(self.x, self.y, self._leg_start, (target.x, target.y))
+
+    def _begin_item(self) -> None:
+        """The current item's acceptance distance (param2, else turn_distance) and a fresh
+        closest approach."""
+        self._closest = math.inf
+        self._closest_t = math.nan
+        target = self.current
+        self._radius = 0.0
+        if target is None or not target.has_position:
+            return
+        here = (target.x, target.y)
+        after = None
+        for nxt in self.targets[self._index + 1 :]:
+            if nxt.has_position and nxt.command < _NAV_COMMAND_MAX:
+                # AP_Mission::get_next_ground_course_cd: the next NAV item with a location.
+                if math.hypot(nxt.x - target.x, nxt.y - target.y) > 1.0:
+                    after = (nxt.x, nxt.y)
+                break
+        turn = next_turn_angle(self._leg_start, here, after)
+        self._radius = self.guidance.acceptance(
+            target.radius, self.default_radius, self.speed, turn
+        )
+
+    def _home_reached(self) -> bool:
+        d = math.hypot(self.x - self.home[0], self.y - self.home[1])
+        return d <= self.default_radius or self.vehicle.circling
+
+    def _measure(self, x0: float, y0: float, dt: float) -> None:
+        """Closest approach of this step's chord to the current item and the one just done."""
+        target = self.current
+        if (
+            self._loiter is None
+            and not self._returning
+            and target is not None
+            and target.has_position
+        ):
+            d, f = segment_distance((target.x, target.y), x0, y0, self.x, self.y)
+            if d < self._closest:
+                self._closest, self._closest_t = d, self.t - dt + f * dt
+        if self._approach is None:
+            return
+        index, done = self._approach
+        d, f = segment_distance((done.x, done.y), x0, y0, self.x, self.y)
+        record = self.reached[index]
+        if d < record.distance:
+            self.reached[index] = replace(record, distance=d, closest_t=self.t - dt + f * dt)
+        if f < 1.0:
+            self._approach = None  # moving away again
 
     def _mark_reached(self, target: Target, events: list[FlightEvent]) -> None:
         d = self._closest
+        t_closest = self._closest_t
         if not math.isfinite(d):
             d = math.hypot(self.x - target.x, self.y - target.y) if target.has_position else 0.0
-        self.reached.append(Reached(target.seq, self.t, d, target.radius))
+            t_closest = self.t
+        radius = self._radius if self._radius >= 0 else self.default_radius
+        if target.command == Command.NAV_RETURN_TO_LAUNCH:
+            radius = self.default_radius
+        self.reached.append(Reached(target.seq, self.t, d, radius, t_closest))
         events.append(FlightEvent("reached", self.t, seq=target.seq, distance=d))
         # Keep measuring: the closest approach usually comes a little after entering the radius.
         self._approach = (len(self.reached) - 1, target) if target.has_position else None
 
-    def _refine_approach(self) -> None:
-        if self._approach is None:
-            return
-        index, target = self._approach
-        d = math.hypot(self.x - target.x, self.y - target.y)
-        record = self.reached[index]
-        if d < record.distance:
-            self.reached[index] = replace(record, distance=d)
-        else:
-            self._approach = None  # moving away again
-
     def _next(self, events: list[FlightEvent]) -> None:
         target = self.current
         if target is not None and target.has_position:
-            self._leg_start = (target.x, target.y)
+            self._leg_start = (target.x, target.y)  # Plane::set_next_WP: prev = next
         self._index += 1
+        self._radius = -1.0
         self._closest = math.inf
-        self._target_t0 = self.t  # when the current item became current
+        self._closest_t = math.nan
         if self.current is not None:
             events.append(FlightEvent("current", self.t, seq=self.current.seq))
 
     def _end_of_mission(self, events: list[FlightEvent]) -> None:
         if self.end_action == "rtl":
+            # Plane::exit_mission_callback: mission complete, RTL.
             self._returning = True
             self._leg_start = (self.x, self.y)
         else:
@@ -366,106 +438,12 @@ class Flight:
             self.finished = True
             events.append(FlightEvent("finished", self.t))
 
+    def _loiter_radius(self, radius: float) -> float:
+        return max(abs(radius), _LOITER_MARGIN * self.r_min)
+
     def _start_loiter(self, cx: float, cy: float, radius: float) -> None:
-        r = max(abs(radius), 1.05 * self.r_min)
+        r = self._loiter_radius(radius)
         self._loiter = (cx, cy, -r if radius < 0 else r)
-
-    # -- guidance --------------------------------------------------------------
-
-    def _turn_rate_command(self) -> float:
-        """Pure pursuit toward the reference point; rad/s, clipped to u_max."""
-        px, py = self._reference_point()
-        dx, dy = px - self.x, py - self.y
-        dist = math.hypot(dx, dy)
-        if dist < 1e-9:
-            return 0.0
-        bearing = math.atan2(dx, dy)  # compass bearing of the reference point
-        eta = (bearing - self.chi + math.pi) % (2.0 * math.pi) - math.pi
-        if self._direct and self._inside_turn_circle(px, py, eta):
-            # A point inside the tightest circle we can fly is never reached by turning
-            # toward it (the vehicle would orbit it for ever): fly straight to make room.
-            return 0.0
-        if abs(eta) > 0.5 * math.pi:
-            u = math.copysign(self.u_max, eta)  # behind us: turn as hard as allowed
-        else:
-            u = 2.0 * self.speed * math.sin(eta) / max(dist, 1e-9)
-        return max(-self.u_max, min(self.u_max, u))
-
-    @property
-    def _direct(self) -> bool:
-        """Whether to fly at the current item itself rather than along the legs.
-
-        Following the legs with a look-ahead longer than the items' spacing can
-        aim past an item the vehicle is too close to turn onto, and circle for
-        ever. Long after it should have been reached (a full turn plus twice the
-        leg), the vehicle flies at the item directly, as a pilot would.
-        """
-        target = self.current
-        if target is None or self._loiter is not None or self._returning or self.finished:
-            return False
-        leg = math.hypot(target.x - self._leg_start[0], target.y - self._leg_start[1])
-        patience = (2.0 * leg + 2.0 * math.pi * self.r_min) / self.speed + 10.0
-        return self.t - self._target_t0 > patience
-
-    def _inside_turn_circle(self, px: float, py: float, eta: float) -> bool:
-        side = 1.0 if eta >= 0 else -1.0  # +1: turning right (clockwise)
-        # Centre of the minimum-radius circle on the side we would turn to.
-        cx = self.x + side * self.r_min * math.cos(self.chi)
-        cy = self.y - side * self.r_min * math.sin(self.chi)
-        return math.hypot(px - cx, py - cy) < 0.98 * self.r_min
-
-    def _reference_point(self) -> tuple[float, float]:
-        if self._loiter is not None:
-            return self._loiter_point()
-        target = self.current
-        if self._returning or self.finished or target is None:
-            # RTL is a leg like any other (pure pursuit of a far point flies a huge arc).
-            return self._along(self._leg_start, [self.home])
-        if self._direct:
-            return target.x, target.y
-        ahead = [(target.x, target.y)]
-        for nxt in self.targets[self._index + 1 :]:
-            if not nxt.has_position or nxt.command not in _GOTO_COMMANDS:
-                break
-            ahead.append((nxt.x, nxt.y))
-        return self._along(self._leg_start, ahead)
-
-    def _along(
-        self, start: tuple[float, float], ahead: list[tuple[float, float]]
-    ) -> tuple[float, float]:
-        """The point L ahead of our projection on the leg start->ahead[0], then on along ahead."""
-        ax, ay = start
-        bx, by = ahead[0]
-        remaining = self.lookahead
-        lx, ly = bx - ax, by - ay
-        leg = math.hypot(lx, ly)
-        if leg > 1e-9:
-            s = ((self.x - ax) * lx + (self.y - ay) * ly) / leg
-            s = min(max(s, 0.0), leg)
-            if remaining <= leg - s:
-                f = (s + remaining) / leg
-                return ax + f * lx, ay + f * ly
-            remaining -= leg - s
-        px, py = bx, by
-        for nx, ny in ahead[1:]:
-            lx, ly = nx - px, ny - py
-            leg = math.hypot(lx, ly)
-            if remaining <= leg:
-                f = remaining / leg
-                return px + f * lx, py + f * ly
-            remaining -= leg
-            px, py = nx, ny
-        return px, py
-
-    def _loiter_point(self) -> tuple[float, float]:
-        cx, cy, signed_r = self._loiter
-        r = abs(signed_r)
-        direction = -1.0 if signed_r < 0 else 1.0  # +1: clockwise seen from above
-        dx, dy = self.x - cx, self.y - cy
-        phi = math.atan2(dx, dy) if math.hypot(dx, dy) > 1e-6 else self.chi
-        # Walk the look-ahead along the circle (clockwise = increasing compass angle).
-        phi_ref = phi + direction * min(self.lookahead / r, 0.5 * math.pi)
-        return cx + r * math.sin(phi_ref), cy + r * math.cos(phi_ref)
 
     def _check_zones(self, events: list[FlightEvent]) -> None:
         for zone, (x0, y0, x1, y1) in zip(self.zones, self._zone_bounds, strict=True):

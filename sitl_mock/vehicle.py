@@ -28,6 +28,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from mavproto import wire as mavlink_wire
 from mavproto.items import Command, MissionItem, MissionType
 from planner.errors import MavplanError
+from planner.flight import NAV_DT, Guidance
 from planner.frame import LocalFrame
 from sitl_mock.faults import Faults, FaultyLink
 from sitl_mock.flight import Flight, Reached, Target, Track, Zone
@@ -71,9 +72,9 @@ class VehicleConfig:
     capacity: int = 20000  # items per mission type
     legacy_requests: bool = False  # request items with MISSION_REQUEST
     speedup: float = 1.0  # simulated seconds per wall-clock second
-    sim_dt: float = 0.1  # s of simulated time per integration step
+    sim_dt: float = NAV_DT  # s of simulated time per step (the planner's flight check too)
     position_rate: float = 4.0  # Hz (wall clock) of GLOBAL_POSITION_INT
-    lookahead: float | None = None  # m, guidance look-ahead; None: 4 * speed
+    guidance: Guidance = field(default_factory=Guidance)  # NAVL1_PERIOD, NAVL1_DAMPING
     faults: Faults = field(default_factory=Faults)
 
     def __post_init__(self) -> None:
@@ -208,7 +209,7 @@ class SimVehicle:
             default_radius=self.config.acceptance_radius,
             zones=self._zones(),
             end_action="loiter" if self.is_px4 else "rtl",
-            lookahead=self.config.lookahead,
+            guidance=self.config.guidance,
         )
         if first_seq is not None and first_seq != targets[0].seq:
             self.flight.set_current(first_seq)
@@ -523,11 +524,8 @@ class SimVehicle:
         targets = []
         for it in items:
             xy = local.get(id(it))
-            radius = (
-                it.param2
-                if it.command == Command.NAV_WAYPOINT and it.param2 > 0
-                else self.config.acceptance_radius
-            )
+            # param2 of a NAV_WAYPOINT; 0: the flight uses turn_distance(WP_RADIUS, next turn).
+            radius = it.param2 if it.command == Command.NAV_WAYPOINT and it.param2 > 0 else 0.0
             targets.append(
                 Target(
                     seq=it.seq,

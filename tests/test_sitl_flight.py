@@ -103,7 +103,12 @@ def test_rtl_returns_home_then_circles():
     ]
     flight = fly(Flight(targets, start=(0, 0), heading=90, speed=SPEED, max_turn_rate=RATE))
     assert [r.seq for r in flight.reached] == [1, 2]
-    assert math.hypot(flight.x, flight.y) <= 100.0 and flight.loitering
+    # Plane::verify_RTL: reached once update_loiter circles home (or within WP_RADIUS).
+    assert flight.loitering
+    for _ in range(2000):
+        flight.step(0.2)
+    d = math.hypot(flight.x, flight.y)
+    assert abs(d - 1.05 * R_MIN) < 0.05 * R_MIN
 
 
 HOME = (47.397742, 8.545594, 488.0)
@@ -186,3 +191,27 @@ def test_fly_over_udp_reports_items_reached_current_position_and_breach():
     assert [z for _, z in vehicle.flight.breaches] == [0]
     lat, lon = vehicle.track_geodetic()
     assert len(lat) == len(vehicle.track) > 100
+
+
+def test_simulator_flies_the_planners_flight_model():
+    # One law: the simulator's flight and planner.flight.fly give the same misses.
+    from planner.flight import NAV_DT
+    from planner.flight import fly as model_fly
+
+    rng = np.random.default_rng(3)
+    points = np.cumsum(rng.normal(0.0, 6000.0, (8, 2)), axis=0)
+    accept = np.where(np.arange(8) % 2 == 0, 100.0, 0.0)
+    targets = [
+        Target(i + 1, 16, x, y, a) for i, ((x, y), a) in enumerate(zip(points, accept, strict=True))
+    ]
+    flight = Flight(targets, start=(0, 0), heading=30, speed=SPEED, max_turn_rate=RATE)
+    while len(flight.reached) < len(targets) and flight.t < 5000:
+        flight.step(NAV_DT)
+    for _ in range(100):  # let the last closest approach be measured
+        flight.step(NAV_DT)
+    model = model_fly(points, (0, 0), 30, SPEED, RATE, acceptance=accept)
+    sim_miss = np.array([r.distance for r in flight.reached])
+    assert [r.seq for r in flight.reached] == list(range(1, 9))
+    assert np.allclose(sim_miss[:-1], model.miss_m[:-1], atol=1e-6)
+    assert np.allclose([r.radius for r in flight.reached], model.acceptance_m)
+    assert np.allclose([r.closest_t for r in flight.reached][:-1], model.closest_time_s[:-1])
