@@ -4,9 +4,11 @@
 plan's files, starts one simulated ArduPilot per vehicle with tasks on free
 UDP ports in this process, uploads every mission and the no-fly zones as a
 FENCE in parallel (verified by download), starts the missions, flies them
-faster than real time with the paper's kinematic model, and reports per
-vehicle: tasks reached in order and how close, flown length, the minimum
-clearance to every zone and any breach. Everything goes under the output
+faster than real time with the paper's kinematic model under ArduPlane's L1
+guidance (:mod:`planner.flight`, the model the plan's flight check flies), and
+reports per vehicle: tasks reached in order and how close (beside what the
+plan's flight check predicted), flown length, the minimum clearance to every
+zone and any breach. Everything goes under the output
 directory: the plan files, ``flown.png`` (flown tracks over the plan, and each
 vehicle's turn rate over time against its limit, as the paper's Fig. 7) and
 ``report.json``.
@@ -31,7 +33,7 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-from shapely import LineString, Polygon
+from shapely import LineString, Point, Polygon
 
 from groundstation.fence import fence_items
 from groundstation.plan_output import (
@@ -66,6 +68,9 @@ class TaskVisit:
     reached: bool
     closest_m: float  # closest approach of the flown track, m
     radius_m: float  # acceptance radius of the item
+    time_s: float = math.nan  # when the closest approach was, simulated s
+    planned_miss_m: float = math.nan  # the plan's flight check: closest approach, m
+    planned_time_s: float = math.nan  # the plan's flight check: when, s
 
 
 @dataclass(frozen=True)
@@ -83,6 +88,16 @@ class VehicleReport:
     breaches: tuple[str, ...]  # "zone D (rtl, t=1000 s)", from the vehicle's own fence check
     max_turn_rate: float  # deg/s, |flown|
     turn_rate_limit: float  # deg/s
+    planned_flown_length_m: float = math.nan  # the plan's flight check, start to last waypoint
+    planned_clearance_m: float = math.nan  # the plan's flight check: min over the zones
+
+    @property
+    def disagreement_m(self) -> float:
+        """Largest |flown - planned| closest approach over the tasks, m."""
+        return max(
+            (abs(v.closest_m - v.planned_miss_m) for v in self.visits),
+            default=0.0,
+        )
 
     @property
     def all_tasks_reached(self) -> bool:
@@ -120,7 +135,9 @@ class DemoReport:
         for v in self.vehicles:
             reached = sum(1 for t in v.visits if t.reached and t.closest_m <= t.radius_m)
             order = "in order" if v.in_order else "OUT OF ORDER"
-            closest = ", ".join(f"task {t.task} {t.closest_m:.0f} m" for t in v.visits)
+            closest = ", ".join(
+                f"task {t.task} {t.closest_m:.0f} m (plan {t.planned_miss_m:.0f})" for t in v.visits
+            )
             clear = ", ".join(f"{z} {d / 1000:.2f} km" for z, d in v.clearance_m.items())
             out.append(
                 f"vehicle {v.vehicle} (sysid {v.system_id}): {reached}/{len(v.visits)} tasks "
@@ -132,6 +149,10 @@ class DemoReport:
                 f"max turn rate {v.max_turn_rate:.2f} of {v.turn_rate_limit:g} deg/s"
             )
             out.append(f"  min clearance of the mission part: {clear}")
+            out.append(
+                f"  plan's flight check: {v.planned_flown_length_m / 1000:.1f} km, closest "
+                f"approaches within {v.disagreement_m:.1f} m of the flight's"
+            )
             out.append(f"  breaches: {', '.join(v.breaches) if v.breaches else 'none'}")
         verdict = "every vehicle reached all its tasks" if self.ok else "NOT every vehicle"
         out.append(
@@ -248,6 +269,8 @@ def _vehicle_config(scenario: Scenario, vehicle_id: str, speedup: float) -> Vehi
         home=(float(lat), float(lon), scenario.origin.alt),
         heading=v.heading,
         speedup=speedup,
+        guidance=v.guidance,
+        acceptance_radius=v.guidance.wp_radius,
     )
 
 
@@ -294,12 +317,30 @@ def _vehicle_report(
     mission_xy, rtl_xy = xy[:split], xy[max(split - 1, 0) :]
 
     offset = 1 if scenario.mission.takeoff else 0
+    planned = plan.flight.tasks if plan.flight is not None else ()
     visits = []
-    for j, row in zip(plan.task_indices, plan.task_waypoint_indices, strict=True):
+    for k, (j, row) in enumerate(zip(plan.task_indices, plan.task_waypoint_indices, strict=True)):
         task = scenario.tasks[j]
         seq = row + offset
-        closest = float(np.hypot(*(xy - np.asarray(task.position)).T).min())
-        visits.append(TaskVisit(task.id, seq, seq in reached, closest, items[seq].param2))
+        record = reached.get(seq)
+        if record is not None:
+            # The autopilot's own measure: closest while current and until moving away.
+            closest, when = float(record.distance), float(record.closest_t)
+        else:
+            closest = float(LineString(xy).distance(Point(task.position))) if len(xy) > 1 else 0.0
+            when = math.nan
+        visits.append(
+            TaskVisit(
+                task.id,
+                seq,
+                record is not None,
+                closest,
+                items[seq].param2,
+                time_s=when,
+                planned_miss_m=planned[k].miss_m if planned else math.nan,
+                planned_time_s=planned[k].time_s if planned else math.nan,
+            )
+        )
     times = [reached[v.seq].t for v in visits if v.seq in reached]
     in_order = len(times) == len(visits) and all(a < b for a, b in itertools.pairwise(times))
 
@@ -328,6 +369,8 @@ def _vehicle_report(
         breaches=breaches,
         max_turn_rate=float(np.abs(track.turn_rate).max()) if len(track) else 0.0,
         turn_rate_limit=plan.vehicle.max_turn_rate,
+        planned_flown_length_m=plan.flight.length_m if plan.flight is not None else math.nan,
+        planned_clearance_m=plan.flight.clearance_m if plan.flight is not None else math.nan,
     )
     t_split = float(last.t) if last is not None else float(t[-1]) if len(t) else 0.0
     return report, mission_xy, rtl_xy if last is not None else xy[:0], t_split
@@ -344,11 +387,27 @@ def _write_report_json(path: Path, report: DemoReport) -> None:
         "speedup": report.speedup,
         "seconds": report.seconds,
         "vehicles": [
-            {**asdict(v), "all_tasks_reached": v.all_tasks_reached, "ok": v.ok}
+            {
+                **asdict(v),
+                "all_tasks_reached": v.all_tasks_reached,
+                "ok": v.ok,
+                "disagreement_m": v.disagreement_m,
+            }
             for v in report.vehicles
         ],
     }
-    path.write_text(json.dumps(doc, indent=2) + "\n")
+    path.write_text(json.dumps(_json_safe(doc), indent=2, allow_nan=False) + "\n")
+
+
+def _json_safe(value):
+    """Non-finite numbers (not measured, no zones) as null: report.json stays strict JSON."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 def _write_flown_png(path: Path, scenario, result, plans, flown, rates) -> None:

@@ -9,6 +9,7 @@ vehicle the flown length and the flown clearance to every zone.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 
@@ -17,6 +18,7 @@ import shapely
 
 from planner.errors import PlanningError
 from planner.flight import fly
+from planner.frame import LocalFrame
 from planner.objective import values_from_legs
 from planner.plan_result import TaskFlight, VehicleFlight, VehiclePlan
 from planner.problem import Problem
@@ -34,15 +36,25 @@ def check_flight(scenario: Scenario, problem: Problem, i: int, plan: VehiclePlan
     vehicle = plan.vehicle
     mission = scenario.mission
     g = vehicle.guidance
-    items = np.asarray(plan.waypoints, dtype=float)[1:]
+    # Fly the mission as the vehicle holds it: positions at MISSION_ITEM_INT resolution, in
+    # the vehicle's own frame around its home (seq 0, its start), as the simulator does.
+    lat, lon = scenario.frame.to_geodetic(*np.asarray(plan.waypoints, dtype=float).T)
+    lat, lon = _deg_e7(lat), _deg_e7(lon)
+    home = LocalFrame(float(lat[0]), float(lon[0]))
+    items = np.column_stack(home.to_local(lat[1:], lon[1:]))
     rows = [k - 1 for k in plan.task_waypoint_indices]  # NAV item index of each task
     param2 = np.zeros(len(items))
     param2[rows] = mission.acceptance_radius
     heading = vehicle.heading
-    if heading is None:  # no heading given: the planner assumed it points at the first item
-        dx, dy = items[0] - np.asarray(vehicle.position)
-        heading = math.degrees(math.atan2(dx, dy)) % 360.0
-    path = fly(items, vehicle.position, heading, vehicle.speed, vehicle.max_turn_rate, g, param2)
+    if heading is None:  # no heading given: it points at the first item
+        heading = math.degrees(math.atan2(items[0][0], items[0][1])) % 360.0
+    path = fly(items, (0.0, 0.0), heading, vehicle.speed, vehicle.max_turn_rate, g, param2)
+    # The flown path back in the scenario's frame, for clearance and maps: the two frames
+    # differ by a rotation, a scale and a shift to well under a metre over a mission's
+    # extent, fitted on the waypoints (cheaper than projecting every sample).
+    home_xy = np.vstack([[0.0, 0.0], items])
+    to_scenario = _similarity(home_xy, np.asarray(plan.waypoints, dtype=float))
+    path = dataclasses.replace(path, positions=to_scenario(path.positions))
     radius = mission.acceptance_radius if mission.acceptance_radius > 0 else g.wp_radius
     tasks = tuple(
         TaskFlight(
@@ -72,6 +84,27 @@ def check_flight(scenario: Scenario, problem: Problem, i: int, plan: VehiclePlan
         completed=path.completed,
         path=path,
     )
+
+
+def _similarity(src: np.ndarray, dst: np.ndarray):
+    """The least-squares map z -> a z + b (complex a: rotation and scale) taking src to dst."""
+    zs = src[:, 0] + 1j * src[:, 1]
+    zd = dst[:, 0] + 1j * dst[:, 1]
+    if len(zs) < 2:
+        a, b = 1.0 + 0j, zd[0] - zs[0]
+    else:
+        (a, b), *_ = np.linalg.lstsq(np.column_stack([zs, np.ones_like(zs)]), zd, rcond=None)
+
+    def apply(xy: np.ndarray) -> np.ndarray:
+        z = a * (xy[:, 0] + 1j * xy[:, 1]) + b
+        return np.column_stack([z.real, z.imag])
+
+    return apply
+
+
+def _deg_e7(deg: np.ndarray) -> np.ndarray:
+    """Degrees rounded to 1e-7, what MISSION_ITEM_INT carries (as the mission files do)."""
+    return np.round(np.atleast_1d(deg) * 1e7) / 1e7
 
 
 def _finite_or_inf(value: float) -> float:
