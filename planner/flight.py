@@ -351,18 +351,16 @@ class L1Follower:
         else:
             turned = u * dt
             self.rate = u
-        sin0, cos0 = self._sin_chi, self._cos_chi
+        # The arc of length V dt turning by `turned`: its chord 2 R sin(turned / 2) along the
+        # mid heading (this form keeps full precision on nearly straight steps).
+        half = 0.5 * turned
+        d = self.speed * dt
+        chord = d if -1e-12 < half < 1e-12 else d * math.sin(half) / half
+        chi_mid = self._chi + half
+        self.x += chord * math.sin(chi_mid)
+        self.y += chord * math.cos(chi_mid)
         chi1 = (self._chi + turned) % _TWO_PI
-        sin1, cos1 = math.sin(chi1), math.cos(chi1)
-        if -1e-9 < turned < 1e-9:
-            d = self.speed * dt
-            self.x += d * sin0
-            self.y += d * cos0
-        else:
-            radius = self.speed * dt / turned  # signed
-            self.x += radius * (cos0 - cos1)
-            self.y += radius * (sin1 - sin0)
-        self._chi, self._sin_chi, self._cos_chi = chi1, sin1, cos1
+        self._chi, self._sin_chi, self._cos_chi = chi1, math.sin(chi1), math.cos(chi1)
 
     def waypoint_step(self, prev: tuple[float, float], nxt: tuple[float, float], dt: float) -> None:
         """One control step on the leg prev->nxt: the L1 demand, then dt of flight."""
@@ -559,6 +557,17 @@ def _trail(
         miss[j] = d
         miss_t[j] = t - dt + f * dt
     return j if f >= 1.0 else -1
+
+
+def deviation_from(path: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance (m) of each point of ``path`` to the polyline (vectorised over segments)."""
+    a = polyline[:-1]
+    d = np.diff(polyline, axis=0)
+    d2 = np.einsum("ij,ij->i", d, d)
+    rel = path[:, None, :] - a[None, :, :]
+    t = np.clip(np.einsum("pij,ij->pi", rel, d) / np.where(d2 > 0, d2, 1.0), 0.0, 1.0)
+    off = rel - t[:, :, None] * d[None, :, :]
+    return np.sqrt(np.einsum("pij,pij->pi", off, off)).min(axis=1)
 
 
 def segment_distance(

@@ -1,4 +1,4 @@
-"""Sampling tracks into waypoints, and a vehicle with the paper's kinematics flying them."""
+"""Sampling tracks into waypoints, and a vehicle under ArduPlane's L1 guidance flying them."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from planner.kinematics import deviation_from, simulate
+from planner.flight import Guidance, deviation_from, fly
 from planner.load import load_scenario
 from planner.paths import cost_matrix
 from planner.sample import sample_waypoints, segment_deviation
@@ -17,13 +17,6 @@ from planner.track import Track, point_clearance, zone_polygons
 from tests.test_smooth import PAPER_ROUTES
 
 TINY_ROUTES = {"1": ["a", "b"], "2": ["d", "c"]}
-
-#: A vehicle flying waypoints sampled within max_deviation of a track whose turns use at most
-#: 1 / 1.05 of its turn rate stays within this factor of max_deviation of the waypoint
-#: polyline. Flying the curve itself already deviates by up to max_deviation (mid-chord), so
-#: the slack is for tracking error; measured worst cases: 0.88 on the paper scenario at 6 and
-#: 2 deg/s, 0.8 on tiny-2x4.
-FLIGHT_TOLERANCE = 1.1
 
 
 def _track(points: np.ndarray, tasks: tuple[int, ...] = ()) -> Track:
@@ -99,14 +92,9 @@ def paper_flights():
                 start_heading=v.heading_vector,
             )
             wp, on_task = sample_waypoints(track, scenario.mission.max_deviation)
-            flight = simulate(
-                wp,
-                v.speed,
-                rate,
-                v.heading_vector,
-                dt=0.2,
-                max_deviation=scenario.mission.max_deviation,
-            )
+            hx, hy = v.heading_vector or (wp[1] - wp[0])
+            heading = math.degrees(math.atan2(hx, hy))
+            flight = fly(wp[1:], tuple(wp[0]), heading, v.speed, rate, Guidance(), dt=0.2)
             out.append((scenario, v, rate, track, wp, on_task, flight))
     return out
 
@@ -122,31 +110,25 @@ def test_paper_waypoints_are_few_and_cover_the_track(paper_flights):
         assert len(wp) <= 2 + track.length / chord + len(on_task)
 
 
-def test_vehicle_flying_the_waypoints_stays_near_them_and_outside_zones(paper_flights):
-    for scenario, v, rate, _track, wp, _on_task, flight in paper_flights:
-        tol = scenario.mission.max_deviation
-        assert np.abs(flight.turn_rates).max() <= math.radians(rate) + 1e-12
+def test_vehicle_flying_the_waypoints_passes_them_all_outside_zones(paper_flights):
+    # How close L1 guidance keeps to the waypoints is the flight check's business
+    # (tests/test_flight*.py); here: the model flies every sampled mission to its end.
+    for scenario, v, rate, _track, _wp, _on_task, flight in paper_flights:
+        assert np.abs(flight.turn_rates).max() <= rate + 1e-9
+        # Constant speed: each step is a chord of an arc of length V dt, never tighter than
+        # the turn rate allows.
         steps = np.hypot(*np.diff(flight.positions, axis=0).T)
-        # Constant speed: each step is a chord of an arc of length V dt.
-        chord = (
-            2
-            * v.speed
-            / np.where(flight.turn_rates[1:] == 0, 1e-300, np.abs(flight.turn_rates[1:]))
-            * np.sin(np.abs(flight.turn_rates[1:]) * 0.2 / 2)
-        )
-        chord = np.where(flight.turn_rates[1:] == 0, v.speed * 0.2, chord)
-        assert np.allclose(steps, chord, rtol=1e-9)
-        assert np.hypot(*(flight.positions[-1] - wp[-1])) < 2 * v.speed * 0.2 + tol
-        assert len(flight.reached) == len(wp)  # every waypoint passed, in order
-        deviation = deviation_from(flight.positions, wp).max()
-        assert deviation <= FLIGHT_TOLERANCE * tol, (v.id, rate, deviation)
+        theta = math.radians(rate) * 0.2
+        assert steps.max() <= v.speed * 0.2 * (1 + 1e-9), steps.max()
+        assert np.all(steps >= 2 * v.speed / math.radians(rate) * math.sin(theta / 2) - 1e-6)
+        assert flight.completed, (v.id, rate)  # every waypoint passed, in order
         zones = zone_polygons(scenario.zones)
         assert point_clearance(flight.positions, zones).min() > 0.0
 
 
 def test_simulated_turns_never_beat_the_turn_rate():
     square = np.array([[0, 0], [2000, 0], [2000, 2000], [0, 2000], [0, 0.0]])
-    flight = simulate(square, 50.0, 10.0, (1.0, 0.0), dt=0.1)
-    heading_rate = np.diff(flight.headings) / 0.1
-    assert np.abs(heading_rate).max() <= math.radians(10.0) + 1e-12
-    assert len(flight.reached) == len(square)
+    flight = fly(square[1:], (0.0, 0.0), 90.0, 50.0, 10.0, Guidance(), dt=0.1)
+    heading_rate = ((np.diff(flight.headings) + 180.0) % 360.0 - 180.0) / 0.1
+    assert np.abs(heading_rate).max() <= 10.0 + 1e-9
+    assert flight.completed
