@@ -482,7 +482,9 @@ def fly(
     d = math.hypot(x - targets[0][0], y - targets[0][1]) if n else 0.0
     while k < n:
         nxt = targets[k]
-        # Plane::verify_nav_wp at the current position, before the next control step.
+        # Plane::verify_nav_wp: update_waypoint gives this cycle's demand, then the item is
+        # checked; a new item is steered for from the next cycle, one item per cycle.
+        demand = follower.waypoint_demand(prev, nxt, dt)
         if d <= acc_list[k]:
             how[k] = "radius"
         elif past_finish_line(x, y, prev, nxt):
@@ -491,14 +493,15 @@ def fly(
             trailing = k
             prev = nxt  # Plane::set_next_WP: prev_WP_loc = next_WP_loc
             k += 1
-            if k < n:
-                d = math.hypot(x - targets[k][0], y - targets[k][1])
-                miss[k] = d
-                miss_t[k] = t
-            continue
+            if k >= n:
+                break
+            nxt = targets[k]
+            d = math.hypot(x - nxt[0], y - nxt[1])
+            miss[k] = d
+            miss_t[k] = t
         if step >= steps_max:
             break
-        follower.waypoint_step(prev, nxt, dt)
+        follower.advance(demand, dt)
         step += 1
         x0, y0 = x, y
         x, y = follower.x, follower.y

@@ -269,26 +269,15 @@ class Flight:
     def step(self, dt: float) -> list[FlightEvent]:
         """Advance by dt seconds of simulated time; return what happened."""
         events: list[FlightEvent] = []
+        # Plane::verify_nav_wp: the controller's demand for this cycle comes first (from the
+        # item current now), then the item is checked; a new item is steered for next cycle.
+        demand = self._demand(dt)
         self._advance_items(events)
+        if demand is None:  # the mission moved on from items that are not flown to
+            demand = self._demand(dt) or 0.0
         x0, y0 = self.x, self.y
         v = self.vehicle
-        if self._loiter is not None:
-            cx, cy, signed_r = self._loiter
-            v.loiter_step((cx, cy), abs(signed_r), -1 if signed_r < 0 else 1, dt)
-        elif self._returning or self.current is None:
-            # RTL (Plane::verify_RTL): update_loiter on home, capture then circle.
-            v.loiter_step(self.home, self._loiter_radius(0.0), 1, dt)
-        elif self.current.command == Command.NAV_LOITER_UNLIM:
-            target = self.current
-            v.loiter_step(
-                (target.x, target.y),
-                self._loiter_radius(target.loiter_radius),
-                -1 if target.loiter_radius < 0 else 1,
-                dt,
-            )
-        else:
-            target = self.current
-            v.waypoint_step(self._leg_start, (target.x, target.y), dt)
+        v.advance(demand, dt)
         self.t += dt
         self.rate = math.degrees(v.rate)
         if not self.finished:
@@ -297,8 +286,30 @@ class Flight:
         self._check_zones(events)
         return events
 
+    def _demand(self, dt: float) -> float | None:
+        """The L1 controller's turn-rate demand for what is being flown now (None: the
+        current item is not flown to, e.g. a DO_ command not yet passed)."""
+        v = self.vehicle
+        if self._loiter is not None:
+            cx, cy, signed_r = self._loiter
+            return v.loiter_demand((cx, cy), abs(signed_r), -1 if signed_r < 0 else 1)
+        target = self.current
+        if self._returning or (self.finished and target is None):
+            # RTL (Plane::verify_RTL): update_loiter on home, capture then circle.
+            return v.loiter_demand(self.home, self._loiter_radius(0.0), 1)
+        if target is None or not target.has_position:
+            return None
+        if target.command == Command.NAV_LOITER_UNLIM:
+            direction = -1 if target.loiter_radius < 0 else 1
+            radius = self._loiter_radius(target.loiter_radius)
+            return v.loiter_demand((target.x, target.y), radius, direction)
+        if target.command not in _GOTO_COMMANDS:
+            return None
+        return v.waypoint_demand(self._leg_start, (target.x, target.y), dt)
+
     def _advance_items(self, events: list[FlightEvent]) -> None:
-        # Several items may be passed in one step (DO_ commands, items at the same place).
+        # DO_ commands are passed at once; at most one flown item is done per step.
+        nav_done = False
         while self._loiter is None:
             if self._returning:
                 if self._home_reached():
@@ -333,10 +344,11 @@ class Flight:
                     self._mark_reached(target, events)
                 self._next(events)
                 continue
-            if not self._waypoint_done(target):
+            if nav_done or not self._waypoint_done(target):
                 return
             self._mark_reached(target, events)
             self._next(events)
+            nav_done = True  # AP_Mission: the next NAV item is verified from the next cycle
 
     def _waypoint_done(self, target: Target) -> bool:
         """Plane::verify_nav_wp: within the acceptance distance or past the finish line."""
