@@ -12,8 +12,9 @@ The turn rate is what ArduPlane's navigation asks for, leg by leg, as
 the track, the 45-degree capture angle, the cross-track integrator,
 ``_prevent_indecision``), converted to a turn rate ``a / V`` (a coordinated
 turn: ``AP_L1_Control::nav_roll_cd`` banks ``atan(a / g)``, and the turn rate
-of that bank is ``g tan(bank) / V``), clipped to the vehicle's turn rate, and
-reached through a first-order lag with ArduPlane's roll time constant
+of that bank is ``g tan(bank) / V``), clipped to the vehicle's turn rate (the
+scenario's ``max_turn_rate`` stands for ArduPlane's bank limit LIM_ROLL_CD),
+and reached through a first-order lag with ArduPlane's roll time constant
 (``AP_RollController``, RLL2SRV_TCONST / RLL_TCONST default 0.5 s): the plane
 needs time to roll into and out of a turn, so it never turns sooner than this.
 
@@ -22,7 +23,8 @@ previous item (the start position for the first, ``Plane::set_next_WP``) to
 the next, with no look-ahead across legs; an item is done when the vehicle is
 within its acceptance distance (param2 if set, otherwise
 ``AP_L1_Control::turn_distance(WP_RADIUS, next_turn_angle)``) or past its
-finish line (``Location::past_interval_finish_line``).
+finish line (``Location::past_interval_finish_line``), checked after the
+cycle's demand is computed, one item per cycle.
 
 Each step integrates the lagged turn rate exactly for the heading and as a
 constant-rate arc for the position, so the flown radius is never below
@@ -45,9 +47,10 @@ XTRACK_I_GAIN = 0.02
 #: ArduPlane WP_RADIUS default, m.
 WP_RADIUS = 90.0
 #: The model's control step, s. ArduPlane navigates at 10 Hz; the model holds each demand
-#: for 0.2 s (a longer hold is more lag, never less), which keeps the plan-time check of
-#: the paper's scenario to a few hundredths of a second. The planner's check and the
-#: simulator step with it alike, so their flights agree.
+#: for 0.2 s and switches to the next item's leg one step after it is done (as
+#: verify_nav_wp does one cycle after update_waypoint): more lag than the autopilot, never
+#: less, and it keeps the plan-time check of the paper's scenario to a few hundredths of a
+#: second. The planner's check and the simulator step with it alike, so their flights agree.
 NAV_DT = 0.2
 #: Guidance laws the model implements.
 LAWS = ("l1",)
