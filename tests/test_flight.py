@@ -123,3 +123,31 @@ def test_max_time_bounds_the_flight() -> None:
     # A waypoint inside the turning circle, right beside the start, with a tiny radius.
     path = fly(np.array([[300.0, 0.0]]), (0.0, 0.0), 0.0, V, RATE, acceptance=1.0, max_time=50)
     assert path.duration <= 50.0 + 1e-6
+
+
+def _step_response(guidance: Guidance) -> tuple[float, float]:
+    """Half damped period (s) and overshoot ratio of the cross-track error after starting
+    5 m beside a long northbound leg, heading along it (slow vehicle: linear regime)."""
+    f = L1Follower(guidance, 25.0, 30.0, 5.0, 0.0, 0.0)
+    a, b = (0.0, -1000.0), (0.0, 1e6)
+    t, e = [], []
+    for k in range(1500):
+        f.waypoint_step(a, b, 0.1)
+        t.append((k + 1) * 0.1)
+        e.append(f.x)
+    t_arr, e_arr = np.asarray(t), np.asarray(e)
+    crossings = t_arr[1:][np.sign(e_arr[1:]) != np.sign(e_arr[:-1])]
+    between = (t_arr > crossings[0]) & (t_arr < crossings[1])
+    return float(crossings[1] - crossings[0]), float(-e_arr[between].min() / 5.0)
+
+
+@pytest.mark.parametrize(("period", "damping"), [(20.0, 0.75), (30.0, 0.75), (20.0, 0.5)])
+def test_l1_loop_has_the_period_and_damping_its_parameters_name(period, damping):
+    # Linearised, update_waypoint's law is a second-order loop of natural period
+    # NAVL1_PERIOD and damping NAVL1_DAMPING; without the roll lag it must be exactly that.
+    half, overshoot = _step_response(
+        Guidance(period=period, damping=damping, xtrack_i=0.0, roll_tau=0.0)
+    )
+    root = math.sqrt(1.0 - damping**2)
+    assert half == pytest.approx(period / root / 2.0, rel=0.03)
+    assert overshoot == pytest.approx(math.exp(-math.pi * damping / root), rel=0.1)
