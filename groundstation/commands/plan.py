@@ -150,9 +150,10 @@ def _print_summary(console: Console, result, out_dir: str, n_files: int) -> None
     n_tasks = sum(len(f.tasks) for f in flights)
     if flights:
         radius = flights[0].tasks[0].radius_m
+        objective = sum(f.objective for f in flights)
         console.print(
             f"flight check (each vehicle's guidance): {n_tasks - len(result.misses)} of "
-            f"{n_tasks} tasks passed within {radius:g} m",
+            f"{n_tasks} tasks passed within {radius:g} m; objective {objective:.2f} as flown",
             highlight=False,
         )
     for vid, task in result.misses:
