@@ -57,11 +57,12 @@ class _Mission(_Strict):
 
 
 class _Guidance(_Strict):
-    # ArduPlane's NAVL1_PERIOD / NAVL1_DAMPING / WP_RADIUS (AP_L1_Control var_info ranges).
-    law: Literal["l1"] = "l1"
-    period: Annotated[float, Field(gt=0, le=60, allow_inf_nan=False)] = 20.0
-    damping: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 0.75
-    wp_radius: Positive = 90.0
+    # ArduPlane's NAVL1_PERIOD / NAVL1_DAMPING / WP_RADIUS (AP_L1_Control var_info ranges);
+    # the defaults are planner.flight.Guidance's.
+    law: Literal["l1"] = Guidance.law
+    period: Annotated[float, Field(gt=0, le=60, allow_inf_nan=False)] = Guidance.period
+    damping: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = Guidance.damping
+    wp_radius: Positive = Guidance.wp_radius
 
 
 class _Vehicle(_Strict):
