@@ -39,7 +39,7 @@ _CHUNK = 1 << 21  # segment-edge pairs per array pass (memory bound)
 _SMALL = 1 << 15  # segment x group pairs below which every group's box is tested directly
 _DIRECT = 1 << 16  # segment x edge pairs below which every edge's box is tested directly
 _DENSE = 1 << 12  # segment x edge pairs below which one query's are tested as 2-D arrays
-_DENSE_NODES = 400  # graph nodes up to which the bitangent candidates come from an N x N grid
+_GRID_CELLS = 1 << 19  # node pairs per block of the bitangent candidate grid (memory bound)
 
 
 def tangent(
@@ -90,26 +90,46 @@ def graph_edges(obs: Obstacles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The visibility graph over the convex vertices: edges ``(i, j, length)`` with i < j.
 
     Only bitangent pairs (tangent at both ends) are tested, which is all a shortest path uses.
+    Candidates are found on row blocks of the N x N grid of node pairs and tested block by
+    block, so memory stays about ``_GRID_CELLS`` pairs however many nodes there are.
     """
     n = len(obs.nodes)
     xy = obs.node_xy
-    if n <= _DENSE_NODES:
-        # tangent[i, j]: tangent at node i along xy[j] - xy[i]; tangency of -d is the same
-        # test, so a pair is bitangent iff tangent & tangent.T (element for element as below).
-        cand, _ = _tangent_rows(obs, xy[:, 0] - xy[:, None, 0], xy[:, 1] - xy[:, None, 1])
-        i, j = np.nonzero(np.triu(cand & cand.T, 1))
-    else:
-        i, j = np.triu_indices(n, 1)
-        d = xy[j] - xy[i]
-        length = np.hypot(d[:, 0], d[:, 1])
-        cand = tangent(obs, i, d, length)
-        i, j, d, length = i[cand], j[cand], d[cand], length[cand]
-        cand = tangent(obs, j, d, length)  # tangency of -d is the same test
-        i, j = i[cand], j[cand]
     nodes = np.arange(n)
-    ok = visible_pairs(obs, xy, xy, i, j, src_node=nodes, tgt_node=nodes)
-    i, j = i[ok], j[ok]
+    prev_rel, next_rel, flag = obs.node_prev_rel, obs.node_next_rel, obs.node_flag
+    block = max(1, _GRID_CELLS // max(n, 1))
+    parts: list[tuple[np.ndarray, np.ndarray]] = []
+    for i0 in range(0, n, block):
+        i1 = min(n, i0 + block)
+        # Pairs (i, j) with i in the block and j > i: columns j0 = i0 + 1 onwards.
+        j0 = i0 + 1
+        dx = xy[j0:, 0] - xy[i0:i1, None, 0]  # (B, n - j0): xy[j] - xy[i]
+        dy = xy[j0:, 1] - xy[i0:i1, None, 1]
+        length = np.hypot(dx, dy)
+        near = obs.tol * length
+        # Tangent at j along xy[j] - xy[i]; tangency of -d at i is the same test (signs flip).
+        at_j = _tangent_test(dx, dy, near, prev_rel[j0:], next_rel[j0:], flag[j0:])
+        at_i = _tangent_test(
+            dx, dy, near, prev_rel[i0:i1, None, :], next_rel[i0:i1, None, :], flag[i0:i1, None]
+        )
+        rows, cols = np.nonzero(at_i & at_j & (np.arange(j0, n) > np.arange(i0, i1)[:, None]))
+        i, j = rows + i0, cols + j0
+        if len(i):
+            ok = visible_pairs(obs, xy, xy, i, j, src_node=nodes, tgt_node=nodes)
+            parts.append((i[ok], j[ok]))
+    if not parts:
+        empty = np.empty(0, np.int64)
+        return empty, empty, np.empty(0)
+    i = np.concatenate([p[0] for p in parts])
+    j = np.concatenate([p[1] for p in parts])
     return i, j, np.hypot(*(xy[j] - xy[i]).T)
+
+
+def _tangent_test(dx, dy, near, a, b, flag) -> np.ndarray:
+    """:func:`tangent` with the node's ring neighbours ``a``, ``b`` broadcast against ``dx``."""
+    sa = dx * a[..., 1] - dy * a[..., 0]
+    sb = dx * b[..., 1] - dy * b[..., 0]
+    return (sa * sb >= 0) | (np.abs(sa) <= near) | (np.abs(sb) <= near) | flag
 
 
 def point_visibility(
