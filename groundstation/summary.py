@@ -6,8 +6,10 @@ import math
 
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from groundstation.console import console as make_console
+from groundstation.console import plain
 from planner.load import scenario_warnings
 from planner.scenario import Scenario
 
@@ -16,23 +18,26 @@ def print_summary(scenario: Scenario, console: Console | None = None) -> None:
     """Print vehicles (with r_min), tasks and zones of a valid scenario."""
     console = console or make_console()
     src = f" ({scenario.source})" if scenario.source else ""
-    console.print(
-        f"[bold]{scenario.name}[/bold]{src}: OK - {_n(scenario.vehicles, 'vehicle')}, "
+    head = plain(scenario.name)
+    head.stylize("bold")
+    head.append(
+        f"{src}: OK - {_n(scenario.vehicles, 'vehicle')}, "
         f"{_n(scenario.tasks, 'task')}, {_n(scenario.zones, 'no-fly zone')}, "
         f"frame {scenario.frame_kind}, safety distance {scenario.safety_distance:g} m"
     )
+    console.print(head)
     table = Table(title="vehicles", title_justify="left")
     for col in ("id", "start x, y (m)", "speed m/s", "turn deg/s", "r_min m", "range km", "caps"):
         table.add_column(col)
     for v in scenario.vehicles:
         table.add_row(
-            v.id,
+            plain(v.id),
             f"{v.position[0]:.0f}, {v.position[1]:.0f}",
             f"{v.speed:g}",
             f"{v.max_turn_rate:g}",
             f"{v.r_min:.0f}",
             "inf" if math.isinf(v.range) else f"{v.range / 1000:g}",
-            ",".join(sorted(v.capabilities)) or "-",
+            plain(",".join(sorted(v.capabilities)) or "-"),
         )
     console.print(table)
     if scenario.tasks:
@@ -42,17 +47,19 @@ def print_summary(scenario: Scenario, console: Console | None = None) -> None:
         for task in scenario.tasks:
             w = task.time_window
             t.add_row(
-                task.id,
+                plain(task.id),
                 f"{task.position[0]:.0f}, {task.position[1]:.0f}",
                 f"{task.score:g}",
                 f"{task.discount:g}",
                 f"{w[0]:g}-{w[1]:g}" if w else "-",
-                task.requires or "-",
+                plain(task.requires or "-"),
                 f"{task.service_time:g}",
             )
         console.print(t)
     for warning in scenario_warnings(scenario):
-        console.print(f"[yellow]warning[/yellow]: {warning}")
+        line = Text("warning", style="yellow")
+        line.append(f": {warning}")
+        console.print(line)
 
 
 def _n(items: tuple, word: str) -> str:

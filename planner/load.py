@@ -26,14 +26,73 @@ from shapely.geometry import Polygon
 from shapely.validation import explain_validity
 
 from planner.errors import ScenarioError
+from planner.files import FileReadError, read_bounded
 from planner.frame import LocalFrame
 from planner.scenario import MissionSettings, NoFlyZone, Origin, Scenario, Task, Vehicle
+
+# -- limits ---------------------------------------------------------------------
+# Every number and string is bounded, so nothing downstream sees a value that breaks file
+# names, overflows an array or makes the work unbounded. Each limit is said in the message.
+
+#: Longest id (vehicle, task, zone) and capability: ids become file names.
+MAX_ID_CHARS = 64
+#: Longest scenario name and connection string.
+MAX_NAME_CHARS = 200
+#: Largest |x|, |y| in local metres (and largest distance of a geodetic point from the origin).
+MAX_COORD_M = 1_000_000.0
+#: Largest sizes planned in reasonable time and memory on a small machine (2 000 tasks plan in
+#: about 25 s and 0.5 GB; 5 000 take minutes). See benchmarks/RESULTS.md.
+MAX_VEHICLES = 100
+MAX_TASKS = 2_000
+MAX_ZONES = 2_000
+MAX_ZONE_VERTICES = 10_000  # per zone
+MAX_TOTAL_ZONE_VERTICES = 50_000
+MAX_CAPABILITIES = 64  # per vehicle
+#: Bounds of the physical quantities (generous; they only keep arrays and floats sane).
+MAX_DISTANCE_M = 1.0e6  # safety distance, deviation, acceptance radius
+MAX_RANGE_M = 1.0e8
+MAX_SPEED = 400.0  # m/s
+MIN_TURN_RATE, MAX_TURN_RATE = 0.5, 360.0  # deg/s: a turn radius of at most speed / 0.5 deg/s
+MAX_ALTITUDE_M = 100_000.0
+MAX_SECONDS = 1.0e7  # time windows, service times
+MAX_SCORE = 1.0e9
+MAX_WEIGHT = 1.0e6  # cost weight, discount
+MAX_INT_ID = 10**18  # integer ids (their text is an id, so also at most MAX_ID_CHARS)
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Ident = Annotated[int | str, Field(union_mode="left_to_right")]
-Position = tuple[Finite, Finite]
+Distance = Annotated[float, Field(ge=0, le=MAX_DISTANCE_M, allow_inf_nan=False)]
+Coordinate = Annotated[float, Field(ge=-MAX_COORD_M, le=MAX_COORD_M, allow_inf_nan=False)]
+Altitude = Annotated[float, Field(ge=-MAX_ALTITUDE_M, le=MAX_ALTITUDE_M, allow_inf_nan=False)]
+Seconds = Annotated[float, Field(ge=0, le=MAX_SECONDS, allow_inf_nan=False)]
+Weight = Annotated[float, Field(ge=0, le=MAX_WEIGHT, allow_inf_nan=False)]
+IdText = Annotated[str, Field(min_length=1, max_length=MAX_ID_CHARS)]
+Ident = Annotated[
+    Annotated[int, Field(ge=-MAX_INT_ID, le=MAX_INT_ID)] | IdText,
+    Field(union_mode="left_to_right"),
+]
+Position = tuple[Coordinate, Coordinate]
+
+
+def _check_id(v: Any) -> Any:
+    """Ids become file names and table cells: printable, no path separators, not '.' or '..'."""
+    if isinstance(v, bool):
+        raise ValueError("must be an integer or a string")
+    if isinstance(v, str):
+        if any(not ch.isprintable() for ch in v):
+            raise ValueError("must not contain control characters (NUL, newline, ...)")
+        if "/" in v or "\\" in v:
+            raise ValueError("must not contain '/' or '\\' (ids name files)")
+        if v.strip(".") == "":
+            raise ValueError("must not be '.' or '..' (ids name files)")
+    return v
+
+
+def _check_text(v: Any) -> Any:
+    if isinstance(v, str) and any(not ch.isprintable() for ch in v):
+        raise ValueError("must not contain control characters (NUL, newline, ...)")
+    return v
 
 
 class _Strict(BaseModel):
@@ -43,13 +102,13 @@ class _Strict(BaseModel):
 class _Origin(_Strict):
     lat: Annotated[float, Field(ge=-90, le=90, allow_inf_nan=False)]
     lon: Annotated[float, Field(ge=-180, le=180, allow_inf_nan=False)]
-    alt: Finite = 0.0
+    alt: Altitude = 0.0
 
 
 class _Mission(_Strict):
-    altitude: Finite = 100.0
-    max_deviation: Positive = 50.0
-    acceptance_radius: NonNegative = 100.0
+    altitude: Altitude = 100.0
+    max_deviation: Annotated[float, Field(gt=0, le=MAX_DISTANCE_M, allow_inf_nan=False)] = 50.0
+    acceptance_radius: Distance = 100.0
     end: Literal["none", "rtl", "loiter"] = "none"
     return_home: StrictBool = False
     takeoff: StrictBool = False
@@ -58,51 +117,57 @@ class _Mission(_Strict):
 class _Vehicle(_Strict):
     id: Ident
     position: Position
-    heading: Finite | None = None
-    speed: Positive
-    max_turn_rate: Positive
-    range: Positive | None = None
-    cost_weight: NonNegative = 0.0
-    capabilities: list[str] = []
-    connection: str | None = None
+    heading: Annotated[float, Field(ge=-3600, le=3600, allow_inf_nan=False)] | None = None
+    speed: Annotated[float, Field(gt=0, le=MAX_SPEED, allow_inf_nan=False)]
+    max_turn_rate: Annotated[float, Field(ge=MIN_TURN_RATE, le=MAX_TURN_RATE, allow_inf_nan=False)]
+    range: Annotated[float, Field(gt=0, le=MAX_RANGE_M, allow_inf_nan=False)] | None = None
+    cost_weight: Weight = 0.0
+    capabilities: Annotated[list[IdText], Field(max_length=MAX_CAPABILITIES)] = []
+    connection: Annotated[str, Field(max_length=MAX_NAME_CHARS)] | None = None
     system_id: Annotated[int, Field(ge=1, le=255)] | None = None
 
-    @field_validator("id", mode="before")
+    _id = field_validator("id", mode="before")(_check_id)
+    _text = field_validator("connection", mode="before")(_check_text)
+
+    @field_validator("capabilities", mode="after")
     @classmethod
-    def _no_bool(cls, v: Any) -> Any:
-        if isinstance(v, bool):
-            raise ValueError("must be an integer or a string")
+    def _capability_text(cls, v: list[str]) -> list[str]:
+        for c in v:
+            _check_text(c)
         return v
 
 
 class _Task(_Strict):
     id: Ident
     position: Position
-    score: Finite
-    discount: NonNegative = 0.0
-    time_window: tuple[NonNegative, NonNegative] | None = None
-    requires: str | None = None
-    service_time: NonNegative = 0.0
+    score: Annotated[float, Field(ge=-MAX_SCORE, le=MAX_SCORE, allow_inf_nan=False)]
+    discount: Weight = 0.0
+    time_window: tuple[Seconds, Seconds] | None = None
+    requires: IdText | None = None
+    service_time: Seconds = 0.0
 
-    _no_bool = field_validator("id", mode="before")(_Vehicle._no_bool.__func__)
+    _id = field_validator("id", mode="before")(_check_id)
+    _text = field_validator("requires", mode="before")(_check_text)
 
 
 class _Zone(_Strict):
     id: Ident
-    polygon: list[Position]
+    polygon: Annotated[list[Position], Field(max_length=MAX_ZONE_VERTICES)]
 
-    _no_bool = field_validator("id", mode="before")(_Vehicle._no_bool.__func__)
+    _id = field_validator("id", mode="before")(_check_id)
 
 
 class _Scenario(_Strict):
-    name: str
+    name: Annotated[str, Field(max_length=MAX_NAME_CHARS)]
     origin: _Origin
     frame: Literal["local", "geodetic"] = "local"
-    safety_distance: NonNegative = 0.0
+    safety_distance: Distance = 0.0
     mission: _Mission = _Mission()
-    vehicles: list[_Vehicle]
-    tasks: list[_Task] = []
-    no_fly_zones: list[_Zone] = []
+    vehicles: Annotated[list[_Vehicle], Field(max_length=MAX_VEHICLES)]
+    tasks: Annotated[list[_Task], Field(max_length=MAX_TASKS)] = []
+    no_fly_zones: Annotated[list[_Zone], Field(max_length=MAX_ZONES)] = []
+
+    _text = field_validator("name", mode="before")(_check_text)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -139,6 +204,15 @@ def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: b
     seen: dict[Any, int] = {}
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=deep)
+        try:
+            hash(key)
+        except TypeError:
+            raise yaml.constructor.ConstructorError(
+                None,
+                None,
+                f"a mapping key must be a plain value, got {_kind(key)}",
+                key_node.start_mark,
+            ) from None
         if key in seen:
             raise yaml.constructor.ConstructorError(
                 None,
@@ -159,13 +233,20 @@ _UniqueKeyLoader.add_constructor(
 def _read(path: Path) -> Any:
     source = str(path)
     try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError(source, ["file not found"]) from None
-    except IsADirectoryError:
-        raise ScenarioError(source, ["is a directory, not a scenario file"]) from None
-    except OSError as exc:
-        raise ScenarioError(source, [f"cannot read file: {exc.strerror or exc}"]) from None
+        raw = read_bounded(path)
+    except FileReadError as exc:
+        raise ScenarioError(source, [str(exc)]) from None
+    try:
+        return _parse_text(raw, path)
+    except RecursionError:
+        raise ScenarioError(source, ["nested too deeply to read"]) from None
+    except (ValueError, OverflowError) as exc:  # e.g. an integer of thousands of digits
+        why = str(exc).split(";")[0].split(":")[0]
+        raise ScenarioError(source, [f"unreadable value ({why})"]) from None
+
+
+def _parse_text(raw: bytes, path: Path) -> Any:
+    source = str(path)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -257,9 +338,9 @@ def _shape_problems(exc: ValidationError, data: Any) -> list[str]:
             why = err["msg"].removeprefix("Value error, ")
             message = f"{_loc(loc)}: {why}, got {_kind(err.get('input'))}"
         elif kind in ("finite_number",):
-            message = f"{_loc(loc)}: must be a finite number, got {err.get('input')!r}"
+            message = f"{_loc(loc)}: must be a finite number, got {_short(err.get('input'))}"
         elif kind in _BOUND_ERRORS:
-            message = f"{_loc(loc)}: {err['msg'].lower()}, got {err.get('input')!r}"
+            message = f"{_loc(loc)}: {err['msg'].lower()}, got {_short(err.get('input'))}"
         elif kind in ("too_short", "too_long"):
             message = f"{_loc(loc)}: {err['msg'].lower()}"
         else:
@@ -297,15 +378,23 @@ def _collapse_unions(problems: list[str]) -> list[str]:
     return out
 
 
+def _short(value: Any, limit: int = 40) -> str:
+    """``repr(value)``, cut to about ``limit`` characters (messages stay one short line)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**limit:
+        return f"an integer of {len(str(abs(value)))} digits"
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-1]} ({len(text)} chars)"
+
+
 def _kind(value: Any) -> str:
     if value is None:
         return "nothing (null)"
     if isinstance(value, bool):
         return f"a boolean ({str(value).lower()})"
     if isinstance(value, (int, float)):
-        return f"a number ({value!r})"
+        return f"a number ({_short(value)})"
     if isinstance(value, str):
-        return f"a string ({value!r})"
+        return f"a string ({_short(value)})"
     if isinstance(value, list):
         return "a list"
     if isinstance(value, dict):
@@ -328,6 +417,11 @@ def _build(model: _Scenario, path: Path | None, problems: list[str]) -> Scenario
             problems.append(f"{where}: [lat, lon] out of range: [{lat}, {lon}]")
             return (math.nan, math.nan)
         x, y = frame.to_local(lat, lon)
+        if max(abs(x), abs(y)) > MAX_COORD_M:
+            problems.append(
+                f"{where}: [{lat}, {lon}] is more than {MAX_COORD_M / 1000:g} km from the origin"
+            )
+            return (math.nan, math.nan)
         return (x, y)
 
     vehicles = tuple(
@@ -422,6 +516,13 @@ def _semantic_problems(s: Scenario) -> list[str]:
                 f"{t.time_window[0]:g} s"
             )
 
+    total = sum(len(z.polygon) for z in s.zones)
+    if total > MAX_TOTAL_ZONE_VERTICES:
+        problems.append(
+            f"no_fly_zones: {total} polygon vertices in all, more than the limit of "
+            f"{MAX_TOTAL_ZONE_VERTICES}"
+        )
+        return problems
     polygons: list[tuple[int, NoFlyZone, Polygon]] = []
     for i, z in enumerate(s.zones):
         if len(z.polygon) < 3:

@@ -91,7 +91,7 @@ CASES = {
     ),
     "turn rate negative": (
         _set("vehicles", 0, max_turn_rate=-2),
-        "vehicles[0].max_turn_rate: input should be greater than 0",
+        "vehicles[0].max_turn_rate: input should be greater than or equal to 0.5",
     ),
     "range zero": (
         _set("vehicles", 1, range=0),
