@@ -7,12 +7,19 @@ mission only; converting a ``.plan`` to it drops the geofence and rally points
 
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from groundstation.plan_file import read_plan, write_plan
-from groundstation.waypoints_file import MissionFileError, read_waypoints, write_waypoints
+from groundstation.atomic_file import check_output_file, write_text_atomic
+from groundstation.plan_file import format_plan, parse_plan, read_plan
+from groundstation.waypoints_file import (
+    MissionFileError,
+    format_waypoints,
+    parse_waypoints,
+    read_waypoints,
+)
 
 FORMATS = {".waypoints": "waypoints", ".plan": "plan"}
 
@@ -67,10 +74,25 @@ def convert_mission(source: str | os.PathLike[str], target: str | os.PathLike[st
                 dropped.append(f"{len(plan.fence_circles)} geofence circle(s)")
             if plan.rally_points:
                 dropped.append(f"{len(plan.rally_points)} rally point(s)")
-    if not dst.parent.is_dir():
-        raise MissionFileError(f"{dst}: directory {dst.parent} does not exist")
+    check_output_file(dst)  # a missing directory or a special file: refused, nothing written
     if dst_format == "waypoints":
-        write_waypoints(dst, items)
+        text = format_waypoints(items)
     else:
-        write_plan(dst, items, fence, home, **options)
+        text = format_plan(items, fence, home, **options)
+    _check_readable(text, dst_format, dst)
+    write_text_atomic(dst, text)
     return Conversion(src, dst, len(items), tuple(dropped))
+
+
+def _check_readable(text: str, dst_format: str, dst: Path) -> None:
+    """Refuse to write what mavplan's own reader of that format would reject."""
+    try:
+        if dst_format == "waypoints":
+            parse_waypoints(text, source=str(dst))
+        else:
+            parse_plan(json.loads(text))
+    except (MissionFileError, ValueError) as exc:
+        why = str(exc).removeprefix(f"{dst}, ").removeprefix(f"{dst}: ")
+        raise MissionFileError(
+            f"{dst}: not written: the mission holds a value a {dst.suffix} file cannot: {why}"
+        ) from None

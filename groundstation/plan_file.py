@@ -172,8 +172,24 @@ def write_plan(
     of (lat, lon) vertices, or :class:`FencePolygon` values. ``options`` are the
     keyword arguments of :func:`plan_document` (cruise_speed, firmware_type, ...).
     """
+    return write_text_atomic(path, format_plan(items, fence_polygons, home, **options))
+
+
+def format_plan(
+    items: Sequence[MissionItem],
+    fence_polygons: Sequence[FencePolygon | Sequence[LatLon]] = (),
+    home: tuple[float, float, float] | None = None,
+    **options: Any,
+) -> str:
+    """The text of the ``.plan`` :func:`write_plan` writes; :class:`MissionFileError` if a
+    value is one JSON cannot hold (infinite; NaN params are written as null)."""
     document = plan_document(items, fence_polygons, home, **options)
-    return write_text_atomic(path, json.dumps(document, indent=4, allow_nan=False) + "\n")
+    try:
+        return json.dumps(document, indent=4, allow_nan=False) + "\n"
+    except ValueError:
+        raise MissionFileError(
+            "a value is infinite (or NaN where null is not allowed): a .plan (JSON) cannot hold it"
+        ) from None
 
 
 def read_plan(path: str | os.PathLike[str]) -> PlanFile:
@@ -186,6 +202,10 @@ def read_plan(path: str | os.PathLike[str]) -> PlanFile:
         document = json.loads(text)
     except json.JSONDecodeError as exc:
         raise MissionFileError(f"{source}, line {exc.lineno}: not valid JSON ({exc.msg})") from None
+    except RecursionError:
+        raise MissionFileError(f"{source}: JSON nested too deeply to read") from None
+    except ValueError as exc:  # an integer of thousands of digits
+        raise MissionFileError(f"{source}: unreadable JSON value ({exc})") from None
     try:
         return parse_plan(document)
     except _PlanKeyError as exc:
@@ -200,9 +220,9 @@ def parse_plan(document: Any) -> PlanFile:
     """Interpret a parsed ``.plan`` document (raises ``ValueError`` naming the key)."""
     doc = _obj(document, "top level")
     if doc.get("fileType") != "Plan":
-        raise _PlanKeyError(f"fileType is {doc.get('fileType')!r}, expected 'Plan'")
+        raise _PlanKeyError(f"fileType is {_clip(doc.get('fileType'))}, expected 'Plan'")
     if doc.get("version") != 1:
-        raise _PlanKeyError(f"version is {doc.get('version')!r}, only version 1 is supported")
+        raise _PlanKeyError(f"version is {_clip(doc.get('version'))}, only version 1 is supported")
     mission = _obj(_need(doc, "mission", "top level"), "mission")
     home_raw = _need(mission, "plannedHomePosition", "mission")
     home = tuple(_numbers(home_raw, "mission.plannedHomePosition", 3))
@@ -212,7 +232,7 @@ def parse_plan(document: Any) -> PlanFile:
         entry = _obj(raw, where)
         if entry.get("type") != "SimpleItem":
             raise _PlanKeyError(
-                f"{where}: type {entry.get('type')!r} is not supported (only SimpleItem)"
+                f"{where}: type {_clip(entry.get('type'))} is not supported (only SimpleItem)"
             )
         params = _numbers(_need(entry, "params", where), f"{where}.params", 7, allow_null=True)
         items.append(
@@ -279,6 +299,14 @@ def _json_num(value: float) -> float | int | None:
     return int(value) if value.is_integer() and abs(value) < 2**53 else value
 
 
+def _clip(value: Any, limit: int = 30) -> str:
+    """``repr(value)``, cut so an error stays one short line."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**limit:
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} chars)"
+
+
 def _obj(value: Any, where: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise _PlanKeyError(f"{where}: expected an object, got {type(value).__name__}")
@@ -306,15 +334,18 @@ def _numbers(value: Any, where: str, count: int, *, allow_null: bool = False) ->
         if v is None and allow_null:
             out.append(math.nan)
         elif isinstance(v, bool) or not isinstance(v, int | float):
-            raise _PlanKeyError(f"{where}: {v!r} is not a number")
+            raise _PlanKeyError(f"{where}: {_clip(v)} is not a number")
         else:
-            out.append(float(v))
+            try:
+                out.append(float(v))
+            except OverflowError:  # an integer beyond any float
+                raise _PlanKeyError(f"{where}: {_clip(v)} is too large") from None
     return out
 
 
 def _integer(value: Any, where: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise _PlanKeyError(f"{where}: {value!r} is not an integer")
+        raise _PlanKeyError(f"{where}: {_clip(value)} is not an integer")
     return value
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 from groundstation.atomic_file import write_text_atomic
 from mavproto.items import Command, MissionItem, MissionType
 from planner.errors import MavplanError
+from planner.files import FileReadError, read_bounded
 
 HEADER_110 = "QGC WPL 110"
 HEADER_100 = "QGC WPL 100"
@@ -84,12 +85,16 @@ def read_waypoints(
 
 
 def read_text(path: str | os.PathLike[str]) -> str:
-    """A mission file's text; :class:`MissionFileError` if it is unreadable or not UTF-8."""
+    """A mission file's text; :class:`MissionFileError` if it is unreadable or not UTF-8.
+
+    Regular files of at most :data:`planner.files.MAX_FILE_BYTES` only (see
+    :func:`planner.files.read_bounded`).
+    """
     source = Path(path)
     try:
-        return source.read_bytes().decode("utf-8-sig")
-    except OSError as exc:
-        raise MissionFileError(f"{source}: cannot read: {exc.strerror or exc}") from None
+        return read_bounded(source).decode("utf-8-sig")
+    except FileReadError as exc:
+        raise MissionFileError(f"{source}: cannot read: {exc}") from None
     except UnicodeDecodeError as exc:
         raise MissionFileError(f"{source}: not a text file ({exc.reason})") from None
 
@@ -202,14 +207,19 @@ def _int(text: str, name: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise ValueError(f"{name} {text!r} is not an integer") from None
+        raise ValueError(f"{name} {_clip(text)} is not an integer") from None
 
 
 def _float(text: str, name: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise ValueError(f"{name} {text!r} is not a number") from None
+        raise ValueError(f"{name} {_clip(text)} is not a number") from None
+
+
+def _clip(text: str, limit: int = 30) -> str:
+    """``repr(text)``, cut (a message stays one short line whatever the file holds)."""
+    return repr(text) if len(text) <= limit else f"{text[:limit]!r}... ({len(text)} chars)"
 
 
 def _num(value: float) -> str:

@@ -381,7 +381,7 @@ def _collapse_unions(problems: list[str]) -> list[str]:
 def _short(value: Any, limit: int = 40) -> str:
     """``repr(value)``, cut to about ``limit`` characters (messages stay one short line)."""
     if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**limit:
-        return f"an integer of {len(str(abs(value)))} digits"
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
     text = repr(value)
     return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-1]} ({len(text)} chars)"
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from groundstation.atomic_file import check_output_file
 from groundstation.commands._options import heartbeat_wait, link_options
 from groundstation.link import Link
 from groundstation.protocol.timing import Timeouts
@@ -37,6 +38,7 @@ def command(
     a home line at the first item's position). Fence and rally lists are
     written as they are, without a home line.
     """
+    check_output_file(output)  # before the transfer, not after it
     timeouts = Timeouts.for_link(timeout, retries)
     with Link(connection, signing_key=load_signing_key(signing_key)) as link:
         items, info = download_mission(
