@@ -5,14 +5,16 @@ For each vehicle with tasks: ``vehicle-<id>.waypoints`` (QGC WPL 110) and
 geoFence); for the whole plan: ``plan.json``, ``plan.geojson`` and ``plan.png``.
 
 Everything is first written into a temporary directory beside the output
-directory and only then moved into place, so a failure part-way (a full disk,
-a plotting error) leaves the previous output as it was and no half-written
-file. Stale ``vehicle-*`` files of an earlier plan in the same directory are
-removed, so the directory never offers a mission that is not part of this plan.
+directory and then swapped in as a whole (one rename, or one atomic exchange
+with an existing directory), so a failure part-way (a full disk, a plotting
+error) leaves the previous output as it was, no half-written file, and never
+one plan's files next to another's. Files in the directory that are not a
+plan's (notes, ...) are kept; an earlier plan's ``vehicle-*`` files are not.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import shutil
@@ -124,6 +126,38 @@ def plan_json(
     }
 
 
+def check_out_dir(out_dir: str | os.PathLike[str]) -> Path:
+    """Refuse, before planning, an ``--out`` that :func:`write_plan_outputs` cannot fill.
+
+    ``out_dir`` must be a non-empty path that is a directory or does not exist yet, whose
+    nearest existing ancestor is a writable directory; an existing one may hold regular files
+    only (they are kept), not sub-directories, and must not be the current directory or
+    one of its parents. Raises :class:`OutputError`.
+    """
+    text = os.fspath(out_dir)
+    if not text.strip():
+        raise OutputError("the output directory must not be empty")
+    if "\0" in text:
+        raise OutputError("the output directory must not contain a NUL character")
+    out = Path(text).resolve()
+    if out.exists():
+        if not out.is_dir():
+            raise OutputError(f"{text}: exists and is not a directory")
+        if Path.cwd().resolve().is_relative_to(out):
+            raise OutputError(f"{text}: is the current directory (or holds it); name a new one")
+        if any(entry.is_dir() for entry in out.iterdir()):
+            raise OutputError(f"{text}: holds sub-directories; name a plan's own directory")
+    ancestor = out if out.exists() else out.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise OutputError(f"{text}: {ancestor} is not a directory")
+    writable_parent = out.parent if out.parent.exists() else ancestor
+    if not os.access(writable_parent, os.W_OK | os.X_OK):
+        raise OutputError(f"{text}: directory {writable_parent} is not writable")
+    return out
+
+
 def write_plan_outputs(
     result: PlanResult, scenario: Scenario, out_dir: str | os.PathLike[str]
 ) -> list[Path]:
@@ -134,14 +168,15 @@ def write_plan_outputs(
     """
     from groundstation.plot import write_plan_png  # matplotlib is slow to import
 
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"{out}: exists and is not a directory")
+    shown = Path(out_dir)
+    out = check_out_dir(out_dir)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
     except OSError as exc:
-        raise OutputError(f"{out}: cannot create output directory: {exc.strerror or exc}") from None
+        raise OutputError(
+            f"{shown}: cannot create output directory: {exc.strerror or exc}"
+        ) from None
     try:
         missions = vehicle_missions(result, scenario)
         fence = zones_latlon(scenario)
@@ -159,28 +194,71 @@ def write_plan_outputs(
         _write_json(staging / PLAN_GEOJSON, plan_geojson(scenario, result), indent=None)
         write_plan_png(staging / PLAN_PNG, scenario, result)
         names += [PLAN_JSON, PLAN_GEOJSON, PLAN_PNG]
-        _move_into_place(staging, out, names)
+        _swap_into_place(staging, out, names)
     except OSError as exc:
-        raise OutputError(f"{out}: cannot write the plan: {exc.strerror or exc}") from None
+        raise OutputError(f"{shown}: cannot write the plan: {exc.strerror or exc}") from None
+    except ValueError as exc:  # NaN or inf in a document JSON cannot hold
+        raise OutputError(f"{shown}: the plan holds a value JSON cannot hold ({exc})") from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return [out / name for name in names]
 
 
-def _move_into_place(staging: Path, out: Path, names: list[str]) -> None:
+_PLAN_FILES = ("vehicle-*.waypoints", "vehicle-*.plan", PLAN_JSON, PLAN_GEOJSON, PLAN_PNG)
+
+
+def _swap_into_place(staging: Path, out: Path, names: list[str]) -> None:
+    """Make ``staging`` (the complete new plan) the directory ``out``, in one step.
+
+    A new ``out`` is one rename. An existing one is exchanged with ``staging`` in one
+    ``renameat2(RENAME_EXCHANGE)`` (Linux; elsewhere two renames, so ``out`` is missing for an
+    instant), after the files that are not a plan's (notes, ...) are linked into ``staging``:
+    a reader sees the old plan or the new one, never a mix. The old one ends in ``staging``,
+    which the caller removes.
+    """
+    # mkdtemp makes the directory private (0700); give it the usual permissions.
+    umask = os.umask(0)
+    os.umask(umask)
+    staging.chmod(0o777 & ~umask)
     if not out.exists():
-        # mkdtemp makes the directory private (0700); give it the usual permissions.
-        umask = os.umask(0)
-        os.umask(umask)
-        staging.chmod(0o777 & ~umask)
         os.replace(staging, out)  # one rename: the directory appears complete
         return
-    keep = set(names)
-    for name in names:
-        os.replace(staging / name, out / name)
-    for stale in (*out.glob("vehicle-*.waypoints"), *out.glob("vehicle-*.plan")):
-        if stale.name not in keep and stale.is_file():
-            stale.unlink()
+    ours = {p.name for pattern in _PLAN_FILES for p in out.glob(pattern)} | set(names)
+    for entry in out.iterdir():
+        if entry.name not in ours and entry.is_file() and not entry.is_symlink():
+            try:
+                os.link(entry, staging / entry.name)
+            except OSError:
+                shutil.copy2(entry, staging / entry.name)
+        elif entry.is_symlink() and entry.name not in ours:
+            os.symlink(os.readlink(entry), staging / entry.name)
+    if _exchange(staging, out):
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+    os.replace(out, old / "plan")
+    os.replace(staging, out)
+    staging.mkdir()
+    os.replace(old / "plan", staging / "old")
+    old.rmdir()
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Atomically swap two directories (Linux renameat2); False where it is not available."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    rc = renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)
+    if rc == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.EOPNOTSUPP):
+        return False
+    raise OSError(err, os.strerror(err))
 
 
 def _write_json(path: Path, document: dict[str, Any], indent: int | None = 2) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 
 import click
@@ -10,6 +11,7 @@ from rich.status import Status
 from rich.table import Table
 
 from groundstation.console import console as make_console
+from groundstation.console import plain
 
 STAGE_TEXT = {
     "load": "reading and checking the scenario",
@@ -38,6 +40,12 @@ STAGE_TEXT = {
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed.")
 def command(scenario: str, out_dir: str, solver: str, seed: int) -> None:
     """Plan SCENARIO and write one mission per vehicle with tasks into DIR."""
+    from groundstation.plan_output import OutputError, check_out_dir
+
+    try:
+        check_out_dir(out_dir)  # a bad --out is a usage error, found before any planning
+    except OutputError as exc:
+        raise click.BadParameter(str(exc), param_hint="'--out'") from None
     progress = _Progress(make_console(stderr=True))
     try:
         progress("load")
@@ -51,45 +59,89 @@ def command(scenario: str, out_dir: str, solver: str, seed: int) -> None:
         paths = write_plan_outputs(result, loaded, out_dir)
         progress.done()
     finally:
-        progress.stop()
+        progress.close()
     _print_summary(make_console(), result, out_dir, len(paths))
 
 
 class _Progress:
-    """On a terminal: a spinner on the running stage, then one line per stage with its time."""
+    """On a terminal: a spinner on the running stage, then one line per stage with its time.
 
-    def __init__(self, console: Console) -> None:
+    Not on a terminal (a log, a pipe): a stage still running after ``quiet_s`` gets a plain
+    line every ``every_s`` seconds, and one when it ends, so a long plan is never silent while
+    a quick one (or one that fails at once) prints nothing but its result.
+    """
+
+    def __init__(self, console: Console, quiet_s: float = 5.0, every_s: float = 15.0) -> None:
         self.console = console
         self.stage: str | None = None
         self.t0 = 0.0
         self.status: Status | None = None
+        self.quiet_s, self.every_s = quiet_s, every_s
+        self.reported = False  # a line was printed for the running stage
+        self._lock = threading.Lock()
+        self._wake = threading.Event()
+        self._watch: threading.Thread | None = None
 
     def __call__(self, stage: str) -> None:
         self.done()
-        self.stage, self.t0 = stage, time.perf_counter()
+        with self._lock:
+            self.stage, self.t0, self.reported = stage, time.perf_counter(), False
         if self.console.is_terminal:
             self.status = self.console.status(f"{STAGE_TEXT.get(stage, stage)} ...")
             self.status.start()
+        elif self._watch is None:
+            self._watch = threading.Thread(target=self._watchdog, daemon=True)
+            self._watch.start()
+
+    def _watchdog(self) -> None:
+        next_at = self.quiet_s
+        while not self._wake.wait(1.0):
+            with self._lock:
+                if self.stage is None:
+                    continue
+                elapsed = time.perf_counter() - self.t0
+                if not self.reported:
+                    next_at = self.quiet_s
+                if elapsed >= next_at:
+                    text = STAGE_TEXT.get(self.stage, self.stage)
+                    self._line(f"plan: {text} ... {elapsed:.0f} s")
+                    self.reported = True
+                    next_at = elapsed + self.every_s
 
     def done(self) -> None:
         """The current stage finished: print its line."""
-        stage = self.stage
+        with self._lock:
+            stage, reported = self.stage, self.reported
         self.stop()
-        if stage is not None and self.console.is_terminal:
-            dt = time.perf_counter() - self.t0
-            text = STAGE_TEXT.get(stage, stage)
+        if stage is None:
+            return
+        dt = time.perf_counter() - self.t0
+        text = STAGE_TEXT.get(stage, stage)
+        if self.console.is_terminal:
             self.console.print(f"[green]\u2713[/] {text} [dim]{dt:.2f} s[/]", highlight=False)
+        elif reported:
+            self._line(f"plan: {stage} done in {dt:.1f} s")
+
+    def _line(self, text: str) -> None:
+        self.console.file.write(text + "\n")
+        self.console.file.flush()
 
     def stop(self) -> None:
         """Remove the spinner without a line (also when a stage failed)."""
         if self.status is not None:
             self.status.stop()
             self.status = None
-        self.stage = None
+        with self._lock:
+            self.stage = None
+
+    def close(self) -> None:
+        """Stop the watchdog thread."""
+        self.stop()
+        self._wake.set()
 
 
 def _print_summary(console: Console, result, out_dir: str, n_files: int) -> None:
-    table = Table(title=f"plan {result.scenario_name}", title_justify="left")
+    table = Table(title=plain(f"plan {result.scenario_name}"), title_justify="left")
     for name, justify in (
         ("vehicle", "left"),
         ("tasks", "left"),
@@ -102,8 +154,8 @@ def _print_summary(console: Console, result, out_dir: str, n_files: int) -> None
         table.add_column(name, justify=justify)
     for plan in result.vehicles:
         table.add_row(
-            plan.vehicle.id,
-            " ".join(plan.task_ids) or "-",
+            plain(plan.vehicle.id),
+            plain(" ".join(plan.task_ids) or "-"),
             f"{plan.predicted_length / 1000:.1f}",
             f"{plan.track_length / 1000:.1f}",
             str(max(len(plan.waypoints) - 1, 0)),
@@ -119,10 +171,10 @@ def _print_summary(console: Console, result, out_dir: str, n_files: int) -> None
     )
     for task_id in result.unassigned:
         console.print(
-            f"unassigned task {task_id}: {result.unassigned_reasons.get(task_id, '?')}",
+            plain(f"unassigned task {task_id}: {result.unassigned_reasons.get(task_id, '?')}"),
             highlight=False,
         )
     for plan in result.vehicles:
         for note in plan.notes:
-            console.print(f"vehicle {plan.vehicle.id}: {note}", highlight=False)
-    console.print(f"wrote {n_files} files to {out_dir}", highlight=False)
+            console.print(plain(f"vehicle {plan.vehicle.id}: {note}"), highlight=False)
+    console.print(plain(f"wrote {n_files} files to {out_dir}"), highlight=False)
