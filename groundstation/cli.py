@@ -12,6 +12,7 @@ from importlib.metadata import PackageNotFoundError, version
 import click
 
 from groundstation.commands import LazyGroup
+from mavproto.signing import SigningKeyError
 from planner.errors import MavplanError
 
 
@@ -27,6 +28,8 @@ class _Group(LazyGroup):
         try:
             return super().invoke(ctx)
         except MavplanError as exc:
+            raise click.ClickException(str(exc)) from None
+        except SigningKeyError as exc:  # mavproto imports no mavplan error type
             raise click.ClickException(str(exc)) from None
         except KeyboardInterrupt:
             click.echo("interrupted", err=True)

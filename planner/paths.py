@@ -40,7 +40,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from planner.astar import astar
-from planner.errors import UnreachableError
+from planner.errors import PlanningError, UnreachableError
 from planner.obstacles import DEFAULT_MAX_STEP_DEG, Obstacles, grow
 from planner.route import Route
 from planner.visibility import graph_edges, point_visibility, query_visibility
@@ -49,6 +49,22 @@ if TYPE_CHECKING:
     from planner.scenario import Scenario
 
 FREE, NEAR, INSIDE = 0, 1, 2  # point status against the obstacles
+
+#: Most visibility-graph nodes (convex vertices of the grown zones) planned. Time grows with
+#: the square of the count and the node-to-node distances take up to 12 bytes per node pair:
+#: 8 000 nodes (about 300 zones with a clearance) plan in about 20 s and at most 0.8 GB for
+#: those distances on a small machine (benchmarks/RESULTS.md, "Bounded work").
+MAX_GRAPH_NODES = 8_000
+
+
+def check_graph_size(n_nodes: int, n_zones: int) -> None:
+    """Refuse, before any allocation that grows with its square, a graph beyond the limit."""
+    if n_nodes > MAX_GRAPH_NODES:
+        raise PlanningError(
+            f"the {n_zones} no-fly zones grown by the clearance have {n_nodes} convex vertices, "
+            f"more than the limit of {MAX_GRAPH_NODES} (time and memory grow with its square): "
+            "merge or simplify zones, or plan parts of the area separately"
+        )
 
 
 class _Graph:
@@ -169,7 +185,9 @@ class PathPlanner:
         self._refined: dict[bytes, _Graph] = {}
 
     def _build(self, keep_free: np.ndarray) -> _Graph:
-        return _Graph(grow(self.zones, self.clearance, self.max_step_deg, keep_free=keep_free))
+        obs = grow(self.zones, self.clearance, self.max_step_deg, keep_free=keep_free)
+        check_graph_size(len(obs.nodes), len(self.zones))
+        return _Graph(obs)
 
     @property
     def obstacles(self) -> Obstacles:

@@ -143,10 +143,19 @@ def point_visibility(
     """
     n_pts, n = len(points), len(obs.nodes)
     xy = obs.node_xy
-    dx = points[:, None, 0] - xy[:, 0]  # (P, N): node -> point
-    dy = points[:, None, 1] - xy[:, 1]
-    cand, length = _tangent_rows(obs, dx, dy)
-    pi, ni = np.nonzero(cand)
+    # The (P, N) tangency grid in row blocks of about _GRID_CELLS cells (memory bound).
+    block = max(1, _GRID_CELLS // max(n, 1))
+    found: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    for p0 in range(0, n_pts, block):
+        rows = points[p0 : p0 + block]
+        dx = rows[:, None, 0] - xy[:, 0]  # (B, N): node -> point
+        dy = rows[:, None, 1] - xy[:, 1]
+        cand, length = _tangent_rows(obs, dx, dy)
+        bi, bn = np.nonzero(cand)
+        found.append((bi + p0, bn, length[bi, bn]))
+    pi = np.concatenate([f[0] for f in found]) if found else np.empty(0, np.int64)
+    ni = np.concatenate([f[1] for f in found]) if found else np.empty(0, np.int64)
+    seen_length = np.concatenate([f[2] for f in found]) if found else np.empty(0)
     ii, jj = np.triu_indices(n_pts, 1) if pairs else (np.empty(0, np.int64),) * 2
     # One call: targets are the points followed by the nodes.
     targets = np.vstack([points, xy])
@@ -158,7 +167,7 @@ def point_visibility(
     k = len(pi)
     pi, ni = pi[ok[:k]], ni[ok[:k]]
     ii, jj = ii[ok[k:]], jj[ok[k:]]
-    return (pi, ni, length[pi, ni]), (ii, jj)
+    return (pi, ni, seen_length[ok[:k]]), (ii, jj)
 
 
 def query_visibility(
