@@ -126,6 +126,57 @@ def plan_json(
     }
 
 
+class PlanIndexError(MavplanError):
+    """A directory's plan.json is missing or not one mavplan wrote."""
+
+
+def read_plan_index(plan_json: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """The ``vehicles`` entries of a plan.json, checked: what `upload DIR` may rely on.
+
+    Each entry is a mapping with an ``id`` (a string or integer), ``file`` (None or a plain
+    file name in the directory, no path), ``connection`` (None or a string) and ``system_id``
+    (None or 1..255). Raises :class:`PlanIndexError` naming the file and the first problem.
+    """
+    from planner.files import FileReadError, read_bounded
+
+    source = Path(plan_json)
+
+    def bad(why: str) -> PlanIndexError:
+        return PlanIndexError(f"{source}: not a mavplan plan ({why})")
+
+    try:
+        doc = json.loads(read_bounded(source).decode("utf-8"))
+    except FileReadError as exc:
+        raise bad(str(exc)) from None
+    except RecursionError:
+        raise bad("nested too deeply") from None
+    except ValueError as exc:  # JSON syntax, encoding, an integer of thousands of digits
+        raise bad(str(exc)[:80]) from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("vehicles"), list):
+        raise bad("no 'vehicles' list")
+    for k, e in enumerate(doc["vehicles"]):
+        where = f"vehicles[{k}]"
+        if not isinstance(e, dict):
+            raise bad(f"{where} is not an object")
+        vid = e.get("id")
+        if isinstance(vid, bool) or not isinstance(vid, int | str) or len(str(vid)) > 64:
+            raise bad(f"{where}.id must be a string or integer of at most 64 characters")
+        file = e.get("file")
+        if file is not None and (
+            not isinstance(file, str) or Path(file).name != file or file in ("", ".", "..")
+        ):
+            raise bad(f"{where}.file must be a file name in the plan's directory")
+        conn = e.get("connection")
+        if conn is not None and not isinstance(conn, str):
+            raise bad(f"{where}.connection must be a string")
+        sysid = e.get("system_id")
+        if sysid is not None and (
+            isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 255
+        ):
+            raise bad(f"{where}.system_id must be an integer 1..255")
+    return doc["vehicles"]
+
+
 def check_out_dir(out_dir: str | os.PathLike[str]) -> Path:
     """Refuse, before planning, an ``--out`` that :func:`write_plan_outputs` cannot fill.
 

@@ -10,7 +10,6 @@ that names the vehicles and why.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -270,11 +269,9 @@ def targets_from_path(
 
     if path.is_dir():
         plan_json = path / "plan.json"
-        try:
-            doc = json.loads(plan_json.read_text())
-            entries = doc["vehicles"]
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise UploadInputError(f"{plan_json}: not a mavplan plan ({exc})") from None
+        from groundstation.plan_output import read_plan_index
+
+        entries = read_plan_index(plan_json)  # checked: ids, plain file names, system ids
         unknown = sorted(set(to) - {str(e.get("id")) for e in entries})
         if unknown:
             raise UploadInputError(

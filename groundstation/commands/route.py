@@ -7,10 +7,12 @@ metres and in lat/lon.
 
 from __future__ import annotations
 
+import math
+
 import click
 
 from planner.errors import MavplanError, UnreachableError
-from planner.load import load_scenario
+from planner.load import MAX_COORD_M, load_scenario
 from planner.paths import scenario_planner
 from planner.scenario import Scenario
 
@@ -37,20 +39,32 @@ def resolve_endpoint(scenario: Scenario, text: str) -> tuple[str, tuple[float, f
         try:
             x, y = (float(v) for v in text.split(","))
         except ValueError:
-            raise EndpointError(f"{text!r} is not a point: write x,y in local metres") from None
+            raise EndpointError(
+                f"{_clip(text)} is not a point: write x,y in local metres"
+            ) from None
+        if not all(math.isfinite(v) and abs(v) <= MAX_COORD_M for v in (x, y)):
+            raise EndpointError(
+                f"{_clip(text)}: x and y must be finite, at most {MAX_COORD_M:g} m from the origin"
+            )
         return f"point ({x:g}, {y:g})", (x, y)
     vehicles = [v for v in scenario.vehicles if v.id == text]
     tasks = [t for t in scenario.tasks if t.id == text]
     if vehicles and tasks:
         raise EndpointError(
-            f"{text!r} is both a vehicle and a task in {scenario.name}: "
+            f"{_clip(text)} is both a vehicle and a task in {scenario.name}: "
             f"write vehicle:{text} or task:{text}"
         )
     if vehicles:
         return f"vehicle {text}", vehicles[0].position
     if tasks:
         return f"task {text}", tasks[0].position
-    raise EndpointError(f"{text!r} is no vehicle or task id of {scenario.name} and not a point x,y")
+    raise EndpointError(
+        f"{_clip(text)} is no vehicle or task id of {scenario.name} and not a point x,y"
+    )
+
+
+def _clip(text: str, limit: int = 40) -> str:
+    return repr(text) if len(text) <= limit else f"{text[:limit]!r}... ({len(text)} chars)"
 
 
 # ignore_unknown_options lets a point with a negative x ("-2000,500") through as an argument.
