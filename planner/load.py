@@ -314,6 +314,16 @@ def _shape_problems(exc: ValidationError, data: Any) -> list[str]:
     seen: set[str] = set()
     for err in exc.errors(include_url=False):
         loc = tuple(err["loc"])
+        # An id is int | str: report the member the input's type chose, not the other one.
+        given = err.get("input")
+        if isinstance(given, str) and {"int", "constrained-int"} & set(map(str, loc)):
+            continue
+        if (
+            isinstance(given, int)
+            and not isinstance(given, bool)
+            and {"str", "constrained-str"} & set(map(str, loc))
+        ):
+            continue
         # Union members produce one error each; keep the first per location.
         loc = tuple(p for p in loc if not (isinstance(p, str) and p in _UNION_TAGS))
         kind = err["type"]
@@ -351,7 +361,7 @@ def _shape_problems(exc: ValidationError, data: Any) -> list[str]:
     return _collapse_unions(problems)
 
 
-_UNION_TAGS = frozenset({"int", "str", "float", "none"})
+_UNION_TAGS = frozenset({"int", "str", "float", "none", "constrained-int", "constrained-str"})
 _POINT_KEYS = frozenset({"position", "polygon"})
 _BOUND_ERRORS = frozenset(
     {"greater_than", "greater_than_equal", "less_than_equal", "less_than", "literal_error"}
