@@ -342,7 +342,7 @@ def _shape_problems(exc: ValidationError, data: Any) -> list[str]:
             message = f"{where}missing field '{loc[-1]}'"
         elif loc and loc[-1] == "frame" and kind == "literal_error":
             message = f"frame: unknown frame {err.get('input')!r} (expected 'local' or 'geodetic')"
-        elif kind in ("too_short", "too_long") and _POINT_KEYS & set(map(str, loc[-2:])):
+        elif kind in ("too_short", "too_long") and _is_point(loc):
             message = f"{_loc(loc)}: must be [x, y] (or [lat, lon]): 2 numbers"
         elif kind == "value_error":
             why = err["msg"].removeprefix("Value error, ")
@@ -361,8 +361,15 @@ def _shape_problems(exc: ValidationError, data: Any) -> list[str]:
     return _collapse_unions(problems)
 
 
+def _is_point(loc: tuple[Any, ...]) -> bool:
+    """``loc`` is one point (a position, or a polygon's vertex), not a list of them."""
+    return bool(loc) and (
+        loc[-1] == "position"
+        or (len(loc) >= 2 and loc[-2] == "polygon" and isinstance(loc[-1], int))
+    )
+
+
 _UNION_TAGS = frozenset({"int", "str", "float", "none", "constrained-int", "constrained-str"})
-_POINT_KEYS = frozenset({"position", "polygon"})
 _BOUND_ERRORS = frozenset(
     {"greater_than", "greater_than_equal", "less_than_equal", "less_than", "literal_error"}
 )
