@@ -88,6 +88,7 @@ def measure(tree: Path, path: Path) -> dict:
     out = subprocess.run(
         [sys.executable, "-c", CHILD, str(path)],
         env=env,
+        cwd=tree,  # python -c puts the working directory first on sys.path
         capture_output=True,
         text=True,
         timeout=900,
