@@ -138,6 +138,7 @@ def read_plan_index(plan_json: str | os.PathLike[str]) -> list[dict[str, Any]]:
     (None or 1..255). Raises :class:`PlanIndexError` naming the file and the first problem.
     """
     from planner.files import FileReadError, read_bounded
+    from planner.load import id_problem
 
     source = Path(plan_json)
 
@@ -161,6 +162,8 @@ def read_plan_index(plan_json: str | os.PathLike[str]) -> list[dict[str, Any]]:
         vid = e.get("id")
         if isinstance(vid, bool) or not isinstance(vid, int | str) or len(str(vid)) > 64:
             raise bad(f"{where}.id must be a string or integer of at most 64 characters")
+        if why := id_problem(str(vid)):
+            raise bad(f"{where}.id {why}")
         file = e.get("file")
         if file is not None and (
             not isinstance(file, str) or Path(file).name != file or file in ("", ".", "..")

@@ -75,17 +75,27 @@ Ident = Annotated[
 Position = tuple[Coordinate, Coordinate]
 
 
+def id_problem(text: str) -> str | None:
+    """Why ``text`` cannot be an id (they become file names and table cells), or None.
+
+    Printable, at most MAX_ID_CHARS characters, no path separator, not '.' or '..'.
+    """
+    if len(text) > MAX_ID_CHARS:
+        return f"must be at most {MAX_ID_CHARS} characters"
+    if any(not ch.isprintable() for ch in text):
+        return "must not contain control characters (NUL, newline, ...)"
+    if "/" in text or "\\" in text:
+        return "must not contain '/' or '\\' (ids name files)"
+    if text.strip(".") == "":
+        return "must not be '.' or '..' (ids name files)"
+    return None
+
+
 def _check_id(v: Any) -> Any:
-    """Ids become file names and table cells: printable, no path separators, not '.' or '..'."""
     if isinstance(v, bool):
         raise ValueError("must be an integer or a string")
-    if isinstance(v, str):
-        if any(not ch.isprintable() for ch in v):
-            raise ValueError("must not contain control characters (NUL, newline, ...)")
-        if "/" in v or "\\" in v:
-            raise ValueError("must not contain '/' or '\\' (ids name files)")
-        if v.strip(".") == "":
-            raise ValueError("must not be '.' or '..' (ids name files)")
+    if isinstance(v, str) and v and len(v) <= MAX_ID_CHARS and (why := id_problem(v)):
+        raise ValueError(why)  # (too long or empty: the schema's own message)
     return v
 
 

@@ -164,6 +164,8 @@ PLAN_JSON_CASES = {
     "file not a string": {"vehicles": [{"id": 1, "file": 7}]},
     "bad system id": {"vehicles": [{"id": 1, "file": "vehicle-1.waypoints", "system_id": "x"}]},
     "id a list": {"vehicles": [{"id": [1], "file": "vehicle-1.waypoints"}]},
+    "id with markup": {"vehicles": [{"id": "[/x]", "file": "vehicle-1.waypoints"}]},
+    "id with NUL": {"vehicles": [{"id": "a\u0000", "file": "vehicle-1.waypoints"}]},
 }
 
 
@@ -233,3 +235,23 @@ def test_plan_rerun_swaps_the_whole_directory(tmp_path: Path, monkeypatch) -> No
     assert (out / "notes.txt").read_text() == "mine"  # not a plan's file: kept
     assert json.loads((out / "plan.json").read_text())["solver"]["seed"] == 5
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+# -- command-line values ------------------------------------------------------------
+
+OPTION_CASES = {
+    "timeout nan": (["download", "udpout:127.0.0.1:9", "-o", "m.waypoints", "--timeout", "nan"]),
+    "timeout huge": (["download", "udpout:127.0.0.1:9", "-o", "m.waypoints", "--timeout", "1e308"]),
+    "retries huge": (["clear", "udpout:127.0.0.1:9", "--retries", "9" * 30]),
+    "system id huge": (
+        ["download", "udpout:127.0.0.1:9", "-o", "m.waypoints", "--system-id", "9" * 30]
+    ),
+    "seed thousands of digits": (["plan", str(TINY), "--out", "o", "--seed", "9" * 5000]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(OPTION_CASES))
+def test_hostile_option_values_are_usage_errors(tmp_path: Path, case: str, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert_one_line_error(run(*OPTION_CASES[case]), 2)
+    assert list(tmp_path.iterdir()) == []

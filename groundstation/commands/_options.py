@@ -14,21 +14,40 @@ SIGNING_KEY_HELP = (
 )
 
 
+#: Bounds of --timeout (seconds) and --retries: beyond them a transfer would wait for ever.
+MAX_TIMEOUT_S = 600.0
+MAX_RETRIES = 100
+
+
+def _check_timeout(ctx: click.Context, param: click.Parameter, value: float | None):
+    # FloatRange lets NaN through (every comparison with it is false): check by hand.
+    if value is not None and not (0 < value <= MAX_TIMEOUT_S):
+        raise click.BadParameter(f"must be a number of seconds in (0, {MAX_TIMEOUT_S:g}]")
+    return value
+
+
 def link_options(*, system_id: bool) -> Callable[[Callable], Callable]:
     """--signing-key, --timeout and --retries (and --system-id for one-vehicle commands)."""
 
     def decorate(fn: Callable) -> Callable:
-        fn = click.option("--retries", type=int, help="Retries after a timeout (default 5).")(fn)
+        fn = click.option(
+            "--retries",
+            type=click.IntRange(0, MAX_RETRIES),
+            help="Retries after a timeout (default 5).",
+        )(fn)
         fn = click.option(
             "--timeout",
             type=float,
+            callback=_check_timeout,
             help="Seconds to wait for an answer before resending (default 1.5); "
             "a transfer gives up after (retries + 1) times this without progress.",
         )(fn)
         fn = click.option("--signing-key", metavar="FILE", help=SIGNING_KEY_HELP)(fn)
         if system_id:
             fn = click.option(
-                "--system-id", type=int, help="Target system (default: the first vehicle heard)."
+                "--system-id",
+                type=click.IntRange(1, 255),
+                help="Target system (default: the first vehicle heard).",
             )(fn)
         return fn
 
