@@ -156,3 +156,38 @@ def test_fuzz_plan_reader(choices: list[int], values: list) -> None:
         except (ValueError, TypeError):
             return
         _check(run("convert", str(src), str(Path(d) / "out.waypoints")))
+
+
+# Values at and beyond the schema's bounds, for the numeric fields `plan` computes with.
+EDGE_NUMBERS = st.sampled_from(
+    [0, 1e-300, 0.5, 1, 359.9, 360, 400, 1e5, 999_999.0, 1e6, 1e8, -1e6, 1e300, -1e-300]
+)
+NUMERIC_FIELDS = [
+    ("vehicles", 0, "speed"),
+    ("vehicles", 0, "max_turn_rate"),
+    ("vehicles", 1, "range"),
+    ("vehicles", 1, "cost_weight"),
+    ("tasks", 0, "score"),
+    ("tasks", 1, "discount"),
+    ("tasks", 2, "service_time"),
+    ("mission", None, "max_deviation"),
+    ("mission", None, "acceptance_radius"),
+    ("mission", None, "altitude"),
+    (None, None, "safety_distance"),
+]
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    picks=st.lists(st.tuples(st.sampled_from(NUMERIC_FIELDS), EDGE_NUMBERS), min_size=1, max_size=3)
+)
+def test_fuzz_plan_with_edge_numbers(picks) -> None:
+    doc = yaml.safe_load(TINY.read_text())
+    for (section, index, key), value in picks:
+        target = doc if section is None else doc[section]
+        target = target if index is None else target[index]
+        target[key] = value
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "s.yaml"
+        path.write_text(yaml.safe_dump(doc))
+        _check(run("plan", str(path), "--out", str(Path(d) / "out")))
