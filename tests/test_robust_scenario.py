@@ -7,6 +7,8 @@ path characters, long strings, far positions, extreme turn rates, special files,
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -132,3 +134,27 @@ def test_long_name_is_refused_in_linear_time(tmp_path: Path) -> None:
 )
 def test_route_bad_points(point: str, what: str) -> None:
     assert_one_line_error(run("route", str(TINY), point, "a"), 1, what)
+
+
+def test_summary_printing_is_linear_in_the_name_length(tmp_path: Path) -> None:
+    # Rich's highlighter made printing a long str quadratic (a 50 000-character name: 62 s).
+    # The schema now refuses such names; the summary prints user strings as Text anyway.
+    # 100 000 characters: minutes with the old printing, milliseconds now; the bound is loose.
+    code = (
+        "import dataclasses, io, sys\n"
+        "from rich.console import Console\n"
+        "from groundstation.summary import print_summary\n"
+        "from planner.load import load_scenario\n"
+        f"s = dataclasses.replace(load_scenario({str(TINY)!r}), name='n' * 100_000)\n"
+        "out = io.StringIO()\n"
+        "print_summary(s, Console(file=out, width=132))\n"
+        "assert 'n' * 100_000 in out.getvalue().replace('\\n', '')\n"
+    )
+    root = Path(__file__).resolve().parents[1]
+    subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=root,
+        env={**os.environ, "PYTHONPATH": str(root)},
+        timeout=60,
+        check=True,
+    )
