@@ -1,13 +1,13 @@
 """Bounded path prediction: peak memory and time of the visibility graph with many zones.
 
-Scenes: n square no-fly zones (600 m sides, on a 2 km grid), clearance 100 m, 2 vehicles and
-10 tasks between the zones. Each run is a fresh subprocess (building the scenario's planner and
-its cost matrix) that reports its own peak RSS (``resource.getrusage``). The same scenes run on
-the code before the bound (``--before DIR``: a checkout of it, default /work/main) and on this
-tree: ratios are from the same run. Beyond ``planner.paths.MAX_GRAPH_NODES`` the planner
+Scenes: n square no-fly zones (600 m sides, on a 2 km grid), clearance 100 m, 2 vehicles and 10
+or 300 tasks between the zones. Each run is a fresh subprocess (building the scenario's planner
+and its cost matrix) that reports its own peak RSS (``resource.getrusage``). The same scenes run
+on the code before the bound (``--before DIR``: a checkout of it, default /work/main) and on
+this tree: ratios are from the same run. Beyond ``planner.paths.MAX_GRAPH_NODES`` the planner
 refuses before building the graph; the refusal's time and memory are shown too.
 
-Run: ``python benchmarks/paths_memory.py [--before DIR]`` (seeded; about two minutes).
+Run: ``python benchmarks/paths_memory.py [--before DIR]`` (about five minutes).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ print(json.dumps({"nodes": nodes, "s": dt, "mb": rss, "outcome": outcome}))
 """
 
 
-def scenario(n: int) -> dict:
+def scenario(n: int, n_tasks: int = 10) -> dict:
     """``n`` square zones on a grid, tasks in the gaps (valid for clearance 100 m)."""
     side = int(n**0.5 + 0.999)
     zones = []
@@ -65,10 +65,14 @@ def scenario(n: int) -> dict:
     tasks = [
         {
             "id": f"t{i}",
-            "position": [4000.0 + 2000 * (i % side), 4000.0 + 2000 * (i // side)],
+            # In the 1200 m gaps between grown zones: rows of three, 150 m apart.
+            "position": [
+                4000.0 + 2000 * (i // 3 % side),
+                4000.0 + 2000 * (i // 3 // side % side) + 150 * (i % 3),
+            ],
             "score": 10,
         }
-        for i in range(10)
+        for i in range(n_tasks)
     ]
     return {
         "name": f"zones{n}",
@@ -111,15 +115,16 @@ def main() -> None:
     before = Path(args.before)
     rows = []
     with tempfile.TemporaryDirectory() as d:
-        for n in (50, 100, 300, 2000):
-            path = Path(d) / f"z{n}.json"
-            path.write_text(json.dumps(scenario(n)))
+        for n, n_tasks in ((50, 10), (100, 10), (300, 10), (300, 300), (2000, 10)):
+            path = Path(d) / f"z{n}-{n_tasks}.json"
+            path.write_text(json.dumps(scenario(n, n_tasks)))
             now = measure(ROOT, path)
             # The old code needs about 30 x more memory at 2000 zones (24 GB): not run.
             old = measure(before, path) if n <= 300 else None
             rows.append(
                 [
                     n,
+                    n_tasks + 2,
                     now["nodes"] if now["nodes"] is not None else "-",
                     f"{old['mb']:.0f}" if old else "not run",
                     f"{now['mb']:.0f}",
@@ -136,6 +141,7 @@ def main() -> None:
             table(
                 [
                     "zones",
+                    "points",
                     "graph nodes",
                     "peak MB before",
                     "peak MB now",
@@ -149,7 +155,9 @@ def main() -> None:
             "Where the memory went: the bitangent candidates were found on all N(N-1)/2 node "
             "pairs at once (for 7 200 nodes, 26 million pairs times about a dozen 8-byte "
             "arrays); they are now found and tested in row blocks of 2^19 pairs, and the "
-            "points' tangency grid likewise.",
+            "points' tangency grid likewise. With many points most node-to-node distances are "
+            "needed: 12 bytes per node pair (float64 distance, int32 predecessor), computed in "
+            "batches of sources so scipy's int64 predecessors never exist for all of them.",
         ]
     )
     write_section("paths_memory", "Bounded path prediction (many zones)", body)

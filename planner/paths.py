@@ -67,6 +67,28 @@ def check_graph_size(n_nodes: int, n_zones: int) -> None:
         )
 
 
+_DIJKSTRA_CELLS = 1 << 22  # (source, node) cells per Dijkstra call: bounds scipy's int64 pred
+
+
+def _dijkstra_rows(csr: csr_matrix, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shortest distances and int32 predecessors from ``sources``, in batches of sources.
+
+    scipy returns predecessors as int64 (and distances) for the whole call; batching keeps that
+    temporary small, so the peak is the float64 + int32 result itself (12 bytes per cell).
+    """
+    n = csr.shape[0]
+    dist = np.empty((len(sources), n))
+    pred = np.empty((len(sources), n), dtype=np.int32)
+    batch = max(1, _DIJKSTRA_CELLS // max(n, 1))
+    for b0 in range(0, len(sources), batch):
+        d, p = dijkstra(
+            csr, directed=True, indices=sources[b0 : b0 + batch], return_predecessors=True
+        )
+        dist[b0 : b0 + batch] = d
+        pred[b0 : b0 + batch] = p
+    return dist, pred
+
+
 class _Graph:
     """The visibility graph of one set of obstacles, with lazily computed all-pairs distances."""
 
@@ -101,8 +123,7 @@ class _Graph:
         n = len(self.obs.nodes)
         if not n:
             return np.zeros((0, 0)), np.zeros((0, 0), dtype=np.int32)
-        dist, pred = dijkstra(self.csr, directed=True, return_predecessors=True)
-        return dist, pred.astype(np.int32)
+        return _dijkstra_rows(self.csr, np.arange(n))
 
     def rows(self, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Shortest distances and predecessors from the nodes ``sources`` (sorted, unique).
@@ -119,13 +140,8 @@ class _Graph:
         if self._rows is None or self._rows[0] != key:  # cache the last subset
             row = np.full(n, -1, dtype=np.int64)
             row[sources] = np.arange(len(sources))
-            if len(sources):
-                dist, pred = dijkstra(
-                    self.csr, directed=True, indices=sources, return_predecessors=True
-                )
-            else:
-                dist, pred = np.zeros((0, n)), np.zeros((0, n), dtype=np.int32)
-            self._rows = (key, dist, pred.astype(np.int32), row)
+            dist, pred = _dijkstra_rows(self.csr, sources)
+            self._rows = (key, dist, pred, row)
         return self._rows[1:]
 
     @cached_property
