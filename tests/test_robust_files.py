@@ -255,3 +255,17 @@ def test_hostile_option_values_are_usage_errors(tmp_path: Path, case: str, monke
     monkeypatch.chdir(tmp_path)
     assert_one_line_error(run(*OPTION_CASES[case]), 2)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_plan_rerun_without_an_atomic_exchange(tmp_path: Path, monkeypatch) -> None:
+    # Where renameat2(RENAME_EXCHANGE) is missing: two renames, still never a mix.
+    monkeypatch.setattr("groundstation.plan_output._exchange", lambda a, b: False)
+    out = tmp_path / "out"
+    assert run("plan", str(TINY), "--out", str(out)).exit_code == 0
+    (out / "vehicle-77.waypoints").write_text("QGC WPL 110\n")
+    (out / "notes.txt").write_text("mine")
+    assert run("plan", str(TINY), "--out", str(out), "--seed", "2").exit_code == 0
+    assert not (out / "vehicle-77.waypoints").exists()
+    assert (out / "notes.txt").read_text() == "mine"
+    assert json.loads((out / "plan.json").read_text())["solver"]["seed"] == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
