@@ -117,3 +117,32 @@ def test_many_tasks_are_refused_with_the_limit(tmp_path: Path) -> None:
     doc["tasks"] = [{"id": f"t{i}", "position": [9000 + i, 9000], "score": 1} for i in range(5000)]
     result = run("validate", str(write_scenario(tmp_path / "s.yaml", doc)))
     assert_one_line_error(result, 1, "at most 2000 items")
+
+
+def test_batched_graph_work_equals_one_pass(monkeypatch) -> None:
+    # The memory bounds split work into blocks; the answers must not depend on the block size.
+    import numpy as np
+    from scipy.sparse.csgraph import dijkstra
+
+    import planner.visibility
+    from benchmarks.paths_memory import scenario as grid
+    from planner.load import parse_scenario
+
+    s = parse_scenario(grid(9, 12))
+    big = planner.paths.scenario_planner(s)
+    full = big.cost_matrix(s.points).lengths
+    edges = planner.visibility.graph_edges(big.obstacles)
+    monkeypatch.setattr(planner.visibility, "_GRID_CELLS", 7)
+    monkeypatch.setattr(planner.paths, "_DIJKSTRA_CELLS", 5)
+    small = planner.paths.scenario_planner(s)
+    assert all(
+        np.array_equal(a, b)
+        for a, b in zip(planner.visibility.graph_edges(small.obstacles), edges, strict=True)
+    )
+    np.testing.assert_array_equal(small.cost_matrix(s.points).lengths, full)
+    dist, pred = planner.paths._dijkstra_rows(small._base.csr, np.arange(20))
+    d0, p0 = dijkstra(
+        small._base.csr, directed=True, indices=np.arange(20), return_predecessors=True
+    )
+    np.testing.assert_array_equal(dist, d0)
+    np.testing.assert_array_equal(pred, p0)
