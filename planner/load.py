@@ -41,7 +41,7 @@ MAX_NAME_CHARS = 200
 #: Largest |x|, |y| in local metres (and largest distance of a geodetic point from the origin).
 MAX_COORD_M = 1_000_000.0
 #: Largest sizes planned in reasonable time and memory on a small machine (2 000 tasks plan in
-#: about 25 s and 0.5 GB; 5 000 take minutes). See benchmarks/RESULTS.md.
+#: about 25 s and 0.5 GB with `mavplan plan` on this 2-core machine; 5 000 took over 2 min).
 MAX_VEHICLES = 100
 MAX_TASKS = 2_000
 MAX_ZONES = 2_000
@@ -59,9 +59,6 @@ MAX_SCORE = 1.0e9
 MAX_WEIGHT = 1.0e6  # cost weight, discount
 MAX_INT_ID = 10**18  # integer ids (their text is an id, so also at most MAX_ID_CHARS)
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Distance = Annotated[float, Field(ge=0, le=MAX_DISTANCE_M, allow_inf_nan=False)]
 Coordinate = Annotated[float, Field(ge=-MAX_COORD_M, le=MAX_COORD_M, allow_inf_nan=False)]
 Altitude = Annotated[float, Field(ge=-MAX_ALTITUDE_M, le=MAX_ALTITUDE_M, allow_inf_nan=False)]
