@@ -10,7 +10,7 @@ from groundstation.protocol.timing import Timeouts
 
 SIGNING_KEY_HELP = (
     "MAVLink 2 signing key: a 32-byte file, 64 hex digits or a passphrase "
-    "(default: $MAVPLAN_SIGNING_KEY)."
+    "(default: $MAVPLAN_SIGNING_KEY); a value that looks like a path must be an existing file."
 )
 
 
