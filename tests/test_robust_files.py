@@ -197,11 +197,30 @@ def test_signing_key_path_that_does_not_exist(tmp_path: Path) -> None:
 def _out_cases(tmp_path: Path) -> dict[str, str]:
     a_file = tmp_path / "file"
     a_file.write_text("")
-    return {"empty": "", "blank": "  ", "a file": str(a_file), "under a file": str(a_file / "x")}
+    return {
+        "empty": "",
+        "blank": "  ",
+        "a file": str(a_file),
+        "under a file": str(a_file / "x"),
+        "the current directory": ".",
+        "a parent of the current directory": "..",
+    }
 
 
-@pytest.mark.parametrize("case", ["empty", "blank", "a file", "under a file"])
-def test_plan_unusable_out_is_a_usage_error(tmp_path: Path, case: str) -> None:
+@pytest.mark.parametrize(
+    "case",
+    [
+        "empty",
+        "blank",
+        "a file",
+        "under a file",
+        "the current directory",
+        "a parent of the current directory",
+    ],
+)
+def test_plan_unusable_out_is_a_usage_error(tmp_path: Path, case: str, monkeypatch) -> None:
+    (tmp_path / "cwd").mkdir()
+    monkeypatch.chdir(tmp_path / "cwd")
     out = _out_cases(tmp_path)[case]
     before = sorted(os.listdir(tmp_path))
     assert_one_line_error(run("plan", str(TINY), "--out", out), 2, "--out")
