@@ -39,6 +39,12 @@ Rules every transfer follows:
   unexpected item (``send_ahead``, ArduPilot); PX4 ends an upload on one.
 * :meth:`Transfer.cancel` sends MISSION_ACK(OPERATION_CANCELLED) and nothing
   fires after it.
+* An upload or a download keeps to a schedule once its count is known (:func:`schedule_budget`):
+  item k must be done within ``give_up_after() + k * item_budget()`` of that
+  moment, so the whole transfer of n items has a total deadline, and a vehicle
+  that trickles items just faster than the stall timeout (one every 7.5 s)
+  ends with :class:`TransferTimeout` naming the deadline. A count beyond
+  :data:`MAX_MISSION_COUNT` is refused before anything is asked or sent.
 """
 
 from __future__ import annotations
@@ -72,6 +78,30 @@ GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
 Message = Any  # a pymavlink MAVLink_message (duck-typed: get_type, get_srcSystem, fields)
 
 _AFTER_ITEM = "waiting for a request after item {item}"
+
+# The largest list any supported autopilot can hold: PX4 on POSIX (SITL) stores
+# NUM_MISSIONS_SUPPORTED = UINT16_MAX - 1 items (src/modules/navigator/navigation.h;
+# 500 on NuttX boards). ArduPilot holds (storage - 4) / 15 items (AP_Mission::num_commands_max),
+# a few thousand even with BRD_SD_MISSION at its 64 kB maximum. A vehicle that reports
+# more is lying or broken, and a count that large would take a day to transfer.
+MAX_MISSION_COUNT = 65534
+
+
+def item_budget(timeouts: Timeouts) -> float:
+    """Seconds one item may take on average: all its retries, ``item * (retries + 1)``."""
+    return timeouts.item * (timeouts.retries + 1)
+
+
+def schedule_budget(count: int, timeouts: Timeouts) -> float:
+    """Seconds a transfer may take for its first ``count`` items, from when its count is known.
+
+    ``give_up_after()`` of slack (one stall's worth) plus :func:`item_budget`
+    per item. For the whole list this is the transfer's total deadline; a
+    transfer behind it for the item it waits for is already lost (9 s + 1.5 s
+    per item with the default timing).
+    """
+    return timeouts.give_up_after() + count * item_budget(timeouts)
+
 
 _MISSION_MESSAGES = frozenset(
     {
@@ -156,6 +186,8 @@ class Transfer:
         self._timeout = self.timeouts.ack
         self._waiting_for = ""  # for the timeout message
         self._waiting_item = 0
+        self.max_count = MAX_MISSION_COUNT
+        self._schedule: tuple[float, int] | None = None  # (count known at, count)
 
     # -- public interface ------------------------------------------------
 
@@ -170,12 +202,14 @@ class Transfer:
             raise RuntimeError("transfer already started")
         self.started = True
         self._last_progress = now
-        return self._begin(now)
+        return self._keep_schedule(self._begin(now))
 
     def receive(self, msg: Message, now: float) -> list[Message]:
         """Feed one received message; returns what to send in answer."""
         if self.done or not self.started or not self._relevant(msg):
             return []
+        if self._behind_schedule(now):
+            return self._fail_schedule(now)
         kind = msg.get_type()
         if kind == "MISSION_ACK" and msg.type == MissionResult.ACCEPTED and not self._expects_ack():
             return []  # a late repeat of the ACK that ended an earlier transfer
@@ -192,7 +226,7 @@ class Transfer:
                     f"{msg_type}, not {self.mission_type} (does it support this type?)",
                 )
         self.stats.received += 1
-        return self._on_message(kind, msg, now)
+        return self._keep_schedule(self._on_message(kind, msg, now))
 
     def poll(self, now: float) -> list[Message]:
         """Call at least when ``now >= deadline``: handles timeouts and retries."""
@@ -207,6 +241,8 @@ class Transfer:
                 f"(no answer in {stalled:.3g} s, {self._tries} tries)",
                 item=self._timeout_item(),
             )
+        if self._behind_schedule(now):
+            return self._fail_schedule(now)
         self._tries += 1
         resend = self._resend()
         # never wait past the give-up time: the error comes when it is due
@@ -214,7 +250,7 @@ class Transfer:
             now + self._timeout, self._last_progress + self.timeouts.give_up_after()
         )
         self.stats.resent += len(resend)
-        return self._emit(resend)
+        return self._keep_schedule(self._emit(resend))
 
     def cancel(self, now: float, reason: str = "by the operator") -> list[Message]:
         """Stop now: returns MISSION_ACK(OPERATION_CANCELLED) to send; no timeout fires later."""
@@ -245,6 +281,61 @@ class Transfer:
         if self.error is not None:
             raise self.error
         return self.result
+
+    # -- the schedule (total deadline) ---------------------------------------
+
+    def _start_schedule(self, now: float, count: int) -> bool:
+        """The count is known: keep to the schedule from now; False if the count is refused.
+
+        A count beyond ``max_count`` (MAX_MISSION_COUNT) ends the transfer with
+        ProtocolViolation; the caller says what, if anything, the vehicle is told.
+        """
+        if count > self.max_count:
+            self._fail(
+                ProtocolViolation,
+                f"refused: the count is {count} items, more than any supported autopilot "
+                f"holds (at most {self.max_count})",
+            )
+            return False
+        if count > 0:  # an empty list has no items to pace: the stall rule bounds it
+            self._schedule = (now, count)
+        return True
+
+    def _done_items(self) -> int:
+        """Items of the list done so far (the schedule's measure of progress)."""
+        return 0
+
+    def _due_by(self) -> float | None:
+        """When the item waited for (all done: the end) is due; None without a schedule."""
+        if self._schedule is None:
+            return None
+        origin, count = self._schedule
+        return origin + schedule_budget(min(self._done_items() + 1, count), self.timeouts)
+
+    def _behind_schedule(self, now: float) -> bool:
+        due = self._due_by()
+        return due is not None and now >= due - 1e-9
+
+    def _keep_schedule(self, out: list[Message]) -> list[Message]:
+        """Wake up no later than the schedule's next due time (the timer may be later)."""
+        due = self._due_by()
+        if not self.done and self.deadline is not None and due is not None:
+            self.deadline = min(self.deadline, due)
+        return out
+
+    def _fail_schedule(self, now: float) -> list[Message]:
+        origin, count = self._schedule  # type: ignore[misc]  # only called with a schedule
+        done = self._done_items()
+        total = schedule_budget(count, self.timeouts)
+        out = self._emit([self._ack(MissionResult.OPERATION_CANCELLED)])
+        self._fail(
+            TransferTimeout,
+            f"timed out: {done} of {count} items in {now - origin:.3g} s, behind the "
+            f"deadline ({self.timeouts.give_up_after():g} s + "
+            f"{item_budget(self.timeouts):g} s per item: {total:.6g} s for all {count})",
+            item=min(done, max(count - 1, 0)),
+        )
+        return out
 
     # -- for subclasses ----------------------------------------------------
 
@@ -377,6 +468,12 @@ class Upload(Transfer):
         self._sent: set[int] = set()
         self._highest_request = -1
         self._count_msg: Message | None = None
+        if len(self.items) > self.max_count:
+            raise TransferError(
+                f"refused: {len(self.items)} items, more than any supported autopilot "
+                f"holds (at most {self.max_count}); nothing was sent",
+                **self._where(),
+            )
 
     @property
     def progress(self) -> tuple[int, int]:
@@ -386,11 +483,15 @@ class Upload(Transfer):
         return (max(self._highest_request, 0), n)
 
     def _begin(self, now: float) -> list[Message]:
+        self._start_schedule(now, len(self.items))  # a count too large was refused in __init__
         self._count_msg = mavlink.MAVLink_mission_count_message(
             self.target_system, self.target_component, len(self.items), self.mission_type
         )
         self._wait(now, self.timeouts.ack, "waiting for a request for item 0", [self._count_msg])
         return self._emit([self._count_msg])
+
+    def _done_items(self) -> int:
+        return self._highest_request + 1  # items requested (each one asked for is done)
 
     def _timeout_item(self) -> int | None:
         if not self.items:
@@ -517,6 +618,9 @@ class Download(Transfer):
     def _timeout_item(self) -> int | None:
         return None if self.count is None else len(self.items)
 
+    def _done_items(self) -> int:
+        return len(self.items)
+
     def _request(self, seq: int) -> Message:
         return mavlink.MAVLink_mission_request_int_message(
             self.target_system, self.target_component, seq, self.mission_type
@@ -537,6 +641,9 @@ class Download(Transfer):
     def _on_count(self, count: int, now: float) -> list[Message]:
         if self.count is not None:
             return []  # a repeat answer to a repeated MISSION_REQUEST_LIST
+        if not self._start_schedule(now, count):
+            # nothing of the list was asked for: end the vehicle's side of it too
+            return self._emit([self._ack(MissionResult.OPERATION_CANCELLED)])
         self.count = count
         self._progressed(now)
         if count == 0:
