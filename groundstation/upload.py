@@ -3,9 +3,11 @@
 Each vehicle runs in its own worker thread (the transfers spend their time
 waiting for the vehicle, so 10 vehicles take about as long as one); vehicles
 behind the same connection string share one :class:`~groundstation.link.Link`.
-Ctrl-C cancels every transfer still running (OPERATION_CANCELLED to each
-vehicle). :func:`raise_for_failures` turns any failure into one MavplanError
-that names the vehicles and why.
+Uploads are transactional (:mod:`groundstation.transaction`): a vehicle
+whose new mission does not end verified gets its previous one back. Ctrl-C
+cancels every transfer still running (OPERATION_CANCELLED to each vehicle)
+and restores; a second Ctrl-C abandons the restores. :func:`raise_for_failures`
+turns any failure into one MavplanError that names the vehicles and why.
 """
 
 from __future__ import annotations
@@ -24,12 +26,12 @@ from rich.table import Table
 from groundstation.link import LinkPool
 from groundstation.protocol.results import LinkError, VehicleNotFound
 from groundstation.protocol.timing import Timeouts
+from groundstation.transaction import Interrupt, TransactionReport, upload_transactionally
 from groundstation.transfer import (
     HOME_DROPPED,
     HOME_KEPT,
     TransferReport,
     start_mission,
-    upload_mission,
 )
 from mavproto.items import MissionItem, MissionType
 from planner.errors import MavplanError
@@ -67,6 +69,7 @@ class VehicleOutcome:
     started: bool = False
     error: str | None = None
     seconds: float = 0.0
+    transaction: TransactionReport | None = None  # what was kept or restored (our backend)
 
     @property
     def ok(self) -> bool:
@@ -80,6 +83,7 @@ class UploadOptions:
     timeouts: Timeouts = field(default_factory=Timeouts)
     start: bool = False
     heartbeat_timeout: float = 10.0
+    restore: bool = True  # read each list first and put it back if the new one fails
 
 
 def upload_all(
@@ -100,6 +104,7 @@ def upload_all(
     console = console or Console(stderr=True)
     outcomes = [VehicleOutcome(t) for t in targets]
     pool = LinkPool(options.signing_key)
+    interrupt = Interrupt()
     progress = Progress(
         TextColumn("[bold]{task.fields[vehicle]:>6}[/bold] {task.description:<8}"),
         BarColumn(),
@@ -116,7 +121,7 @@ def upload_all(
         def report(phase: str, done: int, total: int) -> None:
             progress.update(task, description=phase, completed=done, total=total or None)
 
-        _run_one(outcomes[i], pool, options, report)
+        _run_one(outcomes[i], pool, options, report, interrupt)
         progress.update(task, description="ok" if outcomes[i].ok else "FAILED")
 
     with progress, ThreadPoolExecutor(max_workers=max(1, len(targets))) as executor:
@@ -125,16 +130,28 @@ def upload_all(
             while not all(f.done() for f in futures):
                 time.sleep(0.05)
         except KeyboardInterrupt:
-            pool.interrupt("by Ctrl-C")
-            for f in futures:
-                f.result()
+            # cancel the new lists, let each vehicle's previous one be put back
+            interrupt.request("by Ctrl-C")
+            if options.restore and options.backend == "ours":
+                console.print("Ctrl-C: putting back each vehicle's previous mission (again: stop)")
+            try:
+                for f in futures:
+                    f.result()
+            except KeyboardInterrupt:
+                pool.interrupt("by a second Ctrl-C")
+                for f in futures:
+                    f.result()
         finally:
             pool.close()
     return outcomes
 
 
 def _run_one(
-    outcome: VehicleOutcome, pool: LinkPool, options: UploadOptions, report: PhaseProgress
+    outcome: VehicleOutcome,
+    pool: LinkPool,
+    options: UploadOptions,
+    report: PhaseProgress,
+    interrupt: Interrupt | None = None,
 ) -> None:
     target = outcome.target
     t0 = time.perf_counter()
@@ -146,30 +163,31 @@ def _run_one(
             outcome.started = options.start
         else:
             link = pool.get(target.connection)
-            outcome.mission = upload_mission(
+            lists = [(MissionType.MISSION, target.items)]
+            if target.fence is not None:
+                lists.append((MissionType.FENCE, target.fence))
+            done = outcome.transaction = upload_transactionally(
                 link,
-                target.items,
-                MissionType.MISSION,
+                lists,
                 system_id=target.system_id,
                 vehicle=target.vehicle,
                 timeouts=options.timeouts,
-                on_progress=lambda d, n: report("mission", d, n),
-                on_verify=lambda d, n: report("verify", d, n),
+                restore=options.restore,
+                on_phase=report,
                 heartbeat_timeout=options.heartbeat_timeout,
+                interrupt=interrupt,
             )
-            sysid = outcome.mission.system_id
-            if target.fence is not None:
-                outcome.fence = upload_mission(
-                    link,
-                    target.fence,
-                    MissionType.FENCE,
-                    system_id=sysid,
-                    vehicle=target.vehicle,
-                    timeouts=options.timeouts,
-                    on_progress=lambda d, n: report("fence", d, n),
-                    on_verify=lambda d, n: report("verify", d, n),
+            outcome.mission = done.report(MissionType.MISSION)
+            outcome.fence = done.report(MissionType.FENCE)
+            sysid = done.system_id
+            if not done.ok:
+                outcome.error = done.error
+            elif options.start and interrupt is not None and interrupt.reason:
+                outcome.error = (
+                    f"vehicle {target.vehicle}: new mission verified but not started "
+                    f"(cancelled {interrupt.reason})"
                 )
-            if options.start:
+            elif options.start:
                 report("start", 0, 1)
                 start_mission(link, sysid, outcome.mission, vehicle=target.vehicle)
                 outcome.started = True
@@ -266,6 +284,12 @@ def targets_from_path(
             zones = read_plan(beside).exclusion_polygons if fence and beside.exists() else None
             if fence and zones is None:
                 raise UploadInputError(f"{file}: --fence needs {beside.name} beside it")
+        if len(items) <= 1:  # line 0 is home: without another line there is no mission
+            what = "no items" if not items else "only the home line"
+            raise UploadInputError(
+                f"{file}: the mission is empty ({what}), nothing to upload; "
+                "use `mavplan clear` to clear a vehicle"
+            )
         return items, (tuple(fence_items(zones)) if fence else None)
 
     if path.is_dir():

@@ -30,6 +30,11 @@ from mavproto.signing import load_signing_key
 @click.option("--fence", is_flag=True, help="Also upload the no-fly zones as FENCE polygons.")
 @click.option("--start", is_flag=True, help="After verification, set the first item and start.")
 @click.option(
+    "--no-restore",
+    is_flag=True,
+    help="Do not read each vehicle's lists first nor put them back if an upload fails.",
+)
+@click.option(
     "--backend",
     type=click.Choice(["ours", "mavsdk"]),
     default="ours",
@@ -42,6 +47,7 @@ def command(
     to: tuple[str, ...],
     fence: bool,
     start: bool,
+    no_restore: bool,
     backend: str,
     signing_key: str | None,
     timeout: float | None,
@@ -55,6 +61,7 @@ def command(
         signing_key=load_signing_key(signing_key),
         timeouts=timeouts,
         start=start,
+        restore=not no_restore,
         heartbeat_timeout=heartbeat_wait(timeout, timeouts),
     )
     console = make_console()

@@ -1,0 +1,320 @@
+"""Transactional upload: a vehicle ends with its new lists verified, or its old ones back.
+
+An upload changes the vehicle from its first message: ArduPilot truncates
+its mission on MISSION_COUNT (``MissionItemProtocol::handle_mission_count``)
+and stores items as they come, so a NACK, a timeout, a fault or a Ctrl-C
+half-way leaves it with an empty or partial mission. So, per vehicle:
+
+1. read every list about to be replaced (the mission, and the fence with
+   ``--fence``) by download; if that fails, nothing is sent;
+2. upload and verify each new list in turn;
+3. if any does not end verified, put back every list that was touched, as
+   the vehicle had numbered it, and verify each by download;
+4. say exactly what the vehicle holds now: "previous mission (13 items)
+   restored and verified", or "restore failed (...): the vehicle holds 5
+   items" (found by a last download), or that nobody can tell.
+
+``restore=False`` (``--no-restore``) skips 1 and 3 and reports what the
+vehicle holds after a failure. A Ctrl-C in the calling thread (Link.run
+cancels the transfer and raises KeyboardInterrupt) is restored from too,
+then raised again as :class:`UploadInterrupted`, which carries the report;
+a second Ctrl-C during the restore abandons it. Worker threads get the
+operator's Ctrl-C through an :class:`Interrupt` instead.
+"""
+
+from __future__ import annotations
+
+import itertools
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from groundstation.link import Link, VehicleInfo
+from groundstation.protocol.results import mission_type_name
+from groundstation.protocol.timing import Timeouts
+from groundstation.transfer import TransferReport, download_mission, upload_mission
+from mavproto.items import MissionItem, MissionType
+from planner.errors import MavplanError
+
+RESTORED = "previous, restored and verified"
+PhaseProgress = Callable[[str, int, int], None]  # (phase, done, total)
+
+
+@dataclass(frozen=True)
+class ListOutcome:
+    """One list (mission or fence) of one vehicle after the transaction."""
+
+    mission_type: int
+    previous: tuple[MissionItem, ...] | None  # as the vehicle held it (None: not read)
+    report: TransferReport | None  # the new list, uploaded and verified (None: not)
+    touched: bool  # an upload of the new list was begun (the vehicle's list changed)
+    restored: bool | None  # None: no restore was attempted
+    holds: str  # what the vehicle holds now, in words
+
+
+@dataclass(frozen=True)
+class TransactionReport:
+    """What one vehicle holds after :func:`upload_transactionally`."""
+
+    vehicle: str
+    system_id: int
+    lists: tuple[ListOutcome, ...]
+    error: str | None  # None: every new list verified; else the failure and what was done
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+    def report(self, mission_type: int) -> TransferReport | None:
+        """The verified upload report of ``mission_type`` (None if it did not verify)."""
+        return next((o.report for o in self.lists if o.mission_type == mission_type), None)
+
+
+class UploadInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a transactional upload, after the restore; ``report`` says what is held."""
+
+    def __init__(self, report: TransactionReport) -> None:
+        super().__init__(report.error)
+        self.report = report
+
+
+class Interrupt:
+    """The operator's Ctrl-C, seen by one thread, for transactions running in others.
+
+    :meth:`request` cancels the new-list transfers running now (each vehicle
+    is sent OPERATION_CANCELLED) and makes every transaction stop before its
+    next one; their restores still run. A second Ctrl-C is the caller's to
+    handle (e.g. ``LinkPool.interrupt``, which stops the restores too).
+    """
+
+    def __init__(self) -> None:
+        self.reason: str | None = None
+        self._lock = threading.Lock()
+        self._running: dict[int, tuple[Link, int]] = {}
+        self._keys = itertools.count()
+
+    def request(self, reason: str = "by Ctrl-C") -> None:
+        with self._lock:
+            self.reason = reason
+            running = list(self._running.values())
+        for link, system_id in running:
+            link.cancel(system_id, reason)
+
+    def _enter(self, link: Link, system_id: int) -> int:
+        with self._lock:
+            key = next(self._keys)
+            self._running[key] = (link, system_id)
+            return key
+
+    def _leave(self, key: int) -> None:
+        with self._lock:
+            self._running.pop(key, None)
+
+
+class _Stopped(Exception):
+    """The interrupt came between two transfers."""
+
+
+def upload_transactionally(
+    link: Link,
+    lists: Sequence[tuple[int, Sequence[MissionItem]]],
+    *,
+    system_id: int | None = None,
+    vehicle: str | None = None,
+    timeouts: Timeouts | None = None,
+    restore: bool = True,
+    on_phase: PhaseProgress | None = None,
+    heartbeat_timeout: float = 10.0,
+    interrupt: Interrupt | None = None,
+) -> TransactionReport:
+    """Upload ``lists`` ((mission type, a file's items) in order) to one vehicle, all or nothing.
+
+    Returns the report; never raises for a transfer that fails (the report's
+    ``error`` says what failed and what the vehicle holds). Raises
+    VehicleNotFound or LinkError before anything was sent, and
+    :class:`UploadInterrupted` after a Ctrl-C in this thread.
+    """
+    info = link.wait_heartbeat(system_id, heartbeat_timeout)
+    label = vehicle if vehicle is not None else str(info.system_id)
+    phase = on_phase or (lambda *_: None)
+    run = _Run(link, info, label, timeouts, phase)
+
+    previous: dict[int, tuple[MissionItem, ...]] = {}
+    if restore:
+        for mission_type, _ in lists:
+            try:
+                previous[mission_type] = run.download(mission_type, "backup")
+            except MavplanError as exc:
+                return run.report(
+                    lists,
+                    previous,
+                    {},
+                    set(),
+                    f"{exc}; this was reading the vehicle's {mission_type_name(mission_type)} "
+                    "to keep it, so nothing was uploaded (--no-restore uploads without it)",
+                    {t: "unchanged" for t, _ in lists},
+                )
+
+    reports: dict[int, TransferReport] = {}
+    touched: set[int] = set()
+    failure: str | None = None
+    interrupted = False
+    key = interrupt._enter(link, info.system_id) if interrupt is not None else None
+    try:
+        for mission_type, items in lists:
+            name = mission_type_name(mission_type)
+            if interrupt is not None and interrupt.reason:
+                raise _Stopped(interrupt.reason)
+            touched.add(mission_type)
+            reports[mission_type] = upload_mission(
+                link,
+                items,
+                mission_type,
+                system_id=info.system_id,
+                vehicle=label,
+                timeouts=timeouts,
+                on_progress=lambda d, n, name=name: phase(name, d, n),
+                on_verify=lambda d, n: phase("verify", d, n),
+            )
+        if interrupt is not None and interrupt.reason:
+            raise _Stopped(interrupt.reason)  # it came during the last transfer, too late
+    except _Stopped as stop:
+        failure = f"vehicle {label} (sysid {info.system_id}): upload cancelled {stop}"
+    except MavplanError as exc:
+        failure = str(exc)
+    except KeyboardInterrupt:
+        interrupted = True
+        failure = f"vehicle {label} (sysid {info.system_id}): upload cancelled by Ctrl-C"
+    finally:
+        if key is not None:
+            interrupt._leave(key)  # type: ignore[union-attr]
+
+    if failure is None:
+        return run.report(lists, previous, reports, touched, None, {})
+    holds: dict[int, str] = {}
+    notes: list[str] = []
+    for mission_type, _ in lists:
+        name = mission_type_name(mission_type)
+        if mission_type not in touched:
+            holds[mission_type] = "unchanged"
+            continue
+        if not restore:
+            held = "" if interrupted else run.holds(mission_type)
+            holds[mission_type] = held or "unknown"
+            notes.append(
+                f"{name} not restored (--no-restore)"
+                + (f": the vehicle holds {held}" if held else ": it may be partial")
+            )
+            continue
+        try:
+            run.put_back(mission_type, previous[mission_type])
+        except KeyboardInterrupt:
+            interrupted = True
+            holds[mission_type] = "unknown"
+            notes.append(
+                f"restore of the previous {name} abandoned by a second Ctrl-C: "
+                f"the vehicle's {name} is unknown and may be partial"
+            )
+            break
+        except MavplanError as exc:
+            held = run.holds(mission_type)
+            holds[mission_type] = held or "unknown"
+            what = f"the vehicle holds {held}" if held else f"the vehicle's {name} is unknown"
+            notes.append(f"restore of the previous {name} failed ({_detail(exc)}): {what}")
+            continue
+        holds[mission_type] = RESTORED
+        notes.append(
+            f"previous {name} ({_count(previous[mission_type], mission_type, info)}) "
+            "restored and verified"
+        )
+    error = "; ".join([failure, *notes])
+    report = run.report(lists, previous, {}, touched, error, holds)
+    if interrupted:
+        raise UploadInterrupted(report)
+    return report
+
+
+class _Run:
+    """The transfers of one transaction, with the vehicle and the timing they share."""
+
+    def __init__(
+        self,
+        link: Link,
+        info: VehicleInfo,
+        label: str,
+        timeouts: Timeouts | None,
+        phase: PhaseProgress,
+    ) -> None:
+        self.link, self.info, self.label = link, info, label
+        self.timeouts, self.phase = timeouts, phase
+
+    def download(self, mission_type: int, phase: str) -> tuple[MissionItem, ...]:
+        items, _ = download_mission(
+            self.link,
+            mission_type,
+            system_id=self.info.system_id,
+            vehicle=self.label,
+            timeouts=self.timeouts,
+            on_progress=lambda d, n: self.phase(phase, d, n),
+        )
+        return tuple(items)
+
+    def put_back(self, mission_type: int, items: Sequence[MissionItem]) -> None:
+        """Upload ``items`` as the vehicle numbered them and verify; raises if not verified."""
+        upload_mission(
+            self.link,
+            items,
+            mission_type,
+            system_id=self.info.system_id,
+            vehicle=self.label,
+            timeouts=self.timeouts,
+            apply_home_rule=False,  # they are the vehicle's own list, home and all
+            on_progress=lambda d, n: self.phase("restore", d, n),
+            on_verify=lambda d, n: self.phase("verify", d, n),
+        )
+
+    def holds(self, mission_type: int) -> str:
+        """What the vehicle holds of ``mission_type`` now, in words ("" if it does not say)."""
+        try:
+            items = self.download(mission_type, "check")
+        except MavplanError:
+            return ""
+        return _count(items, mission_type, self.info)
+
+    def report(self, lists, previous, reports, touched, error, holds) -> TransactionReport:
+        return TransactionReport(
+            vehicle=self.label,
+            system_id=self.info.system_id,
+            lists=tuple(
+                ListOutcome(
+                    mission_type=t,
+                    previous=previous.get(t),
+                    report=reports.get(t),
+                    touched=t in touched,
+                    restored=(
+                        holds.get(t) == RESTORED
+                        if error is not None and t in touched and t in previous
+                        else None
+                    ),
+                    holds="new, verified" if t in reports else holds.get(t, "unknown"),
+                )
+                for t, _ in lists
+            ),
+            error=error,
+        )
+
+
+def _count(items: Sequence[MissionItem], mission_type: int, info: VehicleInfo) -> str:
+    """ "13 items", "an empty mission" (ArduPilot: home only counts as empty)."""
+    name = mission_type_name(mission_type)
+    n = len(items)
+    if n == 0:
+        return f"an empty {name}"
+    if n == 1 and mission_type == MissionType.MISSION and info.is_ardupilot:
+        return "an empty mission (home only)"
+    return f"{n} item" + ("" if n == 1 else "s")
+
+
+def _detail(exc: MavplanError) -> str:
+    """The error without the "vehicle 2 (sysid 2): " that the line starts with already."""
+    return str(exc).split("): ", 1)[-1]
