@@ -136,8 +136,7 @@ def upload_transactionally(
     """
     info = link.wait_heartbeat(system_id, heartbeat_timeout)
     label = vehicle if vehicle is not None else str(info.system_id)
-    phase = on_phase or (lambda *_: None)
-    run = _Run(link, info, label, timeouts, phase)
+    run = _Run(link, info, label, timeouts, on_phase or (lambda *_: None))
 
     previous: dict[int, tuple[MissionItem, ...]] = {}
     if restore:
@@ -173,8 +172,8 @@ def upload_transactionally(
                 system_id=info.system_id,
                 vehicle=label,
                 timeouts=timeouts,
-                on_progress=lambda d, n, name=name: phase(name, d, n),
-                on_verify=lambda d, n: phase("verify", d, n),
+                on_progress=lambda d, n, name=name: run.phase(name, d, n),
+                on_verify=lambda d, n: run.phase("verify", d, n),
             )
         if interrupt is not None and interrupt.reason:
             raise _Stopped(interrupt.reason)  # it came during the last transfer, too late
@@ -182,6 +181,7 @@ def upload_transactionally(
         failure = f"vehicle {label} (sysid {info.system_id}): upload cancelled {stop}"
     except MavplanError as exc:
         failure = str(exc)
+        interrupted = run.ctrl_c
     except KeyboardInterrupt:
         interrupted = True
         failure = f"vehicle {label} (sysid {info.system_id}): upload cancelled by Ctrl-C"
@@ -206,27 +206,33 @@ def upload_transactionally(
                 + (f": the vehicle holds {held}" if held else ": it may be partial")
             )
             continue
+        run.ctrl_c = False
         try:
             run.put_back(mission_type, previous[mission_type])
         except KeyboardInterrupt:
-            interrupted = True
-            holds[mission_type] = "unknown"
-            notes.append(
-                f"restore of the previous {name} abandoned by a second Ctrl-C: "
-                f"the vehicle's {name} is unknown and may be partial"
-            )
-            break
+            pass  # abandoned: below
         except MavplanError as exc:
-            held = run.holds(mission_type)
-            holds[mission_type] = held or "unknown"
-            what = f"the vehicle holds {held}" if held else f"the vehicle's {name} is unknown"
-            notes.append(f"restore of the previous {name} failed ({_detail(exc)}): {what}")
+            if not run.ctrl_c:
+                held = run.holds(mission_type)
+                holds[mission_type] = held or "unknown"
+                what = f"the vehicle holds {held}" if held else f"the vehicle's {name} is unknown"
+                notes.append(f"restore of the previous {name} failed ({_detail(exc)}): {what}")
+                continue
+        else:
+            interrupted = interrupted or run.ctrl_c  # a Ctrl-C too late to stop the restore
+            holds[mission_type] = RESTORED
+            notes.append(
+                f"previous {name} ({_count(previous[mission_type], mission_type, info)}) "
+                "restored and verified"
+            )
             continue
-        holds[mission_type] = RESTORED
+        interrupted = True
+        holds[mission_type] = "unknown"
         notes.append(
-            f"previous {name} ({_count(previous[mission_type], mission_type, info)}) "
-            "restored and verified"
+            f"restore of the previous {name} abandoned by a second Ctrl-C: "
+            f"the vehicle's {name} is unknown and may be partial"
         )
+        break
     error = "; ".join([failure, *notes])
     report = run.report(lists, previous, {}, touched, error, holds)
     if interrupted:
@@ -246,7 +252,28 @@ class _Run:
         phase: PhaseProgress,
     ) -> None:
         self.link, self.info, self.label = link, info, label
-        self.timeouts, self.phase = timeouts, phase
+        self.timeouts = timeouts
+        self.phase = self._guarded(phase)
+        self.ctrl_c = False  # a progress callback raised KeyboardInterrupt
+
+    def _guarded(self, phase: PhaseProgress) -> PhaseProgress:
+        """``phase``, but a KeyboardInterrupt it raises cancels the transfer as Ctrl-C does.
+
+        Progress is reported from the link's thread, which must not die: the
+        cancel is made from a thread of its own (the link holds its lock while
+        it reports), and the transfer then ends with TransferCancelled.
+        """
+
+        def call(name: str, done: int, total: int) -> None:
+            try:
+                phase(name, done, total)
+            except KeyboardInterrupt:
+                self.ctrl_c = True
+                threading.Thread(
+                    target=self.link.cancel, args=(self.info.system_id, "by Ctrl-C"), daemon=True
+                ).start()
+
+        return call
 
     def download(self, mission_type: int, phase: str) -> tuple[MissionItem, ...]:
         items, _ = download_mission(

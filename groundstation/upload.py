@@ -217,11 +217,19 @@ def summary_table(outcomes: Sequence[VehicleOutcome]) -> Table:
             str(m.items) if m else str(len(o.target.items)),
             _short_home(m.home_rule) if m else "-",
             "-" if o.target.fence is None else (str(o.fence.items) if o.fence else "failed"),
-            ("yes" + (", started" if o.started else "")) if o.ok else "NO",
+            ("yes" + (", started" if o.started else "")) if o.ok else _not_verified(o),
             f"{o.seconds:.2f}",
             _short_error(o.error),
         )
     return table
+
+
+def _not_verified(o: VehicleOutcome) -> str:
+    """ "NO", and whether the previous lists were put back (the error says it in full)."""
+    restored = [lst.restored for lst in o.transaction.lists] if o.transaction else []
+    if restored and all(r is not False for r in restored) and any(restored):
+        return "NO, old restored"
+    return "NO"
 
 
 def _short_error(error: str | None, width: int = 48) -> str:

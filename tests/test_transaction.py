@@ -1,0 +1,208 @@
+"""Transactional uploads against the simulated autopilot over real UDP on 127.0.0.1.
+
+A vehicle holds a previous mission; a new upload fails half-way (an injected
+NACK, a Ctrl-C, a fault in the fence after the mission went in); the vehicle
+must end with the previous lists back, verified, and the output must say so.
+Every check downloads the vehicle's list again and compares it item by item.
+"""
+
+from __future__ import annotations
+
+import _thread
+import threading
+from dataclasses import replace
+
+import pytest
+from click.testing import CliRunner
+
+from groundstation.cli import main
+from groundstation.fence import fence_items
+from groundstation.link import Link
+from groundstation.plan_file import write_plan
+from groundstation.protocol.timing import Timeouts
+from groundstation.transaction import UploadInterrupted, upload_transactionally
+from groundstation.transfer import download_mission
+from groundstation.waypoints_file import write_waypoints
+from mavproto.items import MissionItem, MissionType
+from mavproto.results import MissionResult
+from sitl_mock.faults import Faults
+from sitl_mock.fleet import Fleet
+from sitl_mock.vehicle import VehicleConfig
+from tests.transfer_helpers import file_items
+
+pytestmark = pytest.mark.timeout(60)
+FAST = Timeouts(ack=0.3, item=0.1, retries=2)
+ZONE = [(45.76, 126.64), (45.77, 126.64), (45.77, 126.65), (45.76, 126.65)]
+
+
+def fleet(faults: Faults | None = None) -> Fleet:
+    return Fleet(1, base_port=None, config=VehicleConfig(faults=faults or Faults()))
+
+
+def old_mission(n: int = 12) -> list[MissionItem]:
+    """The vehicle's previous mission: home and ``n`` waypoints, somewhere else than the new one."""
+    return [replace(it, seq=i) for i, it in enumerate(file_items(n, lat=45.9, lon=126.9))]
+
+
+def give(f: Fleet, items: list[MissionItem], mission_type: int = MissionType.MISSION) -> None:
+    """Store ``items`` on vehicle 1 as if an earlier upload had put them there."""
+    typed = [replace(it, seq=i, mission_type=mission_type) for i, it in enumerate(items)]
+    f.call(lambda v, now: v.store(typed, mission_type), 1)
+
+
+def held(f: Fleet, mission_type: int = MissionType.MISSION) -> list[MissionItem]:
+    """The vehicle's list as a download over UDP reads it."""
+    with Link(f.connection(1)) as link:
+        items, _ = download_mission(link, mission_type, timeouts=FAST, heartbeat_timeout=5)
+    return items
+
+
+def same(a: list[MissionItem], b: list[MissionItem]) -> bool:
+    return len(a) == len(b) and all(x.same_on_wire(y) for x, y in zip(a, b, strict=True))
+
+
+def upload_cli(*args: str):
+    return CliRunner(env={"COLUMNS": "300"}).invoke(
+        main, ["upload", *args, "--timeout", "0.3", "--retries", "2"]
+    )
+
+
+def test_a_nack_mid_upload_restores_the_previous_mission_and_verifies_it(tmp_path):
+    path = tmp_path / "new.waypoints"
+    write_waypoints(path, file_items(30))
+    with fleet(Faults(nack=(int(MissionResult.DENIED), 17))) as f:
+        give(f, old_mission(12))
+        before = held(f)
+        res = upload_cli(str(path), "--to", f"2={f.connection(1)}")
+        after = held(f)
+    assert res.exit_code == 1, res.output
+    text = " ".join(res.output.split())
+    assert "mission upload rejected at item 17: MAV_MISSION_DENIED" in text, text
+    assert "previous mission (13 items) restored and verified" in text, text
+    assert "Traceback" not in res.output
+    assert len(before) == 13 and same(before, after)
+
+
+def test_when_the_restore_fails_too_the_output_says_what_the_vehicle_holds(tmp_path):
+    # the NACK at item 5 hits the new mission and the restore of the 13-item one alike
+    path = tmp_path / "new.waypoints"
+    write_waypoints(path, file_items(30))
+    with fleet(Faults(nack=(int(MissionResult.NO_SPACE), 5))) as f:
+        give(f, old_mission(12))
+        res = upload_cli(str(path), "--to", f.connection(1))
+        after = held(f)
+    assert res.exit_code == 1
+    text = " ".join(res.output.split())
+    assert "restore of the previous mission failed (mission upload rejected at item 5" in text
+    # ArduPilot (and the simulator) truncate on MISSION_COUNT: nothing of either is left
+    assert after == [] and "the vehicle holds an empty mission" in text, text
+
+
+def test_no_restore_leaves_the_vehicle_as_it_is_and_says_so(tmp_path):
+    path = tmp_path / "new.waypoints"
+    write_waypoints(path, file_items(30))
+    with fleet(Faults(nack=(int(MissionResult.DENIED), 17))) as f:
+        give(f, old_mission(12))
+        res = upload_cli(str(path), "--to", f.connection(1), "--no-restore")
+        events = [e.kind for e in f.events()]
+        after = held(f)
+    assert res.exit_code == 1
+    text = " ".join(res.output.split())
+    assert "mission not restored (--no-restore): the vehicle holds an empty mission" in text, text
+    assert after == []
+    # nothing was read first: the one download came after the NACK, to say what is held
+    assert "nack" in events and "downloaded" not in events[: events.index("nack")], events
+
+
+def test_ctrl_c_mid_upload_restores_then_raises_with_the_report():
+    # a 5 ms delay each way makes the 300-item upload last long enough to interrupt
+    with fleet(Faults(delay=0.005)) as f:
+        give(f, old_mission(12))
+        before = held(f)
+
+        def press_ctrl_c():
+            f.wait_for(lambda fl: fl.vehicle(1).server.uploading(), 10)
+            _thread.interrupt_main()
+
+        threading.Thread(target=press_ctrl_c, daemon=True).start()
+        with Link(f.connection(1)) as link, pytest.raises(UploadInterrupted) as caught:
+            upload_transactionally(
+                link, [(MissionType.MISSION, file_items(300))], heartbeat_timeout=5
+            )
+        after = held(f)
+    report = caught.value.report
+    assert not report.ok and "cancelled by Ctrl-C" in report.error
+    assert "previous mission (13 items) restored and verified" in report.error
+    assert report.lists[0].restored is True and report.lists[0].report is None
+    assert same(before, after)
+
+
+def test_a_progress_callback_raising_keyboard_interrupt_restores_too():
+    with fleet(Faults(delay=0.002)) as f:
+        give(f, old_mission(12))
+        before = held(f)
+
+        def on_phase(phase: str, done: int, total: int) -> None:
+            if phase == "mission" and done >= 20:
+                raise KeyboardInterrupt
+
+        with Link(f.connection(1)) as link, pytest.raises(UploadInterrupted) as caught:
+            upload_transactionally(
+                link,
+                [(MissionType.MISSION, file_items(300))],
+                on_phase=on_phase,
+                heartbeat_timeout=5,
+            )
+        after = held(f)
+    assert "cancelled by Ctrl-C" in caught.value.report.error
+    assert "previous mission (13 items) restored and verified" in caught.value.report.error
+    assert same(before, after)
+
+
+def test_a_failed_fence_puts_back_the_mission_that_went_in_before_it(tmp_path):
+    # NACK at item 3: the new 3-item mission (seq 0..2) passes, the 4-vertex fence does not
+    new = file_items(2)
+    path = tmp_path / "new.plan"
+    write_plan(path, new, [ZONE])
+    assert len(fence_items([ZONE])) == 4
+    with fleet(Faults(nack=(int(MissionResult.DENIED), 3))) as f:
+        give(f, old_mission(2))
+        before = held(f)
+        res = upload_cli(str(path), "--to", f.connection(1), "--fence")
+        after, fence = held(f), held(f, MissionType.FENCE)
+    assert res.exit_code == 1
+    text = " ".join(res.output.split())
+    assert "fence upload rejected at item 3" in text, text
+    assert "previous mission (3 items) restored and verified" in text
+    assert "previous fence (an empty fence) restored and verified" in text
+    assert same(before, after) and not same(before, new)
+    assert fence == []
+
+
+def test_a_verified_upload_reports_the_new_lists_and_restores_nothing():
+    with fleet() as f:
+        give(f, old_mission(5))
+        with Link(f.connection(1)) as link:
+            report = upload_transactionally(
+                link, [(MissionType.MISSION, file_items(8))], heartbeat_timeout=5
+            )
+        after = held(f)
+    assert report.ok and report.error is None
+    (lst,) = report.lists
+    assert lst.report is not None and lst.report.verified and lst.restored is None
+    assert lst.previous is not None and len(lst.previous) == 6
+    assert same(after[1:], file_items(8)[1:])
+
+
+@pytest.mark.parametrize("lines", [0, 1])
+def test_an_empty_mission_file_is_an_error_not_a_cleared_vehicle(tmp_path, lines):
+    path = tmp_path / "empty.waypoints"
+    write_waypoints(path, file_items(0)[:lines])  # header only, or the home line only
+    with fleet() as f:
+        give(f, old_mission(4))
+        res = upload_cli(str(path), "--to", f.connection(1))
+        after = held(f)
+    assert res.exit_code == 1
+    assert "nothing to upload; use `mavplan clear` to clear a vehicle" in res.output
+    assert "verified" not in res.output and "Traceback" not in res.output
+    assert len(after) == 5
