@@ -8,6 +8,7 @@ without a schedule the transfer never ends.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Iterator
 from dataclasses import replace
 
@@ -147,3 +148,108 @@ def test_the_deadline_follows_the_links_timing():
 def test_an_upload_larger_than_any_autopilot_is_refused_before_sending():
     with pytest.raises(TransferError, match=r"refused: 65535 items.*nothing was sent"):
         Upload(items(65535), target_system=SYS, timeouts=T)
+
+
+# -- the same lying vehicle over real UDP ------------------------------------------------
+
+
+class LyingVehicle:
+    """A scripted vehicle on 127.0.0.1: MISSION_COUNT ``count``, then one item every ``period`` s.
+
+    It ignores every re-request (its pace is its own), as the lying vehicle of
+    issue 12 did; HEARTBEAT at 5 Hz as an ArduPlane.
+    """
+
+    def __init__(self, count: int, period: float) -> None:
+        from mavproto.mavlink2 import mavutil
+        from tests.transfer_helpers import free_udp_port
+
+        self.port = free_udp_port()
+        self.conn = mavutil.mavlink_connection(
+            f"udpin:127.0.0.1:{self.port}", source_system=1, source_component=1, dialect="common"
+        )
+        self.count, self.period = count, period
+        self.sent_items = 0
+        self.cancelled = False
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        import time
+
+        from groundstation.protocol.engine import item_to_message, mavlink
+
+        template = items(1)[0]
+        next_beat, counted_at = 0.0, None
+        while not self._stop.is_set():
+            now = time.monotonic()
+            msg = self.conn.recv_match(blocking=True, timeout=0.02)
+            if not self.conn.clients:  # nobody to answer yet (udpin learns the sender)
+                continue
+            if now >= next_beat:
+                next_beat = now + 0.2
+                self.conn.mav.heartbeat_send(
+                    mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 4
+                )
+            if msg is not None and msg.get_type() == "MISSION_REQUEST_LIST" and counted_at is None:
+                counted_at = now
+                self.conn.mav.mission_count_send(255, 190, self.count, 0)
+            if msg is not None and msg.get_type() == "MISSION_ACK":
+                self.cancelled = msg.type == MissionResult.OPERATION_CANCELLED
+            due = None if counted_at is None else counted_at + self.period * (self.sent_items + 1)
+            if due is not None and self.sent_items < self.count and now >= due:
+                it = replace(template, seq=self.sent_items)
+                self.conn.mav.send(item_to_message(it, 255, 190))
+                self.sent_items += 1
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2)
+        self.conn.close()
+
+    def __enter__(self) -> LyingVehicle:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _download_cli(port: int, out, *extra: str):
+    from click.testing import CliRunner
+
+    from groundstation.cli import main
+
+    return CliRunner().invoke(
+        main, ["download", f"udpout:127.0.0.1:{port}", "-o", str(out), *extra]
+    )
+
+
+def test_download_from_a_trickling_vehicle_over_udp_ends_at_its_deadline(tmp_path):
+    # --timeout 0.3 --retries 2: 0.9 s stall, 0.15 s per item; one item every 0.8 s
+    # comes well inside the stall timeout but far behind the schedule (item 2 due by 1.2 s)
+    import time
+
+    out = tmp_path / "got.waypoints"
+    with LyingVehicle(count=400, period=0.8) as v:
+        t0 = time.monotonic()
+        res = _download_cli(v.port, out, "--timeout", "0.3", "--retries", "2")
+        elapsed = time.monotonic() - t0
+        time.sleep(0.1)
+        cancelled = v.cancelled
+    assert res.exit_code == 1, res.output
+    assert "behind the deadline" in res.output and "for all 400" in res.output, res.output
+    assert "Traceback" not in res.output and len(res.output.strip().splitlines()) == 1
+    assert not out.exists()
+    assert cancelled  # the vehicle was told (OPERATION_CANCELLED)
+    assert elapsed < 30  # bounded: without the schedule this ran for 400 x 0.8 s
+
+
+def test_download_of_a_count_beyond_every_autopilot_over_udp_is_refused(tmp_path):
+    out = tmp_path / "got.waypoints"
+    with LyingVehicle(count=65535, period=7.5) as v:
+        res = _download_cli(v.port, out, "--timeout", "0.3", "--retries", "2")
+        sent = v.sent_items
+    assert res.exit_code == 1, res.output
+    assert "65535 items, more than any supported autopilot holds (at most 65534)" in res.output
+    assert sent == 0 and not out.exists()
