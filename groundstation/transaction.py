@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import itertools
 import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -189,6 +190,10 @@ def upload_transactionally(
         if key is not None:
             interrupt._leave(key)  # type: ignore[union-attr]
 
+    run.settle()
+    if failure is None and run.ctrl_c:  # too late to cancel a transfer: as in _Stopped above
+        interrupted = True
+        failure = f"vehicle {label} (sysid {info.system_id}): upload cancelled by Ctrl-C"
     if failure is None:
         return run.report(lists, previous, reports, touched, None, {})
     holds: dict[int, str] = {}
@@ -212,6 +217,7 @@ def upload_transactionally(
         except KeyboardInterrupt:
             pass  # abandoned: below
         except MavplanError as exc:
+            run.settle()
             if not run.ctrl_c:
                 held = run.holds(mission_type)
                 holds[mission_type] = held or "unknown"
@@ -255,6 +261,7 @@ class _Run:
         self.timeouts = timeouts
         self.phase = self._guarded(phase)
         self.ctrl_c = False  # a progress callback raised KeyboardInterrupt
+        self._cancelling: list[threading.Thread] = []
 
     def _guarded(self, phase: PhaseProgress) -> PhaseProgress:
         """``phase``, but a KeyboardInterrupt it raises cancels the transfer as Ctrl-C does.
@@ -268,12 +275,22 @@ class _Run:
             try:
                 phase(name, done, total)
             except KeyboardInterrupt:
+                if self.ctrl_c:
+                    return  # the transfer is being cancelled already
                 self.ctrl_c = True
-                threading.Thread(
+                cancel = threading.Thread(
                     target=self.link.cancel, args=(self.info.system_id, "by Ctrl-C"), daemon=True
-                ).start()
+                )
+                self._cancelling.append(cancel)
+                cancel.start()
 
         return call
+
+    def settle(self) -> None:
+        """Wait for the cancels the progress callback started (so none hits a later transfer)."""
+        for cancel in self._cancelling:
+            cancel.join(5.0)
+        self._cancelling.clear()
 
     def download(self, mission_type: int, phase: str) -> tuple[MissionItem, ...]:
         items, _ = download_mission(
@@ -286,8 +303,20 @@ class _Run:
         )
         return tuple(items)
 
+    def drain(self) -> None:
+        """Let the messages of a failed or cancelled transfer still on their way arrive first.
+
+        A request the vehicle sent just before our cancel reached it comes
+        after it (one round trip); with no transfer running the link drops it,
+        where the next upload would take "request item 23" of a 13-item list
+        as a protocol violation. One item timeout is the link's own measure of
+        how long an answer may take.
+        """
+        time.sleep((self.timeouts or Timeouts()).item)
+
     def put_back(self, mission_type: int, items: Sequence[MissionItem]) -> None:
         """Upload ``items`` as the vehicle numbered them and verify; raises if not verified."""
+        self.drain()
         upload_mission(
             self.link,
             items,
@@ -302,6 +331,7 @@ class _Run:
 
     def holds(self, mission_type: int) -> str:
         """What the vehicle holds of ``mission_type`` now, in words ("" if it does not say)."""
+        self.drain()
         try:
             items = self.download(mission_type, "check")
         except MavplanError:
