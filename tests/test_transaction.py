@@ -206,3 +206,66 @@ def test_an_empty_mission_file_is_an_error_not_a_cleared_vehicle(tmp_path, lines
     assert "nothing to upload; use `mavplan clear` to clear a vehicle" in res.output
     assert "verified" not in res.output and "Traceback" not in res.output
     assert len(after) == 5
+
+
+def _when_uploading(f: Fleet, action) -> threading.Thread:
+    """Run ``action(vehicle, now)`` under the fleet's lock once vehicle 1 holds 50 new items.
+
+    Well into the item phase: a reboot right after MISSION_COUNT is survived
+    (the count is sent again and the upload starts afresh), which is right but
+    not what these tests are about.
+    """
+
+    def mid_upload(fl: Fleet) -> bool:
+        progress = fl.vehicle(1).server.upload_progress()
+        return progress is not None and progress[0] >= 50
+
+    def wait_then_act():
+        if f.wait_for(mid_upload, 10):
+            f.call(action, 1)
+
+    thread = threading.Thread(target=wait_then_act, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_a_reboot_mid_upload_ends_with_the_previous_mission_restored():
+    # the reboot forgets everything and drops the upload; the vehicle is back after 1 s,
+    # within the 2.5 s the transfer waits without progress, so the restore finds it up
+    timeouts = Timeouts(ack=0.5, item=0.1, retries=4)
+    with fleet(Faults(delay=0.005)) as f:
+        give(f, old_mission(12))
+        before = held(f)
+        _when_uploading(f, lambda v, now: v.reboot(now))
+        with Link(f.connection(1)) as link:
+            report = upload_transactionally(
+                link,
+                [(MissionType.MISSION, file_items(300))],
+                timeouts=timeouts,
+                heartbeat_timeout=5,
+            )
+        after = held(f)
+        rebooted = any(e.kind == "rebooted" for e in f.events())
+    assert rebooted and not report.ok
+    assert "timed out" in report.error, report.error
+    assert "previous mission (13 items) restored and verified" in report.error, report.error
+    assert same(before, after)
+
+
+def test_a_vehicle_gone_silent_mid_upload_is_reported_as_unknown_not_restored():
+    with fleet(Faults(delay=0.005)) as f:
+        give(f, old_mission(12))
+        _when_uploading(f, lambda v, now: v.set_silent(True))
+        with Link(f.connection(1)) as link:
+            report = upload_transactionally(
+                link,
+                [(MissionType.MISSION, file_items(300))],
+                timeouts=FAST,
+                heartbeat_timeout=5,
+            )
+    assert not report.ok
+    text = report.error
+    assert "mission upload timed out" in text, text
+    assert "restore of the previous mission failed (mission upload timed out" in text, text
+    assert text.endswith("the vehicle's mission is unknown"), text
+    assert report.lists[0].restored is False and report.lists[0].holds == "unknown"
