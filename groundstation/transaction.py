@@ -29,6 +29,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from groundstation.link import Link, VehicleInfo
 from groundstation.protocol.results import mission_type_name
@@ -127,6 +128,8 @@ def upload_transactionally(
     on_phase: PhaseProgress | None = None,
     heartbeat_timeout: float = 10.0,
     interrupt: Interrupt | None = None,
+    precheck: Callable[[VehicleInfo], None] | None = None,
+    **upload_options: Any,
 ) -> TransactionReport:
     """Upload ``lists`` ((mission type, a file's items) in order) to one vehicle, all or nothing.
 
@@ -134,10 +137,21 @@ def upload_transactionally(
     ``error`` says what failed and what the vehicle holds). Raises
     VehicleNotFound or LinkError before anything was sent, and
     :class:`UploadInterrupted` after a Ctrl-C in this thread.
+
+    ``precheck(info)`` runs once the vehicle is heard, before anything is read
+    or sent: a MavplanError it raises (an item the autopilot cannot store)
+    ends the transaction with nothing changed. ``upload_options`` go to every
+    :func:`~groundstation.transfer.upload_mission` call (new lists and restores).
     """
     info = link.wait_heartbeat(system_id, heartbeat_timeout)
     label = vehicle if vehicle is not None else str(info.system_id)
-    run = _Run(link, info, label, timeouts, on_phase or (lambda *_: None))
+    run = _Run(link, info, label, timeouts, on_phase or (lambda *_: None), upload_options)
+    if precheck is not None:
+        try:
+            precheck(info)
+        except MavplanError as exc:
+            unchanged = {t: "unchanged" for t, _ in lists}
+            return run.report(lists, {}, {}, set(), f"{exc}; nothing was sent", unchanged)
 
     previous: dict[int, tuple[MissionItem, ...]] = {}
     if restore:
@@ -175,6 +189,7 @@ def upload_transactionally(
                 timeouts=timeouts,
                 on_progress=lambda d, n, name=name: run.phase(name, d, n),
                 on_verify=lambda d, n: run.phase("verify", d, n),
+                **upload_options,
             )
         if interrupt is not None and interrupt.reason:
             raise _Stopped(interrupt.reason)  # it came during the last transfer, too late
@@ -256,8 +271,10 @@ class _Run:
         label: str,
         timeouts: Timeouts | None,
         phase: PhaseProgress,
+        upload_options: dict[str, Any],
     ) -> None:
         self.link, self.info, self.label = link, info, label
+        self.upload_options = upload_options
         self.timeouts = timeouts
         self.phase = self._guarded(phase)
         self.ctrl_c = False  # a progress callback raised KeyboardInterrupt
@@ -327,6 +344,7 @@ class _Run:
             apply_home_rule=False,  # they are the vehicle's own list, home and all
             on_progress=lambda d, n: self.phase("restore", d, n),
             on_verify=lambda d, n: self.phase("verify", d, n),
+            **self.upload_options,
         )
 
     def holds(self, mission_type: int) -> str:

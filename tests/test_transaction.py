@@ -269,3 +269,23 @@ def test_a_vehicle_gone_silent_mid_upload_is_reported_as_unknown_not_restored():
     assert "restore of the previous mission failed (mission upload timed out" in text, text
     assert text.endswith("the vehicle's mission is unknown"), text
     assert report.lists[0].restored is False and report.lists[0].holds == "unknown"
+
+
+def test_a_precheck_refusal_sends_nothing_and_leaves_the_vehicle_as_it_was():
+    from planner.errors import MavplanError
+
+    def refuse(info):
+        raise MavplanError(f"vehicle 1 (sysid {info.system_id}): item 3 cannot be stored")
+
+    with fleet() as f:
+        give(f, old_mission(4))
+        before = held(f)
+        with Link(f.connection(1)) as link:
+            report = upload_transactionally(
+                link, [(MissionType.MISSION, file_items(9))], precheck=refuse, heartbeat_timeout=5
+            )
+        after = held(f)
+        kinds = [e.kind for e in f.events()]
+    assert report.error == "vehicle 1 (sysid 1): item 3 cannot be stored; nothing was sent"
+    assert report.lists[0].holds == "unchanged" and report.lists[0].restored is None
+    assert same(before, after) and "received" not in kinds and "nack" not in kinds
