@@ -304,3 +304,25 @@ def test_a_precheck_refusal_sends_nothing_and_leaves_the_vehicle_as_it_was():
     assert report.error == "vehicle 1 (sysid 1): item 3 cannot be stored; nothing was sent"
     assert report.lists[0].holds == "unchanged" and report.lists[0].restored is None
     assert same(before, after) and "received" not in kinds and "nack" not in kinds
+
+
+def test_ctrl_c_during_a_parallel_upload_restores_every_vehicle():
+    from groundstation.upload import UploadOptions, UploadTarget, upload_all
+
+    config = VehicleConfig(faults=Faults(delay=0.005))
+    with Fleet(2, base_port=None, config=config) as f:
+        for k in (1, 2):
+            f.call(lambda v, now: v.store(old_mission(12)), k)
+        targets = [UploadTarget(str(k), f.connection(k), tuple(file_items(300))) for k in (1, 2)]
+
+        def press_ctrl_c():
+            f.wait_for(lambda fl: all(v.server.uploading() for v in fl.vehicles), 10)
+            _thread.interrupt_main()
+
+        threading.Thread(target=press_ctrl_c, daemon=True).start()
+        outcomes = upload_all(targets, UploadOptions(), show_progress=False)
+        stored = [f.vehicle(k).items() for k in (1, 2)]
+    for o in outcomes:
+        assert not o.ok and "cancelled by Ctrl-C" in o.error, o.error
+        assert o.error.endswith("previous mission (13 items) restored and verified"), o.error
+    assert all(same(s, old_mission(12)) for s in stored)
