@@ -44,7 +44,9 @@ Rules every transfer follows:
   moment, so the whole transfer of n items has a total deadline, and a vehicle
   that trickles items just faster than the stall timeout (one every 7.5 s)
   ends with :class:`TransferTimeout` naming the deadline. A count beyond
-  :data:`MAX_MISSION_COUNT` is refused before anything is asked or sent.
+  :data:`MAX_MISSION_COUNT` is refused before anything is asked or sent. A
+  clear (and a download before its count) moves only once, so the stall
+  rule above is its total deadline.
 """
 
 from __future__ import annotations
