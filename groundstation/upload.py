@@ -3,9 +3,11 @@
 Each vehicle runs in its own worker thread (the transfers spend their time
 waiting for the vehicle, so 10 vehicles take about as long as one); vehicles
 behind the same connection string share one :class:`~groundstation.link.Link`.
-Ctrl-C cancels every transfer still running (OPERATION_CANCELLED to each
-vehicle). :func:`raise_for_failures` turns any failure into one MavplanError
-that names the vehicles and why.
+Uploads are transactional (:mod:`groundstation.transaction`): a vehicle
+whose new mission does not end verified gets its previous one back. Ctrl-C
+cancels every transfer still running (OPERATION_CANCELLED to each vehicle)
+and restores; a second Ctrl-C abandons the restores. :func:`raise_for_failures`
+turns any failure into one MavplanError that names the vehicles and why.
 """
 
 from __future__ import annotations
@@ -23,12 +25,12 @@ from rich.table import Table
 from groundstation.link import LinkPool
 from groundstation.protocol.results import LinkError, VehicleNotFound
 from groundstation.protocol.timing import Timeouts
+from groundstation.transaction import Interrupt, TransactionReport, upload_transactionally
 from groundstation.transfer import (
     HOME_DROPPED,
     HOME_KEPT,
     TransferReport,
     start_mission,
-    upload_mission,
 )
 from mavproto.items import MissionItem, MissionType
 from planner.errors import MavplanError
@@ -66,6 +68,7 @@ class VehicleOutcome:
     started: bool = False
     error: str | None = None
     seconds: float = 0.0
+    transaction: TransactionReport | None = None  # what was kept or restored (our backend)
 
     @property
     def ok(self) -> bool:
@@ -79,6 +82,7 @@ class UploadOptions:
     timeouts: Timeouts = field(default_factory=Timeouts)
     start: bool = False
     heartbeat_timeout: float = 10.0
+    restore: bool = True  # read each list first and put it back if the new one fails
 
 
 def upload_all(
@@ -99,6 +103,7 @@ def upload_all(
     console = console or Console(stderr=True)
     outcomes = [VehicleOutcome(t) for t in targets]
     pool = LinkPool(options.signing_key)
+    interrupt = Interrupt()
     progress = Progress(
         TextColumn("[bold]{task.fields[vehicle]:>6}[/bold] {task.description:<8}"),
         BarColumn(),
@@ -115,7 +120,7 @@ def upload_all(
         def report(phase: str, done: int, total: int) -> None:
             progress.update(task, description=phase, completed=done, total=total or None)
 
-        _run_one(outcomes[i], pool, options, report)
+        _run_one(outcomes[i], pool, options, report, interrupt)
         progress.update(task, description="ok" if outcomes[i].ok else "FAILED")
 
     with progress, ThreadPoolExecutor(max_workers=max(1, len(targets))) as executor:
@@ -124,16 +129,28 @@ def upload_all(
             while not all(f.done() for f in futures):
                 time.sleep(0.05)
         except KeyboardInterrupt:
-            pool.interrupt("by Ctrl-C")
-            for f in futures:
-                f.result()
+            # cancel the new lists, let each vehicle's previous one be put back
+            interrupt.request("by Ctrl-C")
+            if options.restore and options.backend == "ours":
+                console.print("Ctrl-C: putting back each vehicle's previous mission (again: stop)")
+            try:
+                for f in futures:
+                    f.result()
+            except KeyboardInterrupt:
+                pool.interrupt("by a second Ctrl-C")
+                for f in futures:
+                    f.result()
         finally:
             pool.close()
     return outcomes
 
 
 def _run_one(
-    outcome: VehicleOutcome, pool: LinkPool, options: UploadOptions, report: PhaseProgress
+    outcome: VehicleOutcome,
+    pool: LinkPool,
+    options: UploadOptions,
+    report: PhaseProgress,
+    interrupt: Interrupt | None = None,
 ) -> None:
     target = outcome.target
     t0 = time.perf_counter()
@@ -145,30 +162,31 @@ def _run_one(
             outcome.started = options.start
         else:
             link = pool.get(target.connection)
-            outcome.mission = upload_mission(
+            lists = [(MissionType.MISSION, target.items)]
+            if target.fence is not None:
+                lists.append((MissionType.FENCE, target.fence))
+            done = outcome.transaction = upload_transactionally(
                 link,
-                target.items,
-                MissionType.MISSION,
+                lists,
                 system_id=target.system_id,
                 vehicle=target.vehicle,
                 timeouts=options.timeouts,
-                on_progress=lambda d, n: report("mission", d, n),
-                on_verify=lambda d, n: report("verify", d, n),
+                restore=options.restore,
+                on_phase=report,
                 heartbeat_timeout=options.heartbeat_timeout,
+                interrupt=interrupt,
             )
-            sysid = outcome.mission.system_id
-            if target.fence is not None:
-                outcome.fence = upload_mission(
-                    link,
-                    target.fence,
-                    MissionType.FENCE,
-                    system_id=sysid,
-                    vehicle=target.vehicle,
-                    timeouts=options.timeouts,
-                    on_progress=lambda d, n: report("fence", d, n),
-                    on_verify=lambda d, n: report("verify", d, n),
+            outcome.mission = done.report(MissionType.MISSION)
+            outcome.fence = done.report(MissionType.FENCE)
+            sysid = done.system_id
+            if not done.ok:
+                outcome.error = done.error
+            elif options.start and interrupt is not None and interrupt.reason:
+                outcome.error = (
+                    f"vehicle {target.vehicle}: new mission verified but not started "
+                    f"(cancelled {interrupt.reason})"
                 )
-            if options.start:
+            elif options.start:
                 report("start", 0, 1)
                 start_mission(link, sysid, outcome.mission, vehicle=target.vehicle)
                 outcome.started = True
@@ -198,11 +216,19 @@ def summary_table(outcomes: Sequence[VehicleOutcome]) -> Table:
             str(m.items) if m else str(len(o.target.items)),
             _short_home(m.home_rule) if m else "-",
             "-" if o.target.fence is None else (str(o.fence.items) if o.fence else "failed"),
-            ("yes" + (", started" if o.started else "")) if o.ok else "NO",
+            ("yes" + (", started" if o.started else "")) if o.ok else _not_verified(o),
             f"{o.seconds:.2f}",
             _short_error(o.error),
         )
     return table
+
+
+def _not_verified(o: VehicleOutcome) -> str:
+    """ "NO", and whether the previous lists were put back (the error says it in full)."""
+    restored = [lst.restored for lst in o.transaction.lists] if o.transaction else []
+    if restored and all(r is not False for r in restored) and any(restored):
+        return "NO, old restored"
+    return "NO"
 
 
 def _short_error(error: str | None, width: int = 48) -> str:
@@ -265,6 +291,12 @@ def targets_from_path(
             zones = read_plan(beside).exclusion_polygons if fence and beside.exists() else None
             if fence and zones is None:
                 raise UploadInputError(f"{file}: --fence needs {beside.name} beside it")
+        if len(items) <= 1:  # line 0 is home: without another line there is no mission
+            what = "no items" if not items else "only the home line"
+            raise UploadInputError(
+                f"{file}: the mission is empty ({what}), nothing to upload; "
+                "use `mavplan clear` to clear a vehicle"
+            )
         return items, (tuple(fence_items(zones)) if fence else None)
 
     if path.is_dir():
