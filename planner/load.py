@@ -128,7 +128,7 @@ class _Guidance(_Strict):
     law: Literal["l1"] = Guidance.law
     period: Annotated[float, Field(gt=0, le=60, allow_inf_nan=False)] = Guidance.period
     damping: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = Guidance.damping
-    wp_radius: Positive = Guidance.wp_radius
+    wp_radius: Annotated[float, Field(gt=0, le=10000, allow_inf_nan=False)] = Guidance.wp_radius
 
 
 class _Vehicle(_Strict):
