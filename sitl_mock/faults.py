@@ -8,16 +8,15 @@ seeded (``seed`` plus the system id), so a failing test replays exactly.
 The autopilot faults are applied by :mod:`sitl_mock.vehicle`: a NACK code at
 item k (in the mission server), silence (from the start or after N received
 messages), a reboot that forgets every stored list (after T s or on demand),
-and MAVLink 2 signing with a shared key.
+and MAVLink 2 signing with a shared key (read with
+:func:`mavproto.signing.load_signing_key`, the ground station's one rule).
 """
 
 from __future__ import annotations
 
-import hashlib
 import heapq
 import random
 from dataclasses import dataclass
-from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -79,43 +78,6 @@ def parse_nack(spec: str) -> tuple[int, int]:
     if not 1 <= code <= 255:
         raise FaultSpecError(f"--nack code must be an error code (1..255), got {code}")
     return code, item
-
-
-def read_signing_key(path: str | Path) -> bytes:
-    """The 32-byte MAVLink 2 signing key in a file.
-
-    The file holds the key as 32 raw bytes, as 64 hexadecimal digits, or as a
-    passphrase whose SHA-256 is the key (what MAVProxy's ``signing setup``
-    does).
-    """
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise FaultSpecError(f"cannot read signing key file {path}: {exc.strerror}") from None
-    return signing_key_from_bytes(data)
-
-
-def signing_key_from_bytes(data: bytes) -> bytes:
-    """Interpret key material as :func:`read_signing_key` does."""
-    text = data.strip()
-    if len(data) == 32 and not _is_text(data):
-        return bytes(data)
-    try:
-        decoded = bytes.fromhex(text.decode("ascii"))
-        if len(decoded) == 32:
-            return decoded
-    except (UnicodeDecodeError, ValueError):
-        pass
-    if not text:
-        raise FaultSpecError("signing key file is empty")
-    return hashlib.sha256(text).digest()
-
-
-def _is_text(data: bytes) -> bool:
-    try:
-        return data.decode("ascii").isprintable()
-    except UnicodeDecodeError:
-        return False
 
 
 class FaultyLink:

@@ -1,6 +1,7 @@
 """Several simulated vehicles in one process, each on its own UDP port.
 
-Vehicle k (system id k) listens on 127.0.0.1:base_port+k-1 and answers
+Vehicle k (system id k unless its configuration names one) listens on
+127.0.0.1:base_port+k-1 and answers
 whoever sent it the last valid message, so a ground station connects with
 ``udpout:127.0.0.1:PORT``. One thread serves every socket with ``selectors``:
 a datagram is handled and answered at once (uploads are not slowed by the

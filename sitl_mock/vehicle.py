@@ -1,23 +1,30 @@
-"""One simulated autopilot: heartbeat, commands, the mission server, flight, faults.
+"""One simulated autopilot: heartbeat, telemetry, parameters, commands, the mission server, flight.
 
 A :class:`SimVehicle` has no socket either: :meth:`SimVehicle.receive` takes a
 datagram, the address it came from and the time; :meth:`SimVehicle.poll`
 takes the time and returns the datagrams to send to :attr:`SimVehicle.peer`
 (whoever sent the last valid message). :mod:`sitl_mock.fleet` does the UDP.
 
-It behaves like ArduPilot (ArduPlane) by default and like PX4 when asked:
+It is the vehicle side of an autopilot profile (:mod:`mavproto.profiles`):
+``ardupilot-plane`` (the default), ``ardupilot-copter`` or ``px4``. The
+profile decides what is stored and how the mission protocol runs
+(:mod:`sitl_mock.mission_server`); this module adds what a ground station
+sees of the vehicle:
 
-======================  ===========================  ============================
-                        ``autopilot="ardupilot"``    ``autopilot="px4"``
-======================  ===========================  ============================
-HEARTBEAT               FIXED_WING, ARDUPILOTMEGA    FIXED_WING, PX4
-mission seq 0           home (flight starts there)   the first item flown
-end of mission          RTL, then circle home        circle the last item
-======================  ===========================  ============================
+- HEARTBEAT with the profile's MAV_TYPE / MAV_AUTOPILOT, base_mode flags and
+  custom_mode as the autopilot sets them (``GCS_MAVLINK_Plane::base_mode``);
+  SYS_STATUS, GPS_RAW_INT, GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD,
+  MISSION_CURRENT (``GCS_MAVLINK::send_mission_current``: total excludes home
+  on ArduPilot), MISSION_ITEM_REACHED, HOME_POSITION on request;
+- a small parameter set over the PARAM protocol;
+- arming (MAV_CMD_COMPONENT_ARM_DISARM) and modes (MAV_CMD_DO_SET_MODE,
+  SET_MODE): the mission is flown only in AUTO and armed, from where the
+  vehicle stands (ArduPilot keeps its own home whatever seq 0 says).
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 from collections.abc import Callable
@@ -27,6 +34,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavproto import wire as mavlink_wire
 from mavproto.items import Command, MissionItem, MissionType
+from mavproto.profiles import AutopilotProfile, get_profile
 from planner.errors import MavplanError
 from planner.frame import LocalFrame
 from sitl_mock.faults import Faults, FaultyLink
@@ -35,17 +43,28 @@ from sitl_mock.mission_server import MissionServer, ServerConfig
 
 Address = tuple[str, int]
 
-# ArduPlane custom modes; PX4 packs main mode << 16 | sub mode << 24.
-PLANE_MANUAL, PLANE_AUTO, PLANE_RTL, PLANE_LOITER = 0, 10, 11, 12
-PX4_AUTO = 4
-PX4_SUB_LOITER, PX4_SUB_MISSION, PX4_SUB_RTL = 3, 4, 5
+# Old --autopilot values, kept as aliases.
+AUTOPILOT_ALIASES = {"ardupilot": "ardupilot-plane"}
+AUTOPILOTS = ("ardupilot-plane", "ardupilot-copter", "px4")
+
+# ArduPlane Mode::Number and ArduCopter Mode::Number (custom_mode).
+PLANE_MODES = {"manual": 0, "circle": 1, "stabilize": 2, "fbwa": 5, "auto": 10, "rtl": 11}
+PLANE_MODES |= {"loiter": 12, "guided": 15}
+COPTER_MODES = {"stabilize": 0, "auto": 3, "guided": 4, "loiter": 5, "rtl": 6}
+# PX4 custom_mode: main mode << 16 | sub mode << 24 (px4_custom_mode.h).
+PX4_MAIN_MANUAL, PX4_MAIN_AUTO = 1, 4
+PX4_SUB = {"loiter": 3, "auto": 4, "rtl": 5}
 
 # MAVLink 2 signing timestamps count 10 us units since 2015-01-01 00:00:00 UTC.
 _SIGNING_EPOCH = 1420070400
+# AP_Arming: param2 magic that forces arming/disarming past the checks.
+_FORCE_ARM_DISARM = 21196
+_G = 9.80665
 
 _CMD_REQUEST_MESSAGE = 512
 _CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 _CMD_SET_MESSAGE_INTERVAL = 511
+_CMD_GET_HOME_POSITION = 410
 _CMD_MISSION_START = 300
 _CMD_DO_SET_MISSION_CURRENT = 224
 _CMD_DO_SET_MODE = 176
@@ -58,33 +77,50 @@ class SitlConfigError(MavplanError):
     """A simulated vehicle cannot be configured this way."""
 
 
+def autopilot_name(name: str) -> str:
+    """The profile name for an --autopilot value (old aliases accepted); SitlConfigError if none."""
+    name = AUTOPILOT_ALIASES.get(name, name)
+    if name not in AUTOPILOTS:
+        raise SitlConfigError(
+            f"autopilot must be one of {', '.join(AUTOPILOTS)} (or ardupilot), got {name!r}"
+        )
+    return name
+
+
 @dataclass(frozen=True)
 class VehicleConfig:
     """Everything that distinguishes one simulated vehicle. Defaults: an ArduPlane at CMAC."""
 
-    autopilot: str = "ardupilot"  # ardupilot | px4
+    autopilot: str = "ardupilot-plane"  # a profile name (ardupilot = ardupilot-plane)
+    sysid: int | None = None  # MAVLink system id; None: the vehicle's number in the fleet
     speed: float = 200.0  # m/s
     max_turn_rate: float = 6.0  # deg/s
     home: tuple[float, float, float] = (-35.363261, 149.165230, 584.0)  # lat, lon, alt AMSL
     heading: float | None = None  # deg compass at start; None: toward the first item
+    guidance: object | None = None  # planner.flight.Guidance (law, period, damping), or None
     acceptance_radius: float = 90.0  # m, for items whose param2 is 0 (ArduPlane WP_RADIUS)
-    capacity: int = 20000  # items per mission type
-    legacy_requests: bool = False  # request items with MISSION_REQUEST
+    capacity: int | None = None  # items per mission type; None: the profile's
+    legacy_requests: bool = False  # request items with MISSION_REQUEST whatever the profile
     speedup: float = 1.0  # simulated seconds per wall-clock second
     sim_dt: float = 0.1  # s of simulated time per integration step
-    position_rate: float = 4.0  # Hz (wall clock) of GLOBAL_POSITION_INT
-    lookahead: float | None = None  # m, guidance look-ahead; None: 4 * speed
+    position_rate: float = 4.0  # Hz (wall clock) of the position/attitude streams
+    lookahead: float | None = None  # m, guidance look-ahead of the old flight model
     faults: Faults = field(default_factory=Faults)
 
     def __post_init__(self) -> None:
-        if self.autopilot not in ("ardupilot", "px4"):
-            raise SitlConfigError(f"autopilot must be ardupilot or px4, got {self.autopilot!r}")
+        object.__setattr__(self, "autopilot", autopilot_name(self.autopilot))
         for name in ("speed", "max_turn_rate", "speedup", "sim_dt", "position_rate"):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise SitlConfigError(f"simulated vehicle {name} must be > 0, got {value}")
-        if self.capacity < 0:
+        if self.capacity is not None and self.capacity < 0:
             raise SitlConfigError(f"simulated vehicle capacity must be >= 0, got {self.capacity}")
+        if self.sysid is not None and not 1 <= self.sysid <= 255:
+            raise SitlConfigError(f"simulated vehicle system id must be 1..255, got {self.sysid}")
+
+    @property
+    def profile(self) -> AutopilotProfile:
+        return get_profile(self.autopilot)
 
 
 @dataclass(frozen=True)
@@ -100,6 +136,44 @@ class VehicleEvent:
         return f"vehicle {self.sysid}: {self.text}"
 
 
+@dataclass
+class _Param:
+    value: float
+    param_type: int  # MAV_PARAM_TYPE
+    read_only: bool = False
+
+
+def _parameters(config: VehicleConfig, sysid: int) -> dict[str, _Param]:
+    """The parameter set a ground station can read and set, named as the autopilot names them."""
+    real, i16 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT16
+    period = float(getattr(config.guidance, "period", 20.0))
+    damping = float(getattr(config.guidance, "damping", 0.75))
+    if config.autopilot == "px4":
+        return {
+            "MAV_SYS_ID": _Param(sysid, mavlink.MAV_PARAM_TYPE_INT32, read_only=True),
+            "NAV_ACC_RAD": _Param(config.acceptance_radius, real),
+            "FW_L1_PERIOD": _Param(period, real),
+            "FW_L1_DAMPING": _Param(damping, real),
+            "FW_AIRSPD_TRIM": _Param(config.speed, real),
+        }
+    params = {
+        "SYSID_THISMAV": _Param(sysid, i16, read_only=True),
+        "SYSID_MYGCS": _Param(255, i16),
+        "WP_RADIUS": _Param(min(config.acceptance_radius, 32767), i16),
+        "ARMING_CHECK": _Param(1, mavlink.MAV_PARAM_TYPE_INT32),
+    }
+    if config.autopilot == "ardupilot-plane":
+        params |= {
+            "NAVL1_PERIOD": _Param(period, real),
+            "NAVL1_DAMPING": _Param(damping, real),
+            "AIRSPEED_CRUISE": _Param(config.speed, real),
+            "ROLL_LIMIT_DEG": _Param(45, real),
+        }
+    else:
+        params |= {"WPNAV_SPEED": _Param(config.speed * 100, real)}  # cm/s
+    return params
+
+
 class SimVehicle:
     """One simulated autopilot (system id ``sysid``, component 1)."""
 
@@ -111,25 +185,30 @@ class SimVehicle:
         now: float | None = None,
         on_event: Callable[[VehicleEvent], None] | None = None,
     ) -> None:
-        self.sysid = sysid
         self.config = config or VehicleConfig()
+        self.sysid = self.config.sysid or sysid
+        self.profile = self.config.profile
         self.on_event = on_event
         now = time.monotonic() if now is None else now
         self._created = now
         self.server = MissionServer(
+            self.profile,
             ServerConfig(
                 capacity=self.config.capacity,
-                legacy_requests=self.config.legacy_requests,
+                request_message="MISSION_REQUEST" if self.config.legacy_requests else None,
                 nack=self.config.faults.nack,
             ),
             on_stored=self._on_stored,
+            mission_running=self._mission_running,
+            home=lambda: self._home_ll,
         )
-        self.link = FaultyLink(self.config.faults, sysid)
+        self.link = FaultyLink(self.config.faults, self.sysid)
         self.peer: Address | None = None
         self.flight: Flight | None = None
         self.frame: LocalFrame | None = None
         self.rejected_unsigned = 0
         self.received_messages = 0
+        self.params = _parameters(self.config, self.sysid)
         self._silent = self.config.faults.silent
         self._reboot_pending = self.config.faults.reboot_after is not None
         self._boot(now)
@@ -138,7 +217,20 @@ class SimVehicle:
 
     @property
     def is_px4(self) -> bool:
-        return self.config.autopilot == "px4"
+        return self.profile.name == "px4"
+
+    @property
+    def is_ardupilot(self) -> bool:
+        return self.profile.home_at_seq0
+
+    @property
+    def armed(self) -> bool:
+        return self._armed
+
+    @property
+    def mode(self) -> str:
+        """The flight mode's short name (manual, auto, rtl, loiter, ...)."""
+        return self._mode
 
     def items(self, mission_type: int = MissionType.MISSION) -> list[MissionItem]:
         """What the vehicle has stored for one mission type."""
@@ -146,7 +238,7 @@ class SimVehicle:
 
     def store(self, items: list[MissionItem], mission_type: int = MissionType.MISSION) -> None:
         """Put a list on the vehicle directly, as if uploaded (for tests and demos)."""
-        self.server.stores[mission_type] = [
+        self.server.stores[int(mission_type)] = [
             replace(it, seq=i, mission_type=mission_type) for i, it in enumerate(items)
         ]
         self._on_stored(mission_type)
@@ -183,45 +275,51 @@ class SimVehicle:
             return None
         return self.frame.to_geodetic(track.x, track.y)
 
-    def start_mission(self, now: float, first_seq: int | None = None) -> bool:
-        """Take off on the stored mission (as MISSION_START does); False if there is none."""
-        targets, start, home_ll = self._targets()
-        if not targets:
-            return False
-        self.frame = LocalFrame(home_ll[0], home_ll[1])
-        self._home_ll = home_ll
-        heading = self.config.heading
-        if heading is None:
-            first = next((t for t in targets if t.has_position), None)
-            heading = (
-                math.degrees(math.atan2(first.x - start[0], first.y - start[1]))
-                if first is not None
-                else 0.0
-            )
-        self.flight = Flight(
-            targets,
-            start=start,
-            heading=heading,
-            speed=self.config.speed,
-            max_turn_rate=self.config.max_turn_rate,
-            home=start,
-            default_radius=self.config.acceptance_radius,
-            zones=self._zones(),
-            end_action="loiter" if self.is_px4 else "rtl",
-            lookahead=self.config.lookahead,
-        )
-        if first_seq is not None and first_seq != targets[0].seq:
-            self.flight.set_current(first_seq)
-        self._sim_wall = now
-        self._sim_debt = 0.0
-        self._mode = "auto"
-        self._emit(
-            "started",
-            f"mission started: {len(targets)} items, {self.config.speed:g} m/s, "
-            f"max turn rate {self.config.max_turn_rate:g} deg/s",
-            now,
-        )
+    def arm(self, now: float, force: bool = False) -> bool:
+        """Arm (AP_Arming::arm, checks simplified); in AUTO with a mission this takes off."""
+        if not self._armed:
+            problem = None if force else self._arming_problem()
+            if problem is not None:
+                self._emit("arming", f"arming refused: {problem}", now)
+                self._send(_statustext(f"PreArm: {problem}"), now)
+                return False
+            self._armed = True
+            self._emit("armed", "armed", now)
+        if self._mode == "auto" and self.flight is None:
+            self._fly_mission(now, self._current_seq)
         return True
+
+    def disarm(self, now: float, force: bool = False) -> bool:
+        """Disarm; refused in flight unless forced (AP_Arming_Plane::disarm)."""
+        if not self._armed:
+            return True
+        if self.flight is not None and not force:
+            return False
+        self._armed = False
+        self.flight = None
+        self._emit("disarmed", "disarmed", now)
+        return True
+
+    def set_mode(self, mode: str, now: float) -> bool:
+        """Switch to a mode by short name; AUTO flies the mission when armed."""
+        if mode not in self._mode_numbers():
+            return False
+        self._mode = mode
+        if mode == "auto":
+            if self._armed and self.flight is None:
+                self._fly_mission(now, self._current_seq)
+        elif mode == "rtl" and self.flight is not None:
+            self.flight.return_to_launch()
+        return True
+
+    def start_mission(self, now: float, first_seq: int | None = None) -> bool:
+        """Arm, switch to AUTO and fly the stored mission; False if there is none to fly."""
+        if not self._targets()[0]:
+            return False
+        if first_seq is not None:
+            self._current_seq = first_seq
+        self._mode = "auto"
+        return self.arm(now) and self.flight is not None
 
     def reboot(self, now: float) -> None:
         """Restart: every stored list is forgotten, the flight ends, quiet for a moment."""
@@ -288,6 +386,7 @@ class SimVehicle:
         if now - self._last_heartbeat >= 1.0:
             self._last_heartbeat = now
             self._send(self._heartbeat(), now)
+            self._send(self._sys_status(), now)
         for msg in self.server.tick(now):
             self._send(msg, now)
         self._drain_server_events(now)
@@ -295,10 +394,15 @@ class SimVehicle:
             self._fly(now)
         if now - self._last_position >= 1.0 / self.config.position_rate:
             self._last_position = now
-            self._send(self._position(), now)
+            for msg in (self._position(), self._gps_raw(), self._attitude(), self._vfr_hud()):
+                self._send(msg, now)
         if now - self._last_current >= 1.0:
             self._last_current = now
             self._send(self._mission_current(), now)
+        if self._param_queue:
+            # PARAM_REQUEST_LIST: a few values per poll, as GCS_MAVLINK::queued_param_send
+            for _ in range(min(8, len(self._param_queue))):
+                self._send(self._param_value(self._param_queue.pop(0)), now)
         out = self.link.due(now)
         if self._silent or self.peer is None:
             return []
@@ -307,7 +411,7 @@ class SimVehicle:
     @property
     def busy(self) -> bool:
         """Whether :meth:`poll` wants to be called often (flying, datagrams waiting)."""
-        return self.flight is not None or self.link.pending
+        return self.flight is not None or self.link.pending or bool(self._param_queue)
 
     # -- internals -------------------------------------------------------------------
 
@@ -325,12 +429,51 @@ class SimVehicle:
         self._last_heartbeat = -math.inf
         self._last_position = now
         self._last_current = now
-        self._mode = "manual"
+        self._mode = "loiter" if self.is_px4 else ("manual" if self._is_plane else "stabilize")
         self._armed = False
         self._current_seq = 0 if self.is_px4 else 1
         self._home_ll = self.config.home
+        self._param_queue: list[str] = []
+        self._last_heading: float | None = None
+        self._yaw_rate = 0.0
         if not hasattr(self, "_down_until"):
             self._down_until = -math.inf
+
+    @property
+    def _is_plane(self) -> bool:
+        return self.profile.name in ("ardupilot-plane", "px4")
+
+    def _mode_numbers(self) -> dict[str, int]:
+        if self.is_px4:
+            return {name: sub for name, sub in PX4_SUB.items()} | {"manual": 0}
+        return PLANE_MODES if self._is_plane else COPTER_MODES
+
+    def _custom_mode(self) -> int:
+        if self.is_px4:
+            if self._mode == "manual":
+                return PX4_MAIN_MANUAL << 16
+            return (PX4_MAIN_AUTO << 16) | (PX4_SUB[self._mode] << 24)
+        return self._mode_numbers()[self._mode]
+
+    def _mode_from_custom(self, custom_mode: int, sub_mode: int | None = None) -> str | None:
+        if self.is_px4:
+            main = custom_mode if sub_mode is not None else (custom_mode >> 16) & 0xFF
+            sub = sub_mode if sub_mode is not None else (custom_mode >> 24) & 0xFF
+            if main == PX4_MAIN_MANUAL:
+                return "manual"
+            if main == PX4_MAIN_AUTO:
+                return next((n for n, s in PX4_SUB.items() if s == sub), None)
+            return None
+        return next((n for n, v in self._mode_numbers().items() if v == custom_mode), None)
+
+    def _arming_problem(self) -> str | None:
+        """AP_Arming::pre_arm_checks, simplified: the simulated sensors are always healthy."""
+        if self.server.uploading(MissionType.MISSION):
+            return "mission upload in progress"
+        return None
+
+    def _mission_running(self) -> bool:
+        return self.flight is not None and self._mode == "auto" and not self.flight.finished
 
     def _send(self, msg, now: float) -> None:
         if self._silent:
@@ -354,29 +497,76 @@ class SimVehicle:
             self._emit(event.kind, event.text, now)
 
     def _on_stored(self, mission_type: int) -> None:
-        # ArduPilot drops the mission as soon as a new upload starts; without one, go home.
+        # ArduPilot changes the mission in place as items arrive; a flight in progress
+        # whose list is replaced goes home rather than fly half of each.
         if mission_type == MissionType.MISSION and self.flight and not self.flight.finished:
             self.flight.return_to_launch()
+            self._mode = "rtl"
 
     def _handle(self, msg, now: float) -> None:
         kind = msg.get_type()
         target = getattr(msg, "target_system", 0)
         if target not in (0, self.sysid):
             return
-        if getattr(msg, "target_component", 0) not in (0, 1):
+        if getattr(msg, "target_component", 0) not in (0, 1, mavlink.MAV_COMP_ID_MISSIONPLANNER):
             return
         sender = (msg.get_srcSystem(), msg.get_srcComponent())
-        if kind.startswith("MISSION_") and kind not in ("MISSION_SET_CURRENT",):
+        if kind == "MISSION_SET_CURRENT":
+            self._mission_set_current(msg.seq, now)
+        elif kind.startswith("MISSION_"):
             for reply in self.server.handle(msg, sender, now):
                 self._send(reply, now)
             self._drain_server_events(now)
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             self._command(msg, sender, now)
-        elif kind == "MISSION_SET_CURRENT":
-            self._set_current(msg.seq)
-            self._send(self._mission_current(), now)
         elif kind == "SET_MODE":
-            self._set_mode(msg.custom_mode, now)
+            self._set_mode_message(msg, sender, now)
+        elif kind == "PARAM_REQUEST_LIST":
+            self._param_queue = list(self.params)
+        elif kind == "PARAM_REQUEST_READ":
+            name = self._param_name(msg.param_id, msg.param_index)
+            if name is not None:
+                self._send(self._param_value(name), now)
+        elif kind == "PARAM_SET":
+            self._param_set(msg, now)
+
+    # -- parameters ----------------------------------------------------------------
+
+    def _param_name(self, param_id, index: int) -> str | None:
+        """GCS_MAVLINK::handle_param_request_read: by index, or by name when index is -1."""
+        names = list(self.params)
+        if index >= 0:
+            return names[index] if index < len(names) else None
+        name = _param_id(param_id)
+        return name if name in self.params else None
+
+    def _param_value(self, name: str):
+        p = self.params[name]
+        index = list(self.params).index(name)
+        return mavlink.MAVLink_param_value_message(
+            name.encode(), float(p.value), p.param_type, len(self.params), index
+        )
+
+    def _param_set(self, msg, now: float) -> None:
+        """GCS_MAVLINK::handle_param_set: unknown or read-only names are ignored."""
+        name = _param_id(msg.param_id)
+        p = self.params.get(name)
+        if p is None or p.read_only or not math.isfinite(msg.param_value):
+            return
+        value = float(msg.param_value)
+        if p.param_type != mavlink.MAV_PARAM_TYPE_REAL32:
+            value = float(round(value))
+        p.value = value
+        self._emit("param", f"parameter {name} set to {value:g}", now)
+        self._send(self._param_value(name), now)
+
+    def _param(self, *names: str, default: float) -> float:
+        for name in names:
+            if name in self.params:
+                return float(self.params[name].value)
+        return default
+
+    # -- commands --------------------------------------------------------------------
 
     def _command(self, msg, sender, now: float) -> None:
         cmd = msg.command
@@ -384,68 +574,165 @@ class SimVehicle:
         result = mavlink.MAV_RESULT_ACCEPTED
         extra = []
         if cmd == _CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            extra.append(self._autopilot_version())
+            # handle_command_request_autopilot_capabilities: param1 must be 1
+            if p1 != 1:
+                result = mavlink.MAV_RESULT_FAILED
+            else:
+                extra.append(self._autopilot_version())
         elif cmd == _CMD_REQUEST_MESSAGE:
-            reply = self._requested_message(int(p1))
+            reply = self._requested_message(int(p1))  # handle_command_request_message
             if reply is None:
                 result = mavlink.MAV_RESULT_FAILED
             else:
                 extra.append(reply)
+        elif cmd == _CMD_GET_HOME_POSITION:
+            extra.append(self._home_position())
         elif cmd == _CMD_SET_MESSAGE_INTERVAL:
             pass  # accepted; the streams keep their fixed rates
         elif cmd == _CMD_MISSION_START:
-            first = int(p1) if p1 > 0 else self._current_seq
-            if not self.start_mission(now, first_seq=first):
+            # ArduPlane (GCS_MAVLINK_Plane::handle_command_int_packet): sets mode AUTO and
+            # is ACCEPTED whatever happens, flying needs arming too. ArduCopter answers
+            # FAILED when AUTO cannot be entered (ModeAuto::init: no mission).
+            entered = (self._is_plane or bool(self._targets()[0])) and self.set_mode("auto", now)
+            if not entered and not (self._is_plane and not self.is_px4):
                 result = mavlink.MAV_RESULT_FAILED
         elif cmd == _CMD_DO_SET_MISSION_CURRENT:
-            if not self._set_current(int(p1)):
-                result = mavlink.MAV_RESULT_FAILED
-            else:
+            result = self._do_set_mission_current(p1, p2, now)
+            if result == mavlink.MAV_RESULT_ACCEPTED:
                 extra.append(self._mission_current())
         elif cmd == _CMD_DO_SET_MODE:
-            custom = int(p2)
-            if self.is_px4:
-                custom = (int(p2) << 16) | (int(msg.param3) << 24)
-            if not self._set_mode(custom, now):
-                result = mavlink.MAV_RESULT_FAILED
+            result = self._do_set_mode(int(p1), int(p2), int(msg.param3), now)
         elif cmd == _CMD_ARM_DISARM:
-            self._armed = p1 >= 0.5
+            result = self._arm_disarm(p1, p2, now)
         elif cmd == _CMD_RTL:
-            if self.flight is None:
+            if not self.set_mode("rtl", now):
                 result = mavlink.MAV_RESULT_FAILED
+        elif cmd == _CMD_REBOOT:
+            # handle_preflight_reboot: refused when armed; param1 1 reboots
+            if self._armed:
+                result = mavlink.MAV_RESULT_FAILED
+            elif int(p1) != 1:
+                result = mavlink.MAV_RESULT_UNSUPPORTED
             else:
-                self.flight.return_to_launch()
-                self._mode = "rtl"
-        elif cmd == _CMD_REBOOT and int(p1) == 1:
-            self._send(self._command_ack(cmd, result, sender), now)
-            self.reboot(now)
-            return
+                self._send(self._command_ack(cmd, result, sender), now)
+                self.reboot(now)
+                return
         else:
             result = mavlink.MAV_RESULT_UNSUPPORTED
         self._send(self._command_ack(cmd, result, sender), now)
         for reply in extra:
             self._send(reply, now)
 
+    def _arm_disarm(self, p1: float, p2: float, now: float) -> int:
+        """GCS_MAVLINK::handle_command_component_arm_disarm."""
+        force = p2 == _FORCE_ARM_DISARM
+        if p1 == 1.0:
+            ok = self.arm(now, force=force)
+        elif p1 == 0.0:
+            ok = self.disarm(now, force=force)
+        else:
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        return mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_FAILED
+
+    def _do_set_mode(self, base_mode: int, custom: int, sub: int, now: float) -> int:
+        """GCS_MAVLINK::_set_mode_common: only custom modes are taken."""
+        if not base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return mavlink.MAV_RESULT_DENIED
+        mode = self._mode_from_custom(custom, sub if self.is_px4 else None)
+        if mode is None or not self.set_mode(mode, now):
+            return mavlink.MAV_RESULT_FAILED
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _set_mode_message(self, msg, sender, now: float) -> None:
+        """GCS_MAVLINK::handle_set_mode: ArduPilot answers a COMMAND_ACK for command 11."""
+        if self.is_px4:
+            mode = self._mode_from_custom(msg.custom_mode)
+            if mode is not None:
+                self.set_mode(mode, now)
+            return
+        result = self._do_set_mode(msg.base_mode, msg.custom_mode, 0, now)
+        self._send(self._command_ack(mavlink.MAVLINK_MSG_ID_SET_MODE, result, sender), now)
+
+    def _do_set_mission_current(self, p1: float, p2: float, now: float) -> int:
+        """GCS_MAVLINK::handle_command_do_set_mission_current."""
+        if not (p1 == -1.0 or p1 >= 0):
+            return mavlink.MAV_RESULT_DENIED
+        if p1 >= 0 and not self._set_current(int(p1)):
+            return mavlink.MAV_RESULT_FAILED
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _mission_set_current(self, seq: int, now: float) -> None:
+        """MISSION_SET_CURRENT (GCS_MAVLINK::handle_mission_set_current / PX4's): no ACK;
+        ArduPilot answers MISSION_CURRENT with exactly the sequence asked for."""
+        if self.is_px4:
+            if not self.server.uploading(MissionType.MISSION):
+                self._set_current(seq)
+            return
+        if self._set_current(seq):
+            msg = self._mission_current()
+            msg.seq = seq
+            self._send(msg, now)
+
     def _set_current(self, seq: int) -> bool:
+        """AP_Mission::set_current_cmd: a stored index (ArduPilot: home, seq 0, is not)."""
         items = self.server.stores[MissionType.MISSION]
         if not 0 <= seq < len(items):
             return False
+        if self.is_ardupilot:
+            if len(items) <= 1:
+                return False
+            seq = max(seq, 1)
         self._current_seq = seq
         if self.flight is not None:
             self.flight.set_current(seq)
         return True
 
-    def _set_mode(self, custom_mode: int, now: float) -> bool:
-        if self.is_px4:
-            main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-            auto, rtl = main == PX4_AUTO and sub == PX4_SUB_MISSION, sub == PX4_SUB_RTL
-        else:
-            auto, rtl = custom_mode == PLANE_AUTO, custom_mode == PLANE_RTL
-        if auto:
-            return self.flight is not None or self.start_mission(now, self._current_seq)
-        if rtl and self.flight is not None:
-            self.flight.return_to_launch()
-            self._mode = "rtl"
+    # -- flight ------------------------------------------------------------------------
+
+    def _fly_mission(self, now: float, first_seq: int | None) -> bool:
+        """Take off on the stored mission from where the vehicle stands."""
+        targets, start, home_ll = self._targets()
+        if not targets:
+            return False
+        self.frame = LocalFrame(home_ll[0], home_ll[1])
+        heading = self.config.heading
+        if heading is None:
+            first = next((t for t in targets if t.has_position), None)
+            heading = (
+                math.degrees(math.atan2(first.x - start[0], first.y - start[1]))
+                if first is not None
+                else 0.0
+            )
+        kwargs = {
+            "start": start,
+            "heading": heading,
+            "speed": self.config.speed,
+            "max_turn_rate": self.config.max_turn_rate,
+            "home": start,
+            "default_radius": self._param("WP_RADIUS", "NAV_ACC_RAD", default=90.0),
+            "zones": self._zones(),
+            "end_action": "loiter" if self.is_px4 else "rtl",
+            "lookahead": self.config.lookahead,
+        }
+        accepted = inspect.signature(Flight).parameters
+        if "guidance" in accepted and self.config.guidance is not None:
+            guidance = self.config.guidance
+            period = self._param("NAVL1_PERIOD", "FW_L1_PERIOD", default=guidance.period)
+            damping = self._param("NAVL1_DAMPING", "FW_L1_DAMPING", default=guidance.damping)
+            if hasattr(guidance, "period"):
+                guidance = replace(guidance, period=period, damping=damping)
+            kwargs["guidance"] = guidance
+        self.flight = Flight(targets, **{k: v for k, v in kwargs.items() if k in accepted})
+        if first_seq is not None and first_seq != targets[0].seq:
+            self.flight.set_current(first_seq)
+        self._sim_wall = now
+        self._sim_debt = 0.0
+        self._emit(
+            "started",
+            f"mission started: {len(targets)} items, {self.config.speed:g} m/s, "
+            f"max turn rate {self.config.max_turn_rate:g} deg/s",
+            now,
+        )
         return True
 
     def _fly(self, now: float) -> None:
@@ -461,9 +748,13 @@ class SimVehicle:
             steps = max_steps
             self._sim_debt = max_steps * dt
         self._sim_debt -= steps * dt
+        before = flight.heading
         for _ in range(steps):
             for event in flight.step(dt):
                 self._flight_event(event, now)
+        if steps:
+            turn = (flight.heading - before + 180.0) % 360.0 - 180.0
+            self._yaw_rate = math.radians(turn) / (steps * dt)
 
     def _flight_event(self, event, now: float) -> None:
         if event.kind == "reached":
@@ -507,12 +798,10 @@ class SimVehicle:
     def _targets(self) -> tuple[list[Target], tuple[float, float], tuple[float, float, float]]:
         """Flight targets (local frame around home), the start point, home (lat, lon, alt)."""
         items = self.server.stores[MissionType.MISSION]
-        home = self.config.home
-        if not self.is_px4 and items:
-            # ArduPilot: seq 0 is home; a real position there is where the vehicle stands.
-            h = items[0]
-            if h.is_global and (h.x != 0.0 or h.y != 0.0):
-                home = (h.x, h.y, h.z)
+        # The flight starts where the vehicle stands (its own home): ArduPilot keeps the
+        # AHRS home whatever was uploaded as seq 0 (AP_Mission::read_cmd_from_storage).
+        home = self._home_ll
+        if self.is_ardupilot and items:
             items = items[1:]
         if not items:
             return [], (0.0, 0.0), home
@@ -526,7 +815,7 @@ class SimVehicle:
             radius = (
                 it.param2
                 if it.command == Command.NAV_WAYPOINT and it.param2 > 0
-                else self.config.acceptance_radius
+                else self._param("WP_RADIUS", "NAV_ACC_RAD", default=self.config.acceptance_radius)
             )
             targets.append(
                 Target(
@@ -565,24 +854,36 @@ class SimVehicle:
     # -- messages ------------------------------------------------------------------------
 
     def _heartbeat(self):
-        flying = self.flight is not None
-        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if flying or self._armed:
-            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        if flying:
-            base |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED
-        if self.is_px4:
-            sub = {"auto": PX4_SUB_MISSION, "rtl": PX4_SUB_RTL}.get(self._mode, PX4_SUB_LOITER)
-            custom = (PX4_AUTO << 16) | (sub << 24) if flying else 0
-            autopilot = mavlink.MAV_AUTOPILOT_PX4
+        """GCS_MAVLINK_Plane::base_mode: guided modes report GUIDED|STABILIZE (never
+        AUTO_ENABLED), stick mixing MANUAL_INPUT, SAFETY_ARMED when armed, CUSTOM_MODE."""
+        f = mavlink
+        base = f.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if self._mode == "manual":
+            base |= f.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        elif self._mode in ("auto", "rtl", "loiter", "guided", "circle"):
+            base |= f.MAV_MODE_FLAG_GUIDED_ENABLED | f.MAV_MODE_FLAG_STABILIZE_ENABLED
+            base |= f.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+            if self.is_px4 and self._mode == "auto":
+                base |= f.MAV_MODE_FLAG_AUTO_ENABLED
         else:
-            custom = {"auto": PLANE_AUTO, "rtl": PLANE_RTL}.get(self._mode, PLANE_MANUAL)
-            if flying and self.flight.finished:
-                custom = PLANE_RTL if self.flight.returning or self.flight.loitering else custom
-            autopilot = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
-        status = mavlink.MAV_STATE_ACTIVE if flying else mavlink.MAV_STATE_STANDBY
-        return mavlink.MAVLink_heartbeat_message(
-            mavlink.MAV_TYPE_FIXED_WING, autopilot, base, custom, status, 3
+            base |= f.MAV_MODE_FLAG_STABILIZE_ENABLED | f.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        if self._armed:
+            base |= f.MAV_MODE_FLAG_SAFETY_ARMED
+        status = f.MAV_STATE_ACTIVE if self._armed else f.MAV_STATE_STANDBY
+        return f.MAVLink_heartbeat_message(
+            self.profile.vehicle_type, self.profile.autopilot, base, self._custom_mode(), status, 3
+        )
+
+    def _sys_status(self):
+        sensors = (
+            mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+            | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+            | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+            | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+        )
+        return mavlink.MAVLink_sys_status_message(
+            sensors, sensors, sensors, 150, 12600, 500, 100, 0, 0, 0, 0, 0, 0, 0, 0, 0
         )
 
     def _autopilot_version(self):
@@ -593,6 +894,7 @@ class SimVehicle:
             | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
             | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
             | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+            | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
         )
         # flight_sw_version: major.minor.patch.type (type 255 = official release).
         version = (
@@ -608,8 +910,12 @@ class SimVehicle:
         builders = {
             mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._autopilot_version,
             mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._heartbeat,
+            mavlink.MAVLINK_MSG_ID_SYS_STATUS: self._sys_status,
             mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: self._mission_current,
             mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._position,
+            mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: self._gps_raw,
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: self._attitude,
+            mavlink.MAVLINK_MSG_ID_VFR_HUD: self._vfr_hud,
             mavlink.MAVLINK_MSG_ID_HOME_POSITION: self._home_position,
         }
         build = builders.get(msg_id)
@@ -628,26 +934,63 @@ class SimVehicle:
             alt = next((it.z for it in items if it.seq == target.seq), 0.0)
         elif items:
             alt = items[-1].z
-        return lat, lon, self.flight.heading, alt
+        return float(lat), float(lon), self.flight.heading, alt
+
+    def _speed_now(self) -> float:
+        return self.config.speed if self.flight is not None else 0.0
 
     def _position(self):
         lat, lon, hdg, rel = self._position_ll()
         home_alt = self._home_ll[2]
-        vx = vy = 0
-        if self.flight is not None:
-            chi = math.radians(hdg)
-            vx = round(self.config.speed * math.cos(chi) * 100)  # north, cm/s
-            vy = round(self.config.speed * math.sin(chi) * 100)  # east
+        chi = math.radians(hdg)
+        v = self._speed_now()
         return mavlink.MAVLink_global_position_int_message(
             self._time_boot_ms(),
             round(lat * 1e7),
             round(lon * 1e7),
             round((home_alt + rel) * 1000),
             round(rel * 1000),
-            _clip16(vx),
-            _clip16(vy),
+            _clip16(round(v * math.cos(chi) * 100)),  # north, cm/s
+            _clip16(round(v * math.sin(chi) * 100)),  # east
             0,
             round(hdg * 100) % 36000,
+        )
+
+    def _gps_raw(self):
+        lat, lon, hdg, rel = self._position_ll()
+        return mavlink.MAVLink_gps_raw_int_message(
+            int(max(self._now - self._boot_time, 0.0) * 1e6),
+            mavlink.GPS_FIX_TYPE_3D_FIX,
+            round(lat * 1e7),
+            round(lon * 1e7),
+            round((self._home_ll[2] + rel) * 1000),
+            121,
+            200,
+            round(self._speed_now() * 100),
+            round(hdg * 100) % 36000,
+            10,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
+
+    def _attitude(self):
+        _, _, hdg, _ = self._position_ll()
+        rate = self._yaw_rate if self.flight is not None else 0.0
+        # a coordinated turn: tan(bank) = V * turn rate / g
+        roll = math.atan(self._speed_now() * rate / _G)
+        yaw = math.radians((hdg + 180.0) % 360.0 - 180.0)
+        return mavlink.MAVLink_attitude_message(self._time_boot_ms(), roll, 0.0, yaw, 0, 0, rate)
+
+    def _vfr_hud(self):
+        _, _, hdg, rel = self._position_ll()
+        v = self._speed_now()
+        throttle = 50 if self.flight is not None else 0
+        return mavlink.MAVLink_vfr_hud_message(
+            v, v, round(hdg) % 360, throttle, self._home_ll[2] + rel, 0.0
         )
 
     def _home_position(self):
@@ -657,22 +1000,40 @@ class SimVehicle:
         )
 
     def _mission_current(self):
+        """GCS_MAVLINK::send_mission_current: total excludes home on ArduPilot;
+        mission_mode 1 when the current mode flies the mission."""
         count = len(self.server.stores[MissionType.MISSION])
+        total = max(count - 1, 0) if self.is_ardupilot else count
         if count == 0:
             state = mavlink.MISSION_STATE_NO_MISSION
         elif self.flight is None:
             state = mavlink.MISSION_STATE_NOT_STARTED
         elif self.flight.finished:
             state = mavlink.MISSION_STATE_COMPLETE
-        else:
+        elif self._mode == "auto":
             state = mavlink.MISSION_STATE_ACTIVE
-        return mavlink.MAVLink_mission_current_message(self._current_seq, count, state, 0)
+        else:
+            state = mavlink.MISSION_STATE_PAUSED
+        mission_mode = 1 if self._mode == "auto" else 0
+        return mavlink.MAVLink_mission_current_message(
+            self._current_seq, total, state, mission_mode
+        )
 
     def _command_ack(self, command: int, result: int, sender):
         return mavlink.MAVLink_command_ack_message(command, result, 0, 0, sender[0], sender[1])
 
     def _time_boot_ms(self) -> int:
         return int(max(self._now - self._boot_time, 0.0) * 1000) & 0xFFFFFFFF
+
+
+def _param_id(raw) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode(errors="replace")
+    return str(raw).split("\0", 1)[0]
+
+
+def _statustext(text: str):
+    return mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_CRITICAL, text.encode()[:50])
 
 
 def _single_v2_packet(data: bytes) -> bool:

@@ -74,12 +74,12 @@ class Gcs:
             if msg is None:
                 if last_sent is None:
                     self.m.mav.mission_count_send(self.target, 1, len(items), mission_type)
-                elif last_sent.seq == len(items) - 1:
-                    self.send_item(last_sent)  # the final ACK may have been lost
                 continue
             if msg.mission_type != mission_type:
                 continue
             if msg.get_type() == "MISSION_ACK":
+                if msg.type == 13:
+                    continue  # INVALID_SEQUENCE: ArduPilot's answer to a duplicate; not fatal
                 return msg
             last_sent = items[msg.seq]
             self.send_item(last_sent)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import signal
 import socket
 import subprocess
@@ -11,6 +12,7 @@ import time
 from click.testing import CliRunner
 
 from groundstation.cli import main
+from mavproto.signing import load_signing_key
 from tests._sitl_client import Gcs, waypoints
 
 
@@ -63,7 +65,7 @@ def test_sitl_serves_vehicles_and_prints_events():
         proc.kill()
     assert proc.returncode == 130, err
     assert "Traceback" not in err
-    assert f"vehicle 2: ardupilot sysid 2 on udp 127.0.0.1:{port + 1}" in out
+    assert f"vehicle 2: ardupilot-plane sysid 2 on udp 127.0.0.1:{port + 1}" in out
     assert "vehicle 2: mission received: 7 items" in out
 
 
@@ -79,7 +81,7 @@ def test_sitl_fault_flag_nack_reaches_the_client():
         out, _ = proc.communicate(timeout=15)
     finally:
         proc.kill()
-    assert "rejected at item 2 with MAV_MISSION_DENIED" in out
+    assert "item 2 (command 16) rejected with MAV_MISSION_DENIED" in out
 
 
 def test_bad_fault_flag_is_one_line_error():
@@ -87,3 +89,26 @@ def test_bad_fault_flag_is_one_line_error():
     assert result.exit_code == 1
     assert "--nack wants CODE@ITEM" in result.output
     assert "Traceback" not in result.output
+
+
+def test_sitl_and_upload_read_one_key_file_the_same_way(tmp_path):
+    """A 32-character key file: `sitl --signing-key` derives the key `upload` derives."""
+    key_file = tmp_path / "key"
+    key_file.write_text("0123456789abcdefghijklmnopqrstuv")  # 32 bytes of text
+    key = load_signing_key(str(key_file))
+    port = free_port_pair()
+    proc = run_sitl("--base-port", str(port), "--signing-key", str(key_file))
+    try:
+        wait_listening(port)
+        with Gcs(f"udpout:127.0.0.1:{port}", signing_key=key) as gcs:
+            assert gcs.hello(timeout=3) is not None
+            assert gcs.upload(waypoints(4)).type == 0
+        other = hashlib.sha256(key_file.read_bytes()).digest()  # the old sitl reading
+        with Gcs(f"udpout:127.0.0.1:{port}", signing_key=other) as gcs:
+            assert gcs.hello(timeout=1.5) is None
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=15)
+    finally:
+        proc.kill()
+    assert "mission received: 4 items" in out
+    assert "rejected" in out

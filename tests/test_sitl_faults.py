@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from sitl_mock.faults import Faults, FaultSpecError, parse_nack, signing_key_from_bytes
+from sitl_mock.faults import Faults, FaultSpecError, parse_nack
 from sitl_mock.fleet import Fleet
 from sitl_mock.vehicle import VehicleConfig
 from tests._sitl_client import Gcs, TransferTimeout, waypoints
@@ -33,10 +33,10 @@ def test_loss_forces_retries_but_a_robust_client_finishes():
 def test_delay_holds_every_answer():
     with fleet_with(delay=0.3) as fleet, Gcs(fleet.connection(1)) as gcs:
         assert gcs.hello(timeout=5) is not None
-        gcs.collect(["MISSION_REQUEST_INT"], 0.4)  # drain
+        gcs.collect(["MISSION_REQUEST"], 0.4)  # drain
         t0 = time.monotonic()
         gcs.m.mav.mission_count_send(1, 1, 2, 0)
-        req = gcs.recv("MISSION_REQUEST_INT", 2.0)
+        req = gcs.recv("MISSION_REQUEST", 2.0)  # ArduPilot asks with MISSION_REQUEST
         assert req is not None and time.monotonic() - t0 >= 0.28
 
 
@@ -44,7 +44,7 @@ def test_duplicate_sends_twice():
     with fleet_with(duplicate=1.0) as fleet, Gcs(fleet.connection(1)) as gcs:
         assert gcs.hello() is not None
         gcs.m.mav.mission_count_send(1, 1, 3, 0)
-        requests = gcs.collect(["MISSION_REQUEST_INT"], 0.5)
+        requests = gcs.collect(["MISSION_REQUEST"], 0.5)
         assert [r.seq for r in requests] == [0, 0]
         assert requests[0].get_seq() == requests[1].get_seq()  # the same packet twice
 
@@ -53,7 +53,8 @@ def test_reorder_swaps_packets_and_upload_still_works():
     items = waypoints(40, step=1e-4)
     with fleet_with(reorder=0.5, seed=1) as fleet, Gcs(fleet.connection(1)) as gcs:
         assert gcs.hello() is not None
-        seqs = [m.get_seq() for m in gcs.collect(["HEARTBEAT", "GLOBAL_POSITION_INT"], 1.3)]
+        streams = ["HEARTBEAT", "SYS_STATUS", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "ATTITUDE", "VFR_HUD"]
+        seqs = [m.get_seq() for m in gcs.collect(streams, 1.3)]
         assert any(b < a for a, b in itertools.pairwise(seqs)), seqs
         assert gcs.upload(items, timeout=30).type == 0
     assert len(fleet.vehicle(1).items()) == 40
@@ -64,7 +65,8 @@ def test_nack_at_item_k_returns_that_code():
         assert gcs.hello() is not None
         ack = gcs.upload(waypoints(6))
         assert ack.type == 4
-        assert fleet.vehicle(1).items() == []
+        # ArduPilot replaces items in place as they come: the first three are stored
+        assert len(fleet.vehicle(1).items()) == 3
         assert any("item 3" in e.text for e in fleet.events())
 
 
@@ -132,6 +134,3 @@ def test_fault_specs_parse_or_fail_clearly(tmp_path):
             parse_nack(bad)
     with pytest.raises(FaultSpecError, match="probability"):
         Faults(loss=1.5)
-    assert signing_key_from_bytes(KEY.hex().encode() + b"\n") == KEY
-    assert signing_key_from_bytes(b"secret\n") == hashlib.sha256(b"secret").digest()
-    assert signing_key_from_bytes(KEY) == KEY

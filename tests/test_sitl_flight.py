@@ -168,6 +168,7 @@ def test_fly_over_udp_reports_items_reached_current_position_and_breach():
         assert gcs.hello() is not None
         assert gcs.upload(items).type == 0
         assert gcs.upload(fence, mission_type=1).type == 0
+        assert gcs.command(400, 1).result == 0  # ArduPlane flies AUTO only when armed
         assert gcs.command(300).result == 0
         kinds = ["MISSION_ITEM_REACHED", "MISSION_CURRENT", "GLOBAL_POSITION_INT", "STATUSTEXT"]
         messages, vehicle = [], fleet.vehicle(1)

@@ -29,7 +29,8 @@ def test_autopilot_version_on_request_and_unknown_command_unsupported():
         assert gcs.command(512, 148).result == 0  # REQUEST_MESSAGE(AUTOPILOT_VERSION)
         assert gcs.recv("AUTOPILOT_VERSION", 2.0) is not None
         assert gcs.command(183, 1, 1500).result == 3  # DO_SET_SERVO: MAV_RESULT_UNSUPPORTED
-        assert gcs.command(300).result != 0  # MISSION_START without a mission fails
+        # ArduPlane ACKs MISSION_START even without a mission (mode AUTO, nothing flown)
+        assert gcs.command(300).result == 0
 
 
 def test_answers_whoever_sent_last():
