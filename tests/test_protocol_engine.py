@@ -378,7 +378,12 @@ def test_final_error_ack_ends_rejected():
         up.outcome()
 
 
-@pytest.mark.parametrize("code", [r for r in MissionResult if r not in (MissionResult.ACCEPTED,)])
+@pytest.mark.parametrize(
+    "code",
+    # INVALID_SEQUENCE is not an error in an upload (MissionItemProtocol::handle_mission_item
+    # answers every duplicate with it and carries on): see the tests below.
+    [r for r in MissionResult if r not in (MissionResult.ACCEPTED, MissionResult.INVALID_SEQUENCE)],
+)
 def test_every_nack_code_maps_to_its_name_and_a_specific_error(code):
     up = upload(3)
     up.start(0)
@@ -396,7 +401,10 @@ def test_every_nack_code_maps_to_its_name_and_a_specific_error(code):
         assert code.description in str(err.value)
 
 
-def test_invalid_sequence_after_an_item_sent_again_is_not_fatal_otherwise_it_is():
+def test_invalid_sequence_is_never_fatal_and_is_counted():
+    # Was: fatal unless we had just sent an item again. ArduPilot's
+    # MissionItemProtocol::handle_mission_item answers every duplicate or early item
+    # with INVALID_SEQUENCE and carries on, so the old rule failed good uploads.
     up = upload(3)
     up.start(0)
     up.receive(request(0), 0)
@@ -405,11 +413,113 @@ def test_invalid_sequence_after_an_item_sent_again_is_not_fatal_otherwise_it_is(
     assert not up.done
     run_clean_upload(up, 0.3)
     assert up.outcome() == 3
-    strict = upload(3)
-    strict.start(0)
-    strict.receive(request(0), 0)
-    strict.receive(ack(MissionResult.INVALID_SEQUENCE), 0)  # nothing of ours explains it
-    assert isinstance(strict.error, TransferRejected)
+    plain = upload(3)
+    plain.start(0)
+    plain.receive(request(0), 0)
+    plain.receive(ack(MissionResult.INVALID_SEQUENCE), 0)
+    assert not plain.done and plain.stats.invalid_sequence == 1
+
+
+def test_an_invalid_sequence_storm_on_a_slow_link_still_completes():
+    """Every item arrives twice (our resend crossing the vehicle's re-request): each
+    duplicate is answered INVALID_SEQUENCE, interleaved with the next requests."""
+    n = 20
+    up = upload(n)
+    up.start(0.0)
+    t = 0.0
+    for s in range(n):
+        t += 0.2
+        assert types(up.receive(request(s), t))[0] == ("MISSION_ITEM_INT", s)
+        for _ in range(3):
+            assert up.receive(ack(MissionResult.INVALID_SEQUENCE), t) == []
+        up.receive(request(s), t)  # a re-request of the same item: sent again
+    up.receive(ack(0), t)
+    assert up.outcome() == n and up.unconfirmed is None
+    assert up.stats.invalid_sequence == 3 * n
+
+
+def test_a_silent_vehicle_answering_only_invalid_sequence_still_times_out():
+    up = upload(3)
+    up.start(0)
+    up.receive(request(0), 0)
+    while not up.done:
+        up.receive(ack(MissionResult.INVALID_SEQUENCE), up.deadline)
+        up.poll(up.deadline)
+    with pytest.raises(TransferTimeout):
+        up.outcome()
+
+
+def test_lost_final_ack_then_error_for_the_resent_last_item_ends_unconfirmed():
+    up = upload(3)
+    up.start(0)
+    for s in range(3):
+        up.receive(request(s), 0)
+    # the ACCEPTED is lost; our timeout sends the last item again
+    assert types(up.poll(up.deadline)) == [("MISSION_ITEM_INT", 2)]
+    # GCS_MAVLINK::handle_mission_item: no upload in progress -> MAV_MISSION_ERROR
+    up.receive(ack(MissionResult.ERROR), up.deadline - T.item + 0.1)
+    assert up.outcome() == 3
+    assert up.unconfirmed is not None and "final MISSION_ACK was lost" in up.unconfirmed
+
+
+def test_error_for_the_last_item_sent_once_is_a_rejection():
+    up = upload(3)
+    up.start(0)
+    for s in range(3):
+        up.receive(request(s), 0)
+    up.receive(ack(MissionResult.ERROR), 0)
+    with pytest.raises(TransferRejected, match="rejected at item 2: MAV_MISSION_ERROR"):
+        up.outcome()
+
+
+def test_error_before_every_item_was_sent_is_a_rejection_even_after_a_resend():
+    up = upload(3)
+    up.start(0)
+    up.receive(request(0), 0)
+    up.poll(up.deadline)
+    up.receive(ack(MissionResult.ERROR), 0.5)
+    assert isinstance(up.error, TransferRejected)
+
+
+@pytest.mark.parametrize(
+    ("bad", "words"),
+    [
+        ({"param2": float("inf")}, ["item 1", "param2", "finite"]),
+        ({"x": 95.0}, ["item 1", "latitude", "-90..90"]),
+        ({"command": 70000}, ["item 1", "command 70000", "0..65535"]),
+        ({"frame": 256}, ["item 1", "frame 256", "0..255"]),
+    ],
+)
+def test_an_unencodable_item_is_refused_before_anything_is_sent(bad, words):
+    from dataclasses import replace
+
+    from groundstation.protocol.results import ItemRefused
+
+    its = items(3)
+    its[1] = replace(its[1], **bad)
+    with pytest.raises(ItemRefused) as err:
+        Upload(its, target_system=SYS, target_component=COMP)
+    text = str(err.value)
+    assert text.startswith("vehicle 2 (sysid 2): mission upload refused") and "nothing sent" in text
+    assert err.value.item == 1 and "\n" not in text
+    for w in words:
+        assert w in text
+
+
+def test_what_the_profile_cannot_store_is_refused_before_the_count():
+    from dataclasses import replace
+
+    from groundstation.protocol.results import ItemRefused
+    from mavproto.profiles import ARDUPILOT_PLANE, PX4
+
+    its = items(4)
+    its[2] = replace(its[2], param2=300.0)
+    with pytest.raises(
+        ItemRefused, match=r"item 2: param2 \(acceptance radius, m\) 300 is outside 0..255"
+    ):
+        Upload(its, target_system=SYS, profile=ARDUPILOT_PLANE)
+    up = Upload(its, target_system=SYS, profile=PX4)  # PX4 keeps a float radius
+    assert types(up.start(0)) == [("MISSION_COUNT", 4)]
 
 
 def test_without_send_ahead_a_timeout_resends_only_the_last_item():

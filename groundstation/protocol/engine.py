@@ -33,8 +33,17 @@ Rules every transfer follows:
   interval follows the measured round trip (4 RTT, 40..100% of ``Timeouts.item``).
 * A repeated MISSION_ACK(ACCEPTED) that ends an earlier transfer is ignored.
 * An error MISSION_ACK ends it with :class:`TransferRejected` (the code by
-  name), except MAV_MISSION_INVALID_SEQUENCE right after we sent an item
-  ahead or again: the vehicle dropped that one and requests the right one.
+  name), with two exceptions in an upload. MAV_MISSION_INVALID_SEQUENCE is
+  never fatal: ArduPilot (``MissionItemProtocol::handle_mission_item``) answers
+  every duplicate or early item with it and carries on, so a slow link makes
+  storms of them; they are counted (``stats.invalid_sequence``). And
+  MAV_MISSION_ERROR answering the last item sent *again* means the vehicle had
+  finished (``GCS_MAVLINK::handle_mission_item``: an item with no upload in
+  progress): the final ACK was lost. The upload then ends unconfirmed
+  (:attr:`Upload.unconfirmed` says why) and only a download can settle it.
+* Before anything is sent, :class:`Upload` checks every item (it can be
+  encoded at all, and the target autopilot's profile can store it) and raises
+  :class:`ItemRefused` naming the item, field and limit: no MISSION_COUNT goes out.
 * Sending the next item ahead is only done with vehicles known to drop an
   unexpected item (``send_ahead``, ArduPilot); PX4 ends an upload on one.
 * :meth:`Transfer.cancel` sends MISSION_ACK(OPERATION_CANCELLED) and nothing
@@ -53,6 +62,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink
 
 from groundstation.protocol.results import (
+    ItemRefused,
     MissionTypeMismatch,
     ProtocolViolation,
     TransferBusy,
@@ -64,6 +74,7 @@ from groundstation.protocol.results import (
 )
 from groundstation.protocol.timing import Timeouts
 from mavproto.items import MissionItem, MissionType
+from mavproto.profiles import AutopilotProfile, encoding_refusal
 from mavproto.results import MissionResult
 
 GCS_SYSTEM_ID = 255
@@ -114,6 +125,7 @@ class TransferStats:
     resent: int = 0  # of which repeats after a timeout or a re-request
     received: int = 0  # relevant messages accepted
     timeouts: int = 0
+    invalid_sequence: int = 0  # MAV_MISSION_INVALID_SEQUENCE answers taken in stride
 
 
 class Transfer:
@@ -361,9 +373,17 @@ class Upload(Transfer):
     operation = "upload"
     _answers = frozenset({"MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"})
 
-    def __init__(self, items: Sequence[MissionItem], *, send_ahead: bool = True, **kw) -> None:
+    def __init__(
+        self,
+        items: Sequence[MissionItem],
+        *,
+        send_ahead: bool = True,
+        profile: AutopilotProfile | None = None,
+        **kw,
+    ) -> None:
         super().__init__(**kw)
         self.send_ahead = send_ahead
+        self.profile = profile
         self._repeated = False  # we sent an item the vehicle may not expect
         # numbered 0..n-1 and typed as the transfer, whatever the caller passed
         self.items = [
@@ -372,6 +392,9 @@ class Upload(Transfer):
             else replace(it, seq=i, mission_type=self.mission_type)
             for i, it in enumerate(items)
         ]
+        check_items(self.items, profile, self.mission_type, self._where)
+        self.unconfirmed: str | None = None  # why success is not the vehicle's word
+        self._send_counts: dict[int, int] = {}
         # built when first needed (or asked for by upcoming()), then kept for resends
         self._messages: list[Message | None] = [None] * len(self.items)
         self._sent: set[int] = set()
@@ -415,6 +438,7 @@ class Upload(Transfer):
             )
         msg = self._messages[seq]
         out = [msg if msg is not None else self._message(seq)]
+        self._send_counts[seq] = self._send_counts.get(seq, 0) + 1
         sent = self._sent
         if seq in sent:
             self.stats.resent += 1
@@ -450,6 +474,8 @@ class Upload(Transfer):
         """
         k, n = self._highest_request, len(self.items)
         self._repeated = k >= 0
+        if k >= 0:
+            self._send_counts[k] = self._send_counts.get(k, 0) + 1
         if not self.send_ahead or k < 0 or k >= n - 1 or self._last != [self._message(k)]:
             return self._last
         self._sent.add(k + 1)
@@ -484,11 +510,52 @@ class Upload(Transfer):
                 )
             self._succeed(n)
             return []
-        if result == MissionResult.INVALID_SEQUENCE and self._repeated:
-            # The vehicle dropped an item we repeated or sent ahead; it requests the right one.
+        if result == MissionResult.INVALID_SEQUENCE:
+            # MissionItemProtocol::handle_mission_item: a duplicate or early item is answered
+            # INVALID_SEQUENCE and the upload goes on; the vehicle requests the right one.
+            self.stats.invalid_sequence += 1
+            return []
+        last = n - 1
+        if (
+            result == MissionResult.ERROR
+            and n > 0
+            and self._highest_request == last
+            and self._send_counts.get(last, 0) > 1
+            and len(self._sent) == n
+        ):
+            # GCS_MAVLINK::handle_mission_item: an item with no upload in progress gets
+            # MAV_MISSION_ERROR. We sent the last item again, so the vehicle had finished
+            # and its ACCEPTED was lost - or it refused the last item. A download decides.
+            self.unconfirmed = (
+                f"the final MISSION_ACK was lost: item {last} sent again was answered "
+                "MAV_MISSION_ERROR (no upload in progress on the vehicle)"
+            )
+            self._succeed(n)
             return []
         item = self._highest_request if self._highest_request >= 0 else None
         return self._reject(result, item)
+
+
+def check_items(
+    items: Sequence[MissionItem],
+    profile: AutopilotProfile | None,
+    mission_type: int,
+    where,
+) -> None:
+    """Raise :class:`ItemRefused` for the first item that cannot be encoded in
+    MISSION_ITEM_INT or (with ``profile``) stored by the autopilot; ``where(item)``
+    gives the error's vehicle/system/operation fields."""
+    for i, item in enumerate(items):
+        problem = encoding_refusal(item)
+        if problem is None and profile is not None:
+            problem = profile.refusal(item, MissionType(int(mission_type)))
+        if problem is not None:
+            who = f" for {profile.label}" if profile is not None else ""
+            raise ItemRefused(f"refused{who}, nothing sent: item {i}: {problem}", **where(i))
+    if profile is not None:
+        problem = profile.sequence_refusal(items, MissionType(int(mission_type)))
+        if problem is not None:
+            raise ItemRefused(f"refused, nothing sent: {problem}", **where(None))
 
 
 class Download(Transfer):

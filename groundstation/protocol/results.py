@@ -71,6 +71,10 @@ class TransferBusy(TransferError):
     """Another transfer with the same vehicle is still running; refused."""
 
 
+class ItemRefused(TransferError):
+    """An item cannot be sent or stored as meant; refused before anything was sent."""
+
+
 class VerificationMismatch(TransferError):
     """The mission read back after upload differs from what was sent."""
 
