@@ -40,7 +40,7 @@ from groundstation.protocol.engine import (
     mavlink,
 )
 from groundstation.protocol.results import (
-    CommandFailed,
+    CommandNotAcked,
     LinkError,
     VehicleNotFound,
 )
@@ -64,6 +64,7 @@ AUTOPILOT_NAMES = {
     ARDUPILOT: "ArduPilot",
     mavlink.MAV_AUTOPILOT_PX4: "PX4",
 }
+_KEPT = frozenset({"MISSION_CURRENT"})  # kept per vehicle for --start
 _NOT_A_VEHICLE = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER}
 
 ProgressCallback = Callable[[int, int], None]
@@ -125,6 +126,7 @@ class _Vehicle:
     cancel_reason: str | None = None
     command_acks: dict[int, Any] = field(default_factory=dict)
     command_event: threading.Event = field(default_factory=threading.Event)
+    latest: dict[str, Any] = field(default_factory=dict)  # last HEARTBEAT, MISSION_CURRENT
 
 
 class Link:
@@ -213,6 +215,13 @@ class Link:
             left = deadline - time.monotonic()
             if left <= 0:
                 who = "any vehicle" if system_id is None else f"system {system_id}"
+                others = [f"system {i.system_id} ({i.autopilot_name})" for i in self.vehicles()]
+                if others:  # a wrong port or a wrong file: say who did answer
+                    raise VehicleNotFound(
+                        f"no HEARTBEAT from {who} on {self.connection} within {timeout:g} s; "
+                        f"{', '.join(others)} answered there instead (wrong port, or a "
+                        "mission planned for another vehicle?)"
+                    )
                 raise VehicleNotFound(
                     f"no HEARTBEAT from {who} on {self.connection} within {timeout:g} s "
                     "(is the vehicle running, is the connection string right"
@@ -220,6 +229,12 @@ class Link:
                 )
             self._heard_any.wait(min(left, 0.05))
             self._heard_any.clear()
+
+    def latest(self, system_id: int, kind: str) -> Any:
+        """The last HEARTBEAT or MISSION_CURRENT heard from ``system_id`` (None if none)."""
+        with self._lock:
+            v = self._vehicles.get(system_id)
+            return None if v is None else v.latest.get(kind)
 
     def vehicles(self) -> list[VehicleInfo]:
         with self._lock:
@@ -324,7 +339,7 @@ class Link:
                     ack = v.command_acks.get(command)
                 if ack is not None:
                     return int(ack.result)
-        raise CommandFailed(
+        raise CommandNotAcked(
             f"vehicle {info.system_id}: no COMMAND_ACK for command {command} "
             f"after {retries + 1} tries"
         )
@@ -492,6 +507,7 @@ class Link:
                 if msg.type in _NOT_A_VEHICLE or sid == self.source_system:
                     return
                 v = self._vehicle(sid)
+                v.latest[kind] = msg
                 if v.info is None:
                     v.info = VehicleInfo(sid, msg.get_srcComponent(), msg.autopilot, msg.type)
                     self._heard_any.set()
@@ -503,6 +519,8 @@ class Link:
                 v.command_acks[msg.command] = msg
                 v.command_event.set()
                 return
+            if kind in _KEPT:
+                v.latest[kind] = msg
             t = v.transfer
             if t is None or t.done:
                 return

@@ -23,7 +23,13 @@ from groundstation.protocol.results import (
     TransferTimeout,
     VehicleNotFound,
 )
-from groundstation.transfer import TransferReport, compare_items, items_for_autopilot
+from groundstation.transfer import (
+    TransferReport,
+    check_upload,
+    compare_items,
+    items_for_autopilot,
+    resolve_profile,
+)
 from mavproto.items import MissionItem, MissionType
 
 if TYPE_CHECKING:
@@ -121,14 +127,19 @@ def upload_target_mavsdk(
                 f"within {options.heartbeat_timeout:g} s"
             )
         sysid = int(system.get_system_id())
-        info = VehicleInfo(sysid, 1, _AUTOPILOT.get(int(system.autopilot_type().value), 0), 0)
+        # MAVSDK does not hand us the MAV_TYPE; mavplan plans fixed-wing missions, so an
+        # ArduPilot vehicle is taken as ArduPlane unless --autopilot says otherwise.
+        info = VehicleInfo(sysid, 1, _AUTOPILOT.get(int(system.autopilot_type().value), 0), 1)
+        profile = resolve_profile(info, options.autopilot)
         mission_raw = MissionRaw(system)
         reports = []
         lists = [(MissionType.MISSION, target.items)]
         if target.fence is not None:
             lists.append((MissionType.FENCE, target.fence))
+        for mission_type, file_items in lists:  # every list is checked before any is sent
+            check_upload(file_items, info, mission_type, vehicle=target.vehicle, autopilot=profile)
         for mission_type, file_items in lists:
-            to_send, rule = items_for_autopilot(file_items, info, mission_type)
+            to_send, rule = items_for_autopilot(file_items, profile, mission_type)
             phase = "mission" if mission_type == MissionType.MISSION else "fence"
             where = {
                 "vehicle": target.vehicle,
@@ -157,7 +168,8 @@ def upload_target_mavsdk(
             compare_items(
                 to_send,
                 _from_mavsdk(raw),
-                skip_home=mission_type == MissionType.MISSION and info.is_ardupilot,
+                skip_home=mission_type == MissionType.MISSION and profile.home_at_seq0,
+                profile=profile,
                 **where,
             )
             reports.append(
@@ -172,10 +184,11 @@ def upload_target_mavsdk(
                     seconds=time.perf_counter() - t0,
                     upload_seconds=t_up,
                     resent=0,
+                    profile=profile.name,
                 )
             )
         if options.start:
-            first = 1 if info.is_ardupilot else 0
+            first = 1 if profile.home_at_seq0 else 0
             report("start", 0, 1)
             try:
                 mission_raw.set_current_mission_item(first)

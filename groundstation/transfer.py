@@ -2,14 +2,23 @@
 
 The functions here run the protocol engines of :mod:`groundstation.protocol`
 over a :class:`groundstation.link.Link` and add what an operator needs on
-top: the home rule of the autopilot, verification by download, and a report.
+top: the autopilot's profile, verification by download, and a report.
+
+Profile. What an autopilot does with items comes from one place,
+:mod:`mavproto.profiles`, chosen from the vehicle's HEARTBEAT (autopilot and
+vehicle type) or named with ``--autopilot``. Before anything is sent, every
+item is checked against it (refused with one line naming item, field and
+limit); after the upload the download is compared with what the profile says
+the autopilot keeps (:meth:`AutopilotProfile.stored`), so a faithful autopilot
+always verifies and a real difference is always caught.
 
 Home rule. Line 0 of a ``.waypoints`` file is home. ArduPilot keeps home as
-mission seq 0, so it gets every line; PX4 and other autopilots start the
-mission at seq 0 with the first real item, so line 0 is dropped and the rest
-renumbered. The autopilot comes from the vehicle's HEARTBEAT. On download,
-ArduPilot rewrites seq 0 with its own home position, so verification skips
-the home item there (it compares the rest item by item).
+mission seq 0 (``home_at_seq0``), so it gets every line; PX4 and other
+autopilots start the mission at seq 0 with the first real item, so line 0 is
+dropped and the rest renumbered. On download ArduPilot hands back its own home
+at seq 0 (``AP_Mission::read_cmd_from_storage``): seq 0 is compared in
+command, frame and params, and a home elsewhere than line 0 is reported, not
+failed.
 """
 
 from __future__ import annotations
@@ -17,14 +26,15 @@ from __future__ import annotations
 import math
 import struct
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 from groundstation.link import Link, ProgressCallback, VehicleInfo
-from groundstation.protocol.engine import Clear, Download, Upload, mavlink
-from groundstation.protocol.results import VerificationMismatch
+from groundstation.protocol.engine import Clear, Download, Upload, check_items, mavlink
+from groundstation.protocol.results import CommandFailed, CommandNotAcked, VerificationMismatch
 from groundstation.protocol.timing import Timeouts
 from mavproto.items import MissionItem, MissionType
+from mavproto.profiles import AutopilotProfile, get_profile, profile_for_heartbeat
 
 HOME_KEPT = "home kept as seq 0"
 HOME_DROPPED = "home line dropped"
@@ -45,21 +55,42 @@ class TransferReport:
     seconds: float  # upload and verification, wall time
     upload_seconds: float
     resent: int  # messages sent again (re-requests and timeouts)
+    profile: str = ""  # the autopilot profile the items were checked and verified against
+    invalid_sequence: int = 0  # MAV_MISSION_INVALID_SEQUENCE answers taken in stride
+    notes: tuple[str, ...] = ()  # what else the operator should know (lost final ACK, home)
+
+
+def resolve_profile(
+    target: VehicleInfo | AutopilotProfile, autopilot: str | AutopilotProfile | None = None
+) -> AutopilotProfile:
+    """The profile to use: ``autopilot`` (a name from ``--autopilot``) if given, else the
+    one the vehicle's HEARTBEAT says (:func:`mavproto.profiles.profile_for_heartbeat`)."""
+    if isinstance(autopilot, AutopilotProfile):
+        return autopilot
+    if autopilot:
+        return get_profile(autopilot)
+    if isinstance(target, AutopilotProfile):
+        return target
+    return profile_for_heartbeat(target.autopilot, target.vehicle_type)
 
 
 def items_for_autopilot(
-    file_items: Sequence[MissionItem], info: VehicleInfo, mission_type: int = MissionType.MISSION
+    file_items: Sequence[MissionItem],
+    target: VehicleInfo | AutopilotProfile,
+    mission_type: int = MissionType.MISSION,
 ) -> tuple[list[MissionItem], str]:
     """The items to send to this vehicle, numbered from 0, and the home rule applied.
 
-    For a MISSION, ArduPilot gets every line (line 0, home, becomes seq 0);
-    other autopilots get everything after line 0. FENCE and RALLY lists have
-    no home line and go as they are.
+    For a MISSION, an autopilot whose profile keeps home at seq 0 (ArduPilot) gets
+    every line (line 0, home, becomes seq 0); others get everything after line 0.
+    FENCE and RALLY lists have no home line and go as they are. Each item is then
+    put as the profile wants it sent (:meth:`AutopilotProfile.to_send`).
     """
+    profile = resolve_profile(target)
     typed = [replace(it, mission_type=int(mission_type)) for it in file_items]
     if mission_type != MissionType.MISSION:
         rule = NO_HOME
-    elif info.is_ardupilot:
+    elif profile.home_at_seq0:
         rule = HOME_KEPT
     else:
         typed, rule = typed[1:], HOME_DROPPED
@@ -67,7 +98,35 @@ def items_for_autopilot(
         items = [replace(it, seq=i, current=int(i == 0)) for i, it in enumerate(typed)]
     else:
         items = [replace(it, seq=i) for i, it in enumerate(typed)]
-    return items, f"{rule} ({info.autopilot_name})" if rule != NO_HOME else rule
+    items = [profile.to_send(it) for it in items]
+    return items, f"{rule} ({profile.name})" if rule != NO_HOME else rule
+
+
+def check_upload(
+    file_items: Sequence[MissionItem],
+    info: VehicleInfo,
+    mission_type: int,
+    *,
+    vehicle: str,
+    autopilot: str | AutopilotProfile | None = None,
+) -> None:
+    """Raise ItemRefused if the vehicle could not store ``file_items`` (nothing is sent).
+
+    For checking a second list (the fence) before the first one is uploaded.
+    """
+    profile = resolve_profile(info, autopilot)
+    to_send, _ = items_for_autopilot(file_items, profile, mission_type)
+
+    def where(item: int | None) -> dict:
+        return {
+            "vehicle": vehicle,
+            "system_id": info.system_id,
+            "mission_type": int(mission_type),
+            "operation": "upload",
+            "item": item,
+        }
+
+    check_items(to_send, profile, mission_type, where)
 
 
 def upload_mission(
@@ -83,19 +142,25 @@ def upload_mission(
     on_progress: ProgressCallback | None = None,
     on_verify: ProgressCallback | None = None,
     heartbeat_timeout: float = 10.0,
+    autopilot: str | AutopilotProfile | None = None,
 ) -> TransferReport:
     """Upload ``items`` (a file's items, line 0 home) to a vehicle and verify by download.
 
     Waits for the vehicle's HEARTBEAT (``system_id``, or the first vehicle
-    heard), applies the home rule (:func:`items_for_autopilot`) unless
-    ``apply_home_rule`` is false, uploads, downloads the same mission type and
-    compares item by item. Raises a TransferError subclass (timeout, rejection,
-    protocol violation, cancel) or VerificationMismatch; returns the report.
+    heard), picks its profile (``autopilot`` overrides the HEARTBEAT), applies
+    the home rule (:func:`items_for_autopilot`) unless ``apply_home_rule`` is
+    false, refuses what the profile cannot store (ItemRefused, nothing sent),
+    uploads, downloads the same mission type and compares item by item with
+    what the profile keeps. An upload whose final ACK was lost is always
+    verified (the download settles it, and the report says so). Raises a
+    TransferError subclass (refusal, timeout, rejection, protocol violation,
+    cancel) or VerificationMismatch; returns the report.
     """
     info = link.wait_heartbeat(system_id, heartbeat_timeout)
+    profile = resolve_profile(info, autopilot)
     label = vehicle if vehicle is not None else str(info.system_id)
     if apply_home_rule:
-        to_send, rule = items_for_autopilot(items, info, mission_type)
+        to_send, rule = items_for_autopilot(items, profile, mission_type)
     else:
         to_send = [replace(it, seq=i, mission_type=int(mission_type)) for i, it in enumerate(items)]
         rule = "as given"
@@ -107,12 +172,17 @@ def upload_mission(
         mission_type=mission_type,
         timeouts=timeouts,
         vehicle=label,
-        send_ahead=info.autopilot != mavlink.MAV_AUTOPILOT_PX4,  # PX4 ends on an early item
+        # PX4 ends an upload on an early item; ArduPilot and MAVSDK drop it
+        send_ahead=profile.name != "px4",
+        profile=profile,
     )
     link.run(up, on_progress)
     t_up = time.perf_counter() - t0
     resent = up.stats.resent
-    if verify:
+    notes: list[str] = []
+    if up.unconfirmed:
+        notes.append(f"{up.unconfirmed}; settled by the verifying download")
+    if verify or up.unconfirmed:
         down = Download(
             target_system=info.system_id,
             target_component=info.component_id,
@@ -122,14 +192,17 @@ def upload_mission(
         )
         got = link.run(down, on_verify)
         resent += down.stats.resent
-        compare_items(
+        home = compare_items(
             to_send,
             got,
-            skip_home=mission_type == MissionType.MISSION and info.is_ardupilot,
+            skip_home=mission_type == MissionType.MISSION and profile.home_at_seq0,
             vehicle=label,
             system_id=info.system_id,
             mission_type=mission_type,
+            profile=profile,
         )
+        if home:
+            notes.append(home)
     return TransferReport(
         vehicle=label,
         system_id=info.system_id,
@@ -137,48 +210,159 @@ def upload_mission(
         mission_type=int(mission_type),
         items=len(to_send),
         home_rule=rule,
-        verified=verify,
+        verified=verify or bool(up.unconfirmed),
         seconds=time.perf_counter() - t0,
         upload_seconds=t_up,
         resent=resent,
+        profile=profile.name,
+        invalid_sequence=up.stats.invalid_sequence,
+        notes=tuple(notes),
     )
 
 
+# -- starting a mission --------------------------------------------------------------
+
+_ARMED = 128  # MAV_MODE_FLAG_SAFETY_ARMED
+
+
 def start_mission(
-    link: Link, system_id: int, report: TransferReport, *, vehicle: str | None = None
-) -> None:
-    """Make the first real item current and start the mission; raises CommandFailed if refused.
+    link: Link,
+    system_id: int,
+    report: TransferReport,
+    *,
+    vehicle: str | None = None,
+    autopilot: str | AutopilotProfile | None = None,
+    say: Callable[[str], None] | None = None,
+    command_timeout: float = 1.0,
+    command_retries: int = 2,
+) -> list[str]:
+    """Make the first real item current, switch to AUTO, arm if needed and start.
 
-    Sends MAV_CMD_DO_SET_MISSION_CURRENT (falling back to the older
-    MISSION_SET_CURRENT message if the vehicle does not support the command)
-    and MAV_CMD_MISSION_START, each checked against its COMMAND_ACK.
+    Each step falls back when the vehicle never ACKs its command:
+    MAV_CMD_DO_SET_MISSION_CURRENT -> MISSION_SET_CURRENT (confirmed by
+    MISSION_CURRENT), MAV_CMD_DO_SET_MODE -> SET_MODE (confirmed by HEARTBEAT),
+    then MAV_CMD_COMPONENT_ARM_DISARM if the HEARTBEAT says disarmed, then
+    MAV_CMD_MISSION_START (not ACKed: accepted if the vehicle is in AUTO and
+    armed). A refusal (an ACK other than ACCEPTED) raises CommandFailed. Returns
+    one line per step saying what it did (also passed to ``say``).
     """
-    from groundstation.protocol.engine import mavlink
-    from groundstation.protocol.results import CommandFailed
-
     info = link.wait_heartbeat(system_id, 2.0)
+    profile = resolve_profile(info, autopilot)
     label = vehicle or str(system_id)
+    who = f"vehicle {label} (sysid {system_id})"
     first = 1 if report.home_rule.startswith(HOME_KEPT) else 0
     last = max(report.items - 1, first)
-    result = link.command_long(info, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (first,))
-    if result == mavlink.MAV_RESULT_UNSUPPORTED:
+    steps: list[str] = []
+
+    def done(text: str) -> None:
+        steps.append(text)
+        if say is not None:
+            say(f"{who}: {text}")
+
+    def command(cmd: int, params: tuple[float, ...]) -> int | None:
+        try:
+            return link.command_long(info, cmd, params, command_timeout, command_retries)
+        except CommandNotAcked:
+            return None
+
+    def refused(what: str, result: int) -> CommandFailed:
+        return CommandFailed(f"{who}: {what} refused: {_mav_result(result)}")
+
+    # 1. the first real item
+    result = command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (first,))
+    if result == mavlink.MAV_RESULT_ACCEPTED:
+        done(f"current item {first} (MAV_CMD_DO_SET_MISSION_CURRENT accepted)")
+    elif result in (None, mavlink.MAV_RESULT_UNSUPPORTED):
+        why = "not acknowledged" if result is None else "unsupported"
         link.send(mavlink.MAVLink_mission_set_current_message(system_id, info.component_id, first))
-    elif result != mavlink.MAV_RESULT_ACCEPTED:
-        raise CommandFailed(
-            f"vehicle {label} (sysid {system_id}): MAV_CMD_DO_SET_MISSION_CURRENT {first} "
-            f"refused: {_mav_result(result)}"
+        seen = _wait_for(
+            lambda: (m := link.latest(system_id, "MISSION_CURRENT")) is not None and m.seq == first,
+            2.0,
         )
-    result = link.command_long(info, mavlink.MAV_CMD_MISSION_START, (first, last))
-    if result != mavlink.MAV_RESULT_ACCEPTED:
-        raise CommandFailed(
-            f"vehicle {label} (sysid {system_id}): MAV_CMD_MISSION_START refused: "
-            f"{_mav_result(result)}"
+        done(
+            f"current item {first} (MAV_CMD_DO_SET_MISSION_CURRENT {why}; sent MISSION_SET_CURRENT"
+            f"{', MISSION_CURRENT confirms' if seen else ', not confirmed by MISSION_CURRENT'})"
         )
+    else:
+        raise refused(f"MAV_CMD_DO_SET_MISSION_CURRENT {first}", result)
+
+    # 2. mode AUTO
+    mode_params = profile.set_mode_params()
+    if mode_params is None:
+        done(f"mode not changed ({profile.label}: no known AUTO mode)")
+    else:
+        auto = profile.auto_custom_mode
+        result = command(mavlink.MAV_CMD_DO_SET_MODE, mode_params)
+        if result == mavlink.MAV_RESULT_ACCEPTED:
+            done("mode AUTO (MAV_CMD_DO_SET_MODE accepted)")
+        elif result in (None, mavlink.MAV_RESULT_UNSUPPORTED):
+            why = "not acknowledged" if result is None else "unsupported"
+            link.send(mavlink.MAVLink_set_mode_message(system_id, 1, auto))
+            if not _wait_for(lambda: _heartbeat_mode(link, system_id) == auto, 3.0):
+                raise CommandFailed(
+                    f"{who}: mode AUTO not taken: MAV_CMD_DO_SET_MODE {why}, and after "
+                    "SET_MODE the HEARTBEAT still shows custom mode "
+                    f"{_heartbeat_mode(link, system_id)}"
+                )
+            done(f"mode AUTO (MAV_CMD_DO_SET_MODE {why}; SET_MODE, HEARTBEAT confirms)")
+        else:
+            raise refused("MAV_CMD_DO_SET_MODE AUTO", result)
+
+    # 3. arm if needed
+    hb = link.latest(system_id, "HEARTBEAT")
+    if hb is not None and hb.base_mode & _ARMED:
+        done("already armed")
+    else:
+        result = command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
+        if result == mavlink.MAV_RESULT_ACCEPTED:
+            done("armed (MAV_CMD_COMPONENT_ARM_DISARM accepted)")
+        elif result is None:
+            if not _wait_for(lambda: _armed(link, system_id), 3.0):
+                raise CommandFailed(f"{who}: arming not acknowledged and HEARTBEAT says disarmed")
+            done("armed (MAV_CMD_COMPONENT_ARM_DISARM not acknowledged; HEARTBEAT confirms)")
+        else:
+            raise refused("MAV_CMD_COMPONENT_ARM_DISARM (arm)", result)
+
+    # 4. start
+    result = command(mavlink.MAV_CMD_MISSION_START, (first, last))
+    if result == mavlink.MAV_RESULT_ACCEPTED:
+        done(f"mission started at item {first} (MAV_CMD_MISSION_START accepted)")
+    elif result is None or result == mavlink.MAV_RESULT_UNSUPPORTED:
+        why = "not acknowledged" if result is None else "unsupported"
+        in_auto = (
+            mode_params is None or _heartbeat_mode(link, system_id) == profile.auto_custom_mode
+        )
+        if not (in_auto and _armed(link, system_id)):
+            raise CommandFailed(
+                f"{who}: MAV_CMD_MISSION_START {why} and the vehicle is not armed in AUTO"
+            )
+        done(f"mission running (MAV_CMD_MISSION_START {why}; armed in AUTO, it flies the mission)")
+    else:
+        raise refused("MAV_CMD_MISSION_START", result)
+    return steps
+
+
+def _wait_for(condition: Callable[[], bool], seconds: float) -> bool:
+    deadline = time.monotonic() + seconds
+    while True:
+        if condition():
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.05)
+
+
+def _heartbeat_mode(link: Link, system_id: int) -> int | None:
+    hb = link.latest(system_id, "HEARTBEAT")
+    return None if hb is None else int(hb.custom_mode)
+
+
+def _armed(link: Link, system_id: int) -> bool:
+    hb = link.latest(system_id, "HEARTBEAT")
+    return hb is not None and bool(hb.base_mode & _ARMED)
 
 
 def _mav_result(code: int) -> str:
-    from groundstation.protocol.engine import mavlink
-
     entry = mavlink.enums["MAV_RESULT"].get(code)
     return entry.name if entry else f"MAV_RESULT {code}"
 
@@ -227,16 +411,19 @@ def clear_mission(
     return info
 
 
-def as_file_items(items: Sequence[MissionItem], info: VehicleInfo) -> list[MissionItem]:
+def as_file_items(
+    items: Sequence[MissionItem], target: VehicleInfo | AutopilotProfile
+) -> list[MissionItem]:
     """Downloaded MISSION items as a ``.waypoints`` file holds them (line 0 home).
 
-    ArduPilot's seq 0 is home already. Other autopilots have no home item, so
-    one is made from the first global item's position (altitude 0, frame 0);
-    a file needs a line 0 and the vehicle did not say where home is.
+    Where the profile keeps home at seq 0 (ArduPilot) it is home already. Other
+    autopilots have no home item, so one is made from the first global item's
+    position (altitude 0, frame 0); a file needs a line 0 and the vehicle did
+    not say where home is.
     """
     from mavproto.items import Command, Frame
 
-    if info.is_ardupilot:
+    if resolve_profile(target).home_at_seq0:
         out = list(items)
     else:
         first = next((it for it in items if it.is_global), None)
@@ -264,12 +451,17 @@ def compare_items(
     vehicle: str,
     system_id: int,
     mission_type: int,
-) -> None:
+    profile: AutopilotProfile | None = None,
+) -> str | None:
     """Raise VerificationMismatch at the first item or field that differs on the wire.
 
-    Items compare as MISSION_ITEM_INT carries them (int32 x/y, float32
-    params; see MissionItem.same_on_wire); seq and current are not compared.
-    With ``skip_home`` item 0 is only required to exist (ArduPilot rewrites it).
+    With ``profile`` each sent item is first turned into what that autopilot
+    keeps (:meth:`AutopilotProfile.stored`); without, it must come back as sent.
+    Items compare as MISSION_ITEM_INT carries them (int32 x/y, float32 params;
+    see MissionItem.same_on_wire); seq and current are not compared. With
+    ``skip_home`` item 0 is the vehicle's own home: compared in command, frame
+    and params, not position. Returns a note when that home is not where line 0
+    put it, else None.
     """
     where = {
         "vehicle": vehicle,
@@ -283,17 +475,32 @@ def compare_items(
             item=min(len(got), len(sent)),
             **where,
         )
+    note = None
     for i, (a, b) in enumerate(zip(sent, got, strict=True)):
+        want = profile.stored(a, MissionType(int(mission_type))) if profile else a
         if skip_home and i == 0:
+            if (want.wire_x, want.wire_y) != (b.wire_x, b.wire_y) or _f32(want.z) != _f32(b.z):
+                note = (
+                    f"home: the vehicle's seq 0 is its own home at {b.x:.7f}, {b.y:.7f}, "
+                    f"{b.z:g} m (line 0 said {a.x:.7f}, {a.y:.7f}, {a.z:g} m)"
+                )
+            want = replace(want, x=b.x, y=b.y, z=b.z)
+        if want.same_on_wire(b):
             continue
-        if a.same_on_wire(b):
-            continue
-        name, want, have = first_difference(a, b)
+        name, kept_value, have = first_difference(want, b)
+        original = getattr(a, name, kept_value)
+        if name in ("command", "frame", "autocontinue", "mission_type"):
+            original = int(original)
+        kept = ""
+        if profile is not None and original != kept_value:
+            kept = f", {profile.label} keeps {kept_value}"
         raise VerificationMismatch(
-            f"not verified: item {i} differs in {name} (sent {want}, vehicle holds {have})",
+            f"not verified: item {i} differs in {name} (sent {original}{kept}, "
+            f"vehicle holds {have})",
             item=i,
             **where,
         )
+    return note
 
 
 def first_difference(a: MissionItem, b: MissionItem) -> tuple[str, object, object]:

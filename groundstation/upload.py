@@ -28,6 +28,7 @@ from groundstation.transfer import (
     HOME_DROPPED,
     HOME_KEPT,
     TransferReport,
+    check_upload,
     start_mission,
     upload_mission,
 )
@@ -65,6 +66,7 @@ class VehicleOutcome:
     mission: TransferReport | None = None
     fence: TransferReport | None = None
     started: bool = False
+    start_steps: list[str] = field(default_factory=list)  # what --start did, step by step
     error: str | None = None
     seconds: float = 0.0
 
@@ -80,6 +82,7 @@ class UploadOptions:
     timeouts: Timeouts = field(default_factory=Timeouts)
     start: bool = False
     heartbeat_timeout: float = 10.0
+    autopilot: str | None = None  # --autopilot: a profile name instead of the HEARTBEAT's
 
 
 def upload_all(
@@ -146,6 +149,15 @@ def _run_one(
             outcome.started = options.start
         else:
             link = pool.get(target.connection)
+            if target.fence is not None:  # refuse the fence before the mission is sent
+                info = link.wait_heartbeat(target.system_id, options.heartbeat_timeout)
+                check_upload(
+                    target.fence,
+                    info,
+                    MissionType.FENCE,
+                    vehicle=target.vehicle,
+                    autopilot=options.autopilot,
+                )
             outcome.mission = upload_mission(
                 link,
                 target.items,
@@ -156,6 +168,7 @@ def _run_one(
                 on_progress=lambda d, n: report("mission", d, n),
                 on_verify=lambda d, n: report("verify", d, n),
                 heartbeat_timeout=options.heartbeat_timeout,
+                autopilot=options.autopilot,
             )
             sysid = outcome.mission.system_id
             if target.fence is not None:
@@ -168,10 +181,17 @@ def _run_one(
                     timeouts=options.timeouts,
                     on_progress=lambda d, n: report("fence", d, n),
                     on_verify=lambda d, n: report("verify", d, n),
+                    autopilot=options.autopilot,
                 )
             if options.start:
                 report("start", 0, 1)
-                start_mission(link, sysid, outcome.mission, vehicle=target.vehicle)
+                outcome.start_steps = start_mission(
+                    link,
+                    sysid,
+                    outcome.mission,
+                    vehicle=target.vehicle,
+                    autopilot=options.autopilot,
+                )
                 outcome.started = True
     except (VehicleNotFound, LinkError) as exc:
         outcome.error = f"vehicle {target.vehicle}: {exc}"
@@ -308,7 +328,33 @@ def targets_from_path(
         raise UploadInputError(f"{path}: one file needs exactly one --to ID=CONNECTION")
     ((vid, conn),) = to.items()
     items, zones = load(path)
-    return [UploadTarget(vid or path.stem, conn, items, None, zones, path.name)]
+    sysid = planned_system_id(path)
+    return [UploadTarget(vid or path.stem, conn, items, sysid, zones, path.name)]
+
+
+def planned_system_id(file: Path) -> int | None:
+    """The system id a single mission file was planned for, if it says.
+
+    The ``plan.json`` beside it (its entry's ``system_id``, else a numeric ``id``),
+    else a ``vehicle-<N>`` file name. The upload then talks only to that system,
+    so a wrong port fails naming who answered instead of loading the wrong vehicle.
+    """
+    plan_json = file.parent / "plan.json"
+    if plan_json.exists():
+        try:
+            entries = json.loads(plan_json.read_text())["vehicles"]
+        except (OSError, ValueError, KeyError, TypeError):
+            entries = []
+        for e in entries if isinstance(entries, list) else []:
+            if isinstance(e, dict) and e.get("file") == file.name:
+                if e.get("system_id") is not None:
+                    return int(e["system_id"])
+                if str(e.get("id", "")).isdigit():
+                    return int(e["id"])
+    stem = file.stem
+    if stem.startswith("vehicle-") and stem[len("vehicle-") :].isdigit():
+        return int(stem[len("vehicle-") :])
+    return None
 
 
 def _shared_links_need_ids(targets: list[UploadTarget]) -> None:

@@ -157,6 +157,20 @@ class AutopilotProfile:
     faithful: bool = False
     # The autopilot's own name for messages ("ArduPlane", "PX4").
     label: str = ""
+    # HEARTBEAT custom_mode in AUTO (mission) mode, None if unknown: ArduPlane
+    # Mode::Number::AUTO 10, ArduCopter AUTO 3, PX4 main mode AUTO (4) << 16 with
+    # sub mode MISSION (4) << 24 (px4_custom_mode.h).
+    auto_custom_mode: int | None = None
+
+    def set_mode_params(self) -> tuple[float, float, float] | None:
+        """MAV_CMD_DO_SET_MODE params 1..3 for AUTO: base mode CUSTOM_MODE_ENABLED, then
+        ArduPilot's mode number, or PX4's main and sub mode."""
+        if self.auto_custom_mode is None:
+            return None
+        if self.autopilot == MAV_AUTOPILOT_PX4:
+            mode = self.auto_custom_mode
+            return (1.0, float((mode >> 16) & 0xFF), float((mode >> 24) & 0xFF))
+        return (1.0, float(self.auto_custom_mode), 0.0)
 
     def refusal(self, item: MissionItem, mission_type: MissionType) -> str | None:
         """Why this autopilot cannot store ``item`` (names field and limit), or None."""
@@ -794,6 +808,7 @@ ARDUPILOT_PLANE = AutopilotProfile(
     vehicle_type=1,  # MAV_TYPE_FIXED_WING
     rules=MappingProxyType(_ardupilot_rules(plane=True)),
     label="ArduPlane",
+    auto_custom_mode=10,
     **_ARDUPILOT_TIMING,
 )
 ARDUPILOT_COPTER = AutopilotProfile(
@@ -804,6 +819,7 @@ ARDUPILOT_COPTER = AutopilotProfile(
     vehicle_type=2,  # MAV_TYPE_QUADROTOR
     rules=MappingProxyType(_ardupilot_rules(plane=False)),
     label="ArduCopter",
+    auto_custom_mode=3,
     **_ARDUPILOT_TIMING,
 )
 PX4 = AutopilotProfile(
@@ -819,6 +835,7 @@ PX4 = AutopilotProfile(
     vehicle_type=1,
     rules=MappingProxyType(_px4_rules()),
     label="PX4",
+    auto_custom_mode=(4 << 16) | (4 << 24),
 )
 # Anything else (MAVSDK's MissionRawServer, MAV_AUTOPILOT_GENERIC): an item store that
 # keeps what the wire carried; seq 0 is the first real item.

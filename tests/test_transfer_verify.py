@@ -23,10 +23,10 @@ def test_ardupilot_keeps_home_as_seq_0_others_drop_it():
     assert (
         len(ardu) == 5
         and ardu[0].frame == Frame.GLOBAL
-        and rule == "home kept as seq 0 (ArduPilot)"
+        and rule == "home kept as seq 0 (ardupilot-plane)"
     )
     px4, rule = items_for_autopilot(lines, PX4)
-    assert len(px4) == 4 and rule == "home line dropped (PX4)"
+    assert len(px4) == 4 and rule == "home line dropped (px4)"
     assert [it.seq for it in px4] == [0, 1, 2, 3] and px4[0].same_on_wire(lines[1])
     assert px4[0].current == 1 and all(it.current == 0 for it in px4[1:])
     fence, rule = items_for_autopilot(lines[1:], PX4, MissionType.FENCE)
@@ -78,3 +78,68 @@ def test_downloaded_items_become_a_file_with_home_at_line_0():
     assert len(back) == 4 and back[0].frame == Frame.GLOBAL and back[0].current == 1
     assert (back[0].x, back[0].y) == (px4[0].x, px4[0].y)
     assert all(a.same_on_wire(b) for a, b in zip(back[1:], lines[1:], strict=True))
+
+
+# -- verification against what the autopilot keeps (mavproto.profiles) ----------------
+
+
+def _ardupilot_download(sent, profile):
+    """What a faithful ArduPilot hands back: each item as its profile stores it."""
+    return [profile.stored(it, MissionType.MISSION) for it in sent]
+
+
+def test_an_rtl_ended_mission_verifies_against_ardupilot_as_it_stores_it():
+    from mavproto.items import Command, MissionItem
+    from mavproto.profiles import ARDUPILOT_PLANE
+
+    lines = file_items(4)
+    lines.append(MissionItem(seq=5, command=Command.NAV_RETURN_TO_LAUNCH))  # frame 3 as planned
+    sent, _ = items_for_autopilot(lines, ARDU)
+    got = _ardupilot_download(sent, ARDUPILOT_PLANE)
+    assert got[-1].frame == Frame.GLOBAL  # AP_Mission::mission_cmd_to_mavlink_int
+    # the old, profile-less comparison failed it (z in whole cm, RTL's frame 0)
+    with pytest.raises(VerificationMismatch, match=r"item 2 differs in z"):
+        compare_items(sent, got, skip_home=True, **WHERE)
+    with pytest.raises(VerificationMismatch, match=r"item 5 differs in frame \(sent 3, vehicle"):
+        compare_items(sent[:1] + sent[5:], got[:1] + got[5:], skip_home=True, **WHERE)
+    assert compare_items(sent, got, skip_home=True, profile=ARDUPILOT_PLANE, **WHERE) is None
+
+
+def test_a_real_difference_is_caught_and_says_what_the_autopilot_keeps():
+    from mavproto.profiles import ARDUPILOT_PLANE
+
+    sent, _ = items_for_autopilot(file_items(4), ARDU)
+    sent[2] = replace(sent[2], param2=30.6)
+    got = _ardupilot_download(sent, ARDUPILOT_PLANE)
+    compare_items(sent, got, skip_home=True, profile=ARDUPILOT_PLANE, **WHERE)
+    got[2] = replace(got[2], param2=31.0)
+    with pytest.raises(
+        VerificationMismatch,
+        match=r"item 2 differs in param2 \(sent 30.6, ArduPlane keeps 30.0, vehicle holds 31.0\)",
+    ):
+        compare_items(sent, got, skip_home=True, profile=ARDUPILOT_PLANE, **WHERE)
+
+
+def test_ardupilot_home_elsewhere_is_reported_not_failed_but_its_frame_is_checked():
+    from mavproto.profiles import ARDUPILOT_PLANE
+
+    sent, _ = items_for_autopilot(file_items(3), ARDU)
+    got = _ardupilot_download(sent, ARDUPILOT_PLANE)
+    got[0] = replace(got[0], x=got[0].x + 0.01, z=333.0)  # the vehicle's own home
+    note = compare_items(sent, got, skip_home=True, profile=ARDUPILOT_PLANE, **WHERE)
+    assert note is not None and note.startswith("home: the vehicle's seq 0 is its own home")
+    got[0] = replace(got[0], frame=Frame.GLOBAL_RELATIVE_ALT)
+    with pytest.raises(VerificationMismatch, match="item 0 differs in frame"):
+        compare_items(sent, got, skip_home=True, profile=ARDUPILOT_PLANE, **WHERE)
+
+
+def test_px4_gets_rtl_in_frame_mission_and_verifies_its_int_frames():
+    from mavproto.items import Command, MissionItem
+    from mavproto.profiles import PX4 as PX4_PROFILE
+
+    lines = [*file_items(3), MissionItem(seq=4, command=Command.NAV_RETURN_TO_LAUNCH)]
+    sent, rule = items_for_autopilot(lines, PX4)
+    assert rule == "home line dropped (px4)" and sent[-1].frame == Frame.MISSION
+    got = [PX4_PROFILE.stored(it, MissionType.MISSION) for it in sent]
+    assert got[0].frame == Frame.GLOBAL_RELATIVE_ALT_INT
+    compare_items(sent, got, skip_home=False, profile=PX4_PROFILE, **WHERE)

@@ -35,6 +35,17 @@ def link_options(*, system_id: bool) -> Callable[[Callable], Callable]:
     return decorate
 
 
+def autopilot_option(fn: Callable) -> Callable:
+    """--autopilot NAME: the autopilot profile to use instead of the one the HEARTBEAT says."""
+    from mavproto.profiles import PROFILES
+
+    return click.option(
+        "--autopilot",
+        type=click.Choice(list(PROFILES)),
+        help="Autopilot profile (default: from the vehicle's HEARTBEAT: autopilot and type).",
+    )(fn)
+
+
 def heartbeat_wait(timeout: float | None, timeouts: Timeouts) -> float:
     """How long to wait for a vehicle's first HEARTBEAT (sent at 1 Hz).
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import click
 
-from groundstation.commands._options import heartbeat_wait, link_options
+from groundstation.commands._options import autopilot_option, heartbeat_wait, link_options
 from groundstation.link import Link
 from groundstation.protocol.timing import Timeouts
-from groundstation.transfer import clear_mission
+from groundstation.transfer import clear_mission, resolve_profile
 from mavproto.items import MissionType
 from mavproto.signing import load_signing_key
 
@@ -24,6 +24,7 @@ TYPES = {
 @click.option(
     "--type", "kind", type=click.Choice(list(TYPES)), default="mission", show_default=True
 )
+@autopilot_option
 @link_options(system_id=True)
 def command(
     connection: str,
@@ -32,8 +33,12 @@ def command(
     signing_key: str | None,
     timeout: float | None,
     retries: int | None,
+    autopilot: str | None,
 ) -> None:
-    """Clear a vehicle's list (MISSION_CLEAR_ALL) and wait for its ACK."""
+    """Clear a vehicle's list (MISSION_CLEAR_ALL) and wait for its ACK.
+
+    --autopilot only changes the name reported; clearing is the same for all.
+    """
     timeouts = Timeouts.for_link(timeout, retries)
     with Link(connection, signing_key=load_signing_key(signing_key)) as link:
         info = clear_mission(
@@ -43,4 +48,5 @@ def command(
             timeouts=timeouts,
             heartbeat_timeout=heartbeat_wait(timeout, timeouts),
         )
-    click.echo(f"vehicle {info.system_id} ({info.autopilot_name}): {kind} cleared")
+    name = autopilot or resolve_profile(info).name
+    click.echo(f"vehicle {info.system_id} ({name}): {kind} cleared")

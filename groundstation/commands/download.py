@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import click
 
-from groundstation.commands._options import heartbeat_wait, link_options
+from groundstation.commands._options import autopilot_option, heartbeat_wait, link_options
 from groundstation.link import Link
 from groundstation.protocol.timing import Timeouts
-from groundstation.transfer import as_file_items, download_mission
+from groundstation.transfer import as_file_items, download_mission, resolve_profile
 from groundstation.waypoints_file import write_waypoints
 from mavproto.items import MissionType
 from mavproto.signing import load_signing_key
@@ -21,6 +21,7 @@ TYPES = {"mission": MissionType.MISSION, "fence": MissionType.FENCE, "rally": Mi
 @click.option(
     "--type", "kind", type=click.Choice(list(TYPES)), default="mission", show_default=True
 )
+@autopilot_option
 @link_options(system_id=True)
 def command(
     connection: str,
@@ -30,11 +31,13 @@ def command(
     signing_key: str | None,
     timeout: float | None,
     retries: int | None,
+    autopilot: str | None,
 ) -> None:
     """Download a vehicle's list into a QGC WPL 110 file.
 
     A mission file gets home at line 0 (ArduPilot's seq 0; for other autopilots
-    a home line at the first item's position). Fence and rally lists are
+    a home line at the first item's position); the autopilot is the HEARTBEAT's
+    unless --autopilot names its profile. Fence and rally lists are
     written as they are, without a home line.
     """
     timeouts = Timeouts.for_link(timeout, retries)
@@ -47,7 +50,7 @@ def command(
             heartbeat_timeout=heartbeat_wait(timeout, timeouts),
         )
     if TYPES[kind] == MissionType.MISSION:
-        items = as_file_items(items, info)
+        items = as_file_items(items, resolve_profile(info, autopilot))
     write_waypoints(output, items)
     click.echo(
         f"vehicle {info.system_id} ({info.autopilot_name}): {len(items)} {kind} items -> {output}"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from groundstation.commands._options import heartbeat_wait, link_options
+from groundstation.commands._options import autopilot_option, heartbeat_wait, link_options
 from groundstation.console import console as make_console
 from groundstation.protocol.timing import Timeouts
 from groundstation.upload import (
@@ -36,6 +36,7 @@ from mavproto.signing import load_signing_key
     show_default=True,
     help="Transfer engine: mavplan's own, or MAVSDK's MissionRaw.",
 )
+@autopilot_option
 @link_options(system_id=False)
 def command(
     path: str,
@@ -46,6 +47,7 @@ def command(
     signing_key: str | None,
     timeout: float | None,
     retries: int | None,
+    autopilot: str | None,
 ) -> None:
     """Upload a plan directory (or one .waypoints/.plan file) to every vehicle and verify it."""
     targets = targets_from_path(path, parse_to(to), fence=fence)
@@ -56,6 +58,7 @@ def command(
         timeouts=timeouts,
         start=start,
         heartbeat_timeout=heartbeat_wait(timeout, timeouts),
+        autopilot=autopilot,
     )
     console = make_console()
     outcomes = upload_all(targets, options, console=make_console(stderr=True))
@@ -63,4 +66,18 @@ def command(
     rules = sorted({o.mission.home_rule for o in outcomes if o.mission is not None})
     for rule in rules:
         console.print(f"home: {rule}")
+    for o in outcomes:
+        for report in (o.mission, o.fence):
+            if report is None:
+                continue
+            what = "mission" if report is o.mission else "fence"
+            if report.invalid_sequence:
+                console.print(
+                    f"vehicle {o.target.vehicle}: {what}: {report.invalid_sequence} "
+                    "MAV_MISSION_INVALID_SEQUENCE answers to repeated items (not errors)"
+                )
+            for note in report.notes:
+                console.print(f"vehicle {o.target.vehicle}: {what}: {note}")
+        for step in o.start_steps:
+            console.print(f"vehicle {o.target.vehicle}: start: {step}")
     raise_for_failures(outcomes)

@@ -89,3 +89,7 @@ class LinkError(MavplanError):
 
 class CommandFailed(MavplanError):
     """A COMMAND_LONG was refused or never acknowledged."""
+
+
+class CommandNotAcked(CommandFailed):
+    """A COMMAND_LONG got no COMMAND_ACK at all (the vehicle may not know it)."""
