@@ -28,6 +28,7 @@ from groundstation.upload import (
 )
 from groundstation.waypoints_file import write_waypoints
 from mavproto.items import MissionType
+from mavproto.profiles import ARDUPILOT_PLANE
 from mavproto.signing import load_signing_key
 from sitl_mock.faults import Faults
 from sitl_mock.fleet import Fleet
@@ -175,7 +176,8 @@ def test_upload_of_a_plan_file_with_fence_and_start_through_mavsdk(tmp_path):
         assert "(MAVSDK)" in res.output
         assert len(f.vehicle(1).items()) == 9
         assert len(f.vehicle(1).items(MissionType.FENCE)) == 3
-        assert f.vehicle(1).items(MissionType.FENCE)[0].same_on_wire(fence_items([ZONE])[0])
+        kept = ARDUPILOT_PLANE.stored(fence_items([ZONE])[0], MissionType.FENCE)
+        assert f.vehicle(1).items(MissionType.FENCE)[0].same_on_wire(kept)
         assert f.wait_for(lambda fl: fl.vehicle(1).flying, 2)
 
 

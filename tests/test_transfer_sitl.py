@@ -17,10 +17,17 @@ from groundstation.protocol.results import (
     VehicleNotFound,
 )
 from groundstation.protocol.timing import Timeouts
-from groundstation.transfer import HOME_DROPPED, HOME_KEPT, download_mission, upload_mission
+from groundstation.transfer import (
+    HOME_DROPPED,
+    HOME_KEPT,
+    download_mission,
+    items_for_autopilot,
+    upload_mission,
+)
 from groundstation.upload import UploadOptions, UploadTarget, upload_all
 from groundstation.waypoints_file import read_waypoints, write_waypoints
 from mavproto.items import Command, MissionType
+from mavproto.profiles import ARDUPILOT_PLANE, get_profile
 from mavproto.results import MissionResult
 from sitl_mock.faults import Faults
 from sitl_mock.fleet import Fleet
@@ -50,8 +57,12 @@ def test_upload_follows_the_home_rule_and_the_vehicle_holds_every_item(autopilot
         assert report.home_rule.startswith(HOME_DROPPED) and report.autopilot == "PX4"
         expected = items[1:]
     assert report.items == len(stored) == len(expected)
+    # the vehicle holds each item as its autopilot stores it (mavproto.profiles)
+    profile = get_profile(report.profile)
+    sent, _ = items_for_autopilot(items, profile)
+    kept = [profile.stored(it, MissionType.MISSION) for it in sent]
     start = 1 if autopilot == "ardupilot" else 0  # ArduPilot may rewrite home
-    assert all(a.same_on_wire(b) for a, b in zip(expected[start:], stored[start:], strict=True))
+    assert all(a.same_on_wire(b) for a, b in zip(kept[start:], stored[start:], strict=True))
 
 
 def test_20_percent_loss_with_duplicates_still_ends_verified():
@@ -172,7 +183,8 @@ def test_cli_upload_download_clear(tmp_path):
         back = read_waypoints(out)
         assert len(back) == 13
         sent = read_waypoints(path)
-        assert all(a.same_on_wire(b) for a, b in zip(sent[1:], back[1:], strict=True))
+        kept = [ARDUPILOT_PLANE.stored(it, MissionType.MISSION) for it in sent]
+        assert all(a.same_on_wire(b) for a, b in zip(kept[1:], back[1:], strict=True))
         res = runner.invoke(main, ["clear", f.connection(1), "--type", "all"])
         assert res.exit_code == 0, res.output
         assert f.vehicle(1).items() == []

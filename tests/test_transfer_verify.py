@@ -100,7 +100,9 @@ def test_an_rtl_ended_mission_verifies_against_ardupilot_as_it_stores_it():
     # the old, profile-less comparison failed it (z in whole cm, RTL's frame 0)
     with pytest.raises(VerificationMismatch, match=r"item 2 differs in z"):
         compare_items(sent, got, skip_home=True, **WHERE)
-    with pytest.raises(VerificationMismatch, match=r"item 1 differs in frame \(sent 3, vehicle holds 0\)"):
+    with pytest.raises(
+        VerificationMismatch, match=r"item 1 differs in frame \(sent 3, vehicle holds 0\)"
+    ):
         compare_items(sent[:1] + sent[5:], got[:1] + got[5:], skip_home=True, **WHERE)
     assert compare_items(sent, got, skip_home=True, profile=ARDUPILOT_PLANE, **WHERE) is None
 
