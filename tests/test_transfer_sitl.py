@@ -217,3 +217,53 @@ def test_cli_upload_exits_1_naming_the_failing_vehicle(tmp_path):
     assert res.exit_code == 1
     assert "vehicle 2 (sysid 2): mission upload rejected: MAV_MISSION_NO_SPACE" in res.output
     assert "vehicle 1 (sysid 1)" not in res.output.split("Error")[-1]
+
+
+def _clean_items(n: int, radius: float = 30.0):
+    """Items ArduPlane stores exactly as sent (whole-cm altitudes, whole-metre radius)."""
+    items = file_items(n)
+    return [items[0]] + [replace(it, z=100.0 + i, param2=radius) for i, it in enumerate(items[1:])]
+
+
+def test_acceptance_radius_300m_is_refused_before_any_item_is_sent():
+    from groundstation.protocol.results import ItemRefused
+
+    with fleet() as f, Link(f.connection(1)) as link:
+        first = upload_mission(link, _clean_items(5), heartbeat_timeout=5)
+        assert first.verified and first.profile == "ardupilot-plane"
+        before = f.vehicle(1).items()
+        with pytest.raises(ItemRefused) as err:
+            upload_mission(link, _clean_items(8, radius=300.0), heartbeat_timeout=5)
+        time.sleep(0.3)  # anything sent would have reached the vehicle by now
+        assert f.vehicle(1).items() == before  # nothing sent: the old mission stands
+    text = str(err.value)
+    assert text.startswith(
+        "vehicle 1 (sysid 1): mission upload refused for ArduPlane, nothing sent"
+    )
+    assert "item 1: param2 (acceptance radius, m) 300 is outside 0..255" in text
+
+
+def test_a_single_file_goes_only_to_the_vehicle_it_was_planned_for(tmp_path):
+    path = tmp_path / "vehicle-1.waypoints"
+    write_waypoints(path, _clean_items(4))
+    with fleet(2) as f:
+        res = CliRunner(env={"COLUMNS": "250"}).invoke(
+            main, ["upload", str(path), "--to", f"1={f.connection(2)}", "--timeout", "0.3"]
+        )
+        assert f.vehicle(2).items() == []
+    assert res.exit_code == 1
+    assert "no HEARTBEAT from system 1" in res.output
+    assert "system 2 (ArduPilot) answered there instead" in res.output
+
+
+def test_autopilot_option_overrides_the_heartbeat(tmp_path):
+    path = tmp_path / "m.waypoints"
+    write_waypoints(path, _clean_items(4, radius=300.0))
+    runner = CliRunner(env={"COLUMNS": "250"})
+    with fleet() as f:
+        res = runner.invoke(main, ["upload", str(path), "--to", f.connection(1)])
+        assert res.exit_code == 1 and "refused for ArduPlane" in res.output
+        res = runner.invoke(
+            main, ["upload", str(path), "--to", f.connection(1), "--autopilot", "nope"]
+        )
+        assert res.exit_code == 2 and "ardupilot-plane" in res.output
