@@ -71,6 +71,10 @@ class TransferBusy(TransferError):
     """Another transfer with the same vehicle is still running; refused."""
 
 
+class ItemRefused(TransferError):
+    """An item cannot be sent or stored as meant; refused before anything was sent."""
+
+
 class VerificationMismatch(TransferError):
     """The mission read back after upload differs from what was sent."""
 
@@ -85,3 +89,7 @@ class LinkError(MavplanError):
 
 class CommandFailed(MavplanError):
     """A COMMAND_LONG was refused or never acknowledged."""
+
+
+class CommandNotAcked(CommandFailed):
+    """A COMMAND_LONG got no COMMAND_ACK at all (the vehicle may not know it)."""
