@@ -461,8 +461,9 @@ class _Px4Manager(_Rules):
         self.partner: Sender = (0, 0)
         self.transfer_seq = 0
         self.transfer_count = 0
-        self.time_last_recv = 0.0
-        self.time_last_sent = 0.0
+        # hrt times; None for PX4's 0 ("not set")
+        self.time_last_recv: float | None = None
+        self.time_last_sent: float | None = None
         self.in_progress = False  # _transfer_in_progress
         self.buffer: list[MissionItem] = []  # the inactive dataman storage
 
@@ -496,13 +497,13 @@ class _Px4Manager(_Rules):
         """MavlinkMissionManager::send(): "check for timed-out operations"."""
         if (
             self.state == _GETLIST
-            and self.time_last_sent > 0
+            and self.time_last_sent is not None
             and now - self.time_last_sent > self.s.profile.resend_interval_s
         ):
             return [self._send_request(now)]
         if (
             self.state != _IDLE
-            and self.time_last_recv > 0
+            and self.time_last_recv is not None
             and now - self.time_last_recv > self.s.profile.upload_timeout_s
         ):
             # "Operation timeout, aborting transfer": no MISSION_ACK is sent
@@ -516,7 +517,7 @@ class _Px4Manager(_Rules):
             self._idle()
             self.in_progress = False
         elif self.state == _IDLE:
-            self.time_last_sent = self.time_last_recv = 0.0
+            self.time_last_sent = self.time_last_recv = None
         return []
 
     def _send_request(self, now: float):
