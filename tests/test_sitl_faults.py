@@ -53,7 +53,14 @@ def test_reorder_swaps_packets_and_upload_still_works():
     items = waypoints(40, step=1e-4)
     with fleet_with(reorder=0.5, seed=1) as fleet, Gcs(fleet.connection(1)) as gcs:
         assert gcs.hello() is not None
-        streams = ["HEARTBEAT", "SYS_STATUS", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "ATTITUDE", "VFR_HUD"]
+        streams = [
+            "HEARTBEAT",
+            "SYS_STATUS",
+            "GLOBAL_POSITION_INT",
+            "GPS_RAW_INT",
+            "ATTITUDE",
+            "VFR_HUD",
+        ]
         seqs = [m.get_seq() for m in gcs.collect(streams, 1.3)]
         assert any(b < a for a, b in itertools.pairwise(seqs)), seqs
         assert gcs.upload(items, timeout=30).type == 0
