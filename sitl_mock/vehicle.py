@@ -467,9 +467,8 @@ class SimVehicle:
         return next((n for n, v in self._mode_numbers().items() if v == custom_mode), None)
 
     def _arming_problem(self) -> str | None:
-        """AP_Arming::pre_arm_checks, simplified: the simulated sensors are always healthy."""
-        if self.server.uploading(MissionType.MISSION):
-            return "mission upload in progress"
+        """AP_Arming::pre_arm_checks, simplified: the simulated sensors are always healthy
+        and the mission checks (ARMING_MIS_ITEMS) are off by default."""
         return None
 
     def _mission_running(self) -> bool:
@@ -881,9 +880,15 @@ class SimVehicle:
             | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
             | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
             | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+            | mavlink.MAV_SYS_STATUS_PREARM_CHECK  # healthy: the pre-arm checks pass
         )
+        fence = mavlink.MAV_SYS_STATUS_GEOFENCE
+        # the fence "sensor": present, enabled once a fence is stored, unhealthy in a breach
+        enabled = sensors | (fence if self.server.stores[MissionType.FENCE] else 0)
+        breached = self.flight is not None and bool(getattr(self.flight, "breaches", None))
+        health = sensors | (0 if breached else fence)
         return mavlink.MAVLink_sys_status_message(
-            sensors, sensors, sensors, 150, 12600, 500, 100, 0, 0, 0, 0, 0, 0, 0, 0, 0
+            sensors | fence, enabled, health, 150, 12600, 500, 100, 0, 0, 0, 0, 0, 0, 0, 0, 0
         )
 
     def _autopilot_version(self):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 import threading
@@ -12,8 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from mavproto.items import MissionItem
+from mavproto.items import MissionItem, MissionType
+from mavproto.profiles import ARDUPILOT_PLANE
 from sitl_mock.fleet import Fleet
+from sitl_mock.vehicle import VehicleConfig
 from tests._sitl_client import Gcs, waypoints
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
@@ -58,9 +61,31 @@ def test_mavsdk_mission_raw_upload_and_download_round_trip(fleet):
         (r.seq, r.x, r.y, r.z) for r in sent
     ]
     got = mission.download_mission()
-    assert [(r.seq, r.frame, r.command, r.x, r.y, r.z, r.param2) for r in got] == [
-        (r.seq, r.frame, r.command, r.x, r.y, r.z, r.param2) for r in sent
+    # what ArduPlane hands back: seq 0 is home (frame 0, params 0), param4 NaN not stored
+    kept = [
+        ARDUPILOT_PLANE.stored(
+            MissionItem.from_wire(
+                seq=r.seq,
+                command=r.command,
+                frame=r.frame,
+                current=r.current,
+                autocontinue=r.autocontinue,
+                param1=r.param1,
+                param2=r.param2,
+                param3=r.param3,
+                param4=r.param4,
+                x=r.x,
+                y=r.y,
+                z=r.z,
+            ),
+            MissionType.MISSION,
+        )
+        for r in sent
     ]
+    assert [(r.seq, r.frame, r.command, r.x, r.y, r.z, r.param2, r.param4) for r in got] == [
+        (k.seq, k.frame, k.command, k.wire_x, k.wire_y, k.z, k.param2, k.param4) for k in kept
+    ]
+    assert got[1].param2 == 20.0 and got[0].frame == 0
     assert fleet.vehicle(1).items() == []  # the other vehicle was not touched
 
 
@@ -108,7 +133,56 @@ def test_mavproxy_wp_load_then_read_back_with_pymavlink(fleet, tmp_path):
         assert gcs.hello() is not None
         got = gcs.download()
     assert len(got) == len(items)
-    for a, b in zip(got, items, strict=True):
+    for a, sent in zip(got, items, strict=True):
+        b = ARDUPILOT_PLANE.stored(sent, MissionType.MISSION)
         # MAVProxy truncates degE7 where we round: one unit (about 1 cm) apart at most.
         assert abs(a.wire_x - b.wire_x) <= 1 and abs(a.wire_y - b.wire_y) <= 1, (a, b)
         assert a.same_on_wire(replace(b, x=a.x, y=a.y)), (a, b)
+
+
+def test_mavproxy_shows_position_mode_and_mission_progress(tmp_path):
+    """Headless MAVProxy loads a mission; armed in AUTO the vehicle flies it and MAVProxy
+    reports the mode, each new current waypoint and the position moving."""
+    items = waypoints(5, step=0.003)
+    path = tmp_path / "mission.waypoints"
+    _write_waypoints(path, items)
+    config = VehicleConfig(speed=50.0, max_turn_rate=20.0, speedup=4.0)
+    with Fleet(1, base_port=None, config=config) as fleet:
+        cmd = [
+            sys.executable,
+            str(MAVPROXY),
+            f"--master=udpout:127.0.0.1:{fleet.port(1)}",
+            "--daemon",
+            "--no-state",
+            "--target-system=1",
+            "--target-component=1",
+            f"--cmd=wp load {path}; repeat add 1 status GLOBAL_POSITION_INT",
+        ]
+        proc = subprocess.Popen(
+            cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
+        lines: list[str] = []
+        reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+        reader.start()
+        try:
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and not any("MISSION_ACK" in ln for ln in lines):
+                time.sleep(0.05)
+            with Gcs(fleet.connection(1)) as gcs:
+                assert gcs.hello() is not None
+                assert gcs.command(400, 1).result == 0  # arm
+                assert gcs.command(176, 1, 10).result == 0  # DO_SET_MODE AUTO (ArduPlane 10)
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and not any("Mission complete" in ln for ln in lines):
+                time.sleep(0.05)
+            time.sleep(1.5)  # one more position report
+        finally:
+            proc.kill()
+            proc.wait(timeout=10)
+    output = "".join(lines)
+    assert "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in output, output
+    assert "ARMED" in output and "Mode AUTO" in output, output
+    assert all(f"waypoint {k}" in output for k in range(1, 5)), output
+    assert "Mission complete" in output, output
+    lats = [int(m) for m in re.findall(r"GLOBAL_POSITION_INT \{[^}]*lat : (-?\d+)", output)]
+    assert len(set(lats)) >= 2 and max(lats) > round(items[0].x * 1e7) + 10_000, lats
