@@ -204,6 +204,10 @@ def run_demo(
             )
             for k, p in enumerate(plans, start=1)
         ]
+        with fleet.lock:
+            # ArduPlane flies AUTO only when armed: the pilot arms before the upload starts it.
+            for vehicle in fleet.vehicles:
+                vehicle.arm(time.monotonic())
         t0 = time.perf_counter()
         outcomes = upload_all(targets, UploadOptions(start=True), show_progress=show_progress)
         raise_for_failures(outcomes)
@@ -247,6 +251,7 @@ def _vehicle_config(scenario: Scenario, vehicle_id: str, speedup: float) -> Vehi
         max_turn_rate=v.max_turn_rate,
         home=(float(lat), float(lon), scenario.origin.alt),
         heading=v.heading,
+        guidance=getattr(v, "guidance", None),
         speedup=speedup,
     )
 
