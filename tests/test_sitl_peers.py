@@ -186,3 +186,26 @@ def test_mavproxy_shows_position_mode_and_mission_progress(tmp_path):
     assert "Mission complete" in output, output
     lats = [int(m) for m in re.findall(r"GLOBAL_POSITION_INT \{[^}]*lat : (-?\d+)", output)]
     assert len(set(lats)) >= 2 and max(lats) > round(items[0].x * 1e7) + 10_000, lats
+
+
+def test_mavplan_upload_verifies_against_the_arduplane_simulator_on_a_lossy_slow_link(tmp_path):
+    """`mavplan upload` of an RTL-ended mission, 10% loss and 100 ms delay each way: the
+    resends draw INVALID_SEQUENCE answers, and the vehicle holds what ArduPlane keeps."""
+    from click.testing import CliRunner
+
+    from groundstation.cli import main
+    from sitl_mock.faults import Faults
+
+    items = waypoints(12, step=1e-3)
+    items.append(MissionItem(seq=12, command=20, frame=3))  # RTL
+    path = tmp_path / "vehicle-1.waypoints"
+    _write_waypoints(path, items)
+    config = VehicleConfig(faults=Faults(loss=0.1, delay=0.1, seed=3))
+    with Fleet(1, base_port=None, config=config) as f:
+        res = CliRunner(env={"COLUMNS": "250"}).invoke(
+            main, ["upload", str(path), "--to", f"1={f.connection(1)}"]
+        )
+        assert res.exit_code == 0, res.output
+        stored = f.vehicle(1).items()
+    assert len(stored) == 13
+    assert (stored[12].command, stored[12].frame, stored[12].x) == (20, 0, 0.0)
