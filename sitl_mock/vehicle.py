@@ -714,13 +714,12 @@ class SimVehicle:
             "lookahead": self.config.lookahead,
         }
         accepted = inspect.signature(Flight).parameters
-        if "guidance" in accepted and self.config.guidance is not None:
-            guidance = self.config.guidance
+        guidance = self.config.guidance or _default_guidance()
+        if "guidance" in accepted and guidance is not None:
+            # NAVL1_PERIOD / NAVL1_DAMPING (PX4: FW_L1_*) as the parameters now say
             period = self._param("NAVL1_PERIOD", "FW_L1_PERIOD", default=guidance.period)
             damping = self._param("NAVL1_DAMPING", "FW_L1_DAMPING", default=guidance.damping)
-            if hasattr(guidance, "period"):
-                guidance = replace(guidance, period=period, damping=damping)
-            kwargs["guidance"] = guidance
+            kwargs["guidance"] = replace(guidance, period=period, damping=damping)
         self.flight = Flight(targets, **{k: v for k, v in kwargs.items() if k in accepted})
         if first_seq is not None and first_seq != targets[0].seq:
             self.flight.set_current(first_seq)
@@ -1029,6 +1028,15 @@ class SimVehicle:
 
     def _time_boot_ms(self) -> int:
         return int(max(self._now - self._boot_time, 0.0) * 1000) & 0xFFFFFFFF
+
+
+def _default_guidance():
+    """planner.flight.Guidance() where the planner has it (the L1 law), else None."""
+    try:
+        from planner.flight import Guidance
+    except ImportError:
+        return None
+    return Guidance()
 
 
 def _param_id(raw) -> str:
