@@ -35,7 +35,8 @@ def scenario_configs(path: str, base: VehicleConfig) -> list[VehicleConfig]:
                 heading=v.heading,
                 speed=v.speed,
                 max_turn_rate=v.max_turn_rate,
-                guidance=getattr(v, "guidance", None),
+                guidance=v.guidance,
+                acceptance_radius=v.guidance.wp_radius,
             )
         )
     return configs

@@ -24,7 +24,6 @@ sees of the vehicle:
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from collections.abc import Callable
@@ -36,6 +35,7 @@ from mavproto import wire as mavlink_wire
 from mavproto.items import Command, MissionItem, MissionType
 from mavproto.profiles import AutopilotProfile, get_profile
 from planner.errors import MavplanError
+from planner.flight import NAV_DT, Guidance
 from planner.frame import LocalFrame
 from sitl_mock.faults import Faults, FaultyLink
 from sitl_mock.flight import Flight, Reached, Target, Track, Zone
@@ -97,14 +97,13 @@ class VehicleConfig:
     max_turn_rate: float = 6.0  # deg/s
     home: tuple[float, float, float] = (-35.363261, 149.165230, 584.0)  # lat, lon, alt AMSL
     heading: float | None = None  # deg compass at start; None: toward the first item
-    guidance: object | None = None  # planner.flight.Guidance (law, period, damping), or None
     acceptance_radius: float = 90.0  # m, for items whose param2 is 0 (ArduPlane WP_RADIUS)
     capacity: int | None = None  # items per mission type; None: the profile's
     legacy_requests: bool = False  # request items with MISSION_REQUEST whatever the profile
     speedup: float = 1.0  # simulated seconds per wall-clock second
-    sim_dt: float = 0.1  # s of simulated time per integration step
+    sim_dt: float = NAV_DT  # s of simulated time per step (the planner's flight check too)
     position_rate: float = 4.0  # Hz (wall clock) of the position/attitude streams
-    lookahead: float | None = None  # m, guidance look-ahead of the old flight model
+    guidance: Guidance = field(default_factory=Guidance)  # NAVL1_PERIOD, NAVL1_DAMPING
     faults: Faults = field(default_factory=Faults)
 
     def __post_init__(self) -> None:
@@ -146,8 +145,7 @@ class _Param:
 def _parameters(config: VehicleConfig, sysid: int) -> dict[str, _Param]:
     """The parameter set a ground station can read and set, named as the autopilot names them."""
     real, i16 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT16
-    period = float(getattr(config.guidance, "period", 20.0))
-    damping = float(getattr(config.guidance, "damping", 0.75))
+    period, damping = float(config.guidance.period), float(config.guidance.damping)
     if config.autopilot == "px4":
         return {
             "MAV_SYS_ID": _Param(sysid, mavlink.MAV_PARAM_TYPE_INT32, read_only=True),
@@ -711,16 +709,13 @@ class SimVehicle:
             "default_radius": self._param("WP_RADIUS", "NAV_ACC_RAD", default=90.0),
             "zones": self._zones(),
             "end_action": "loiter" if self.is_px4 else "rtl",
-            "lookahead": self.config.lookahead,
         }
-        accepted = inspect.signature(Flight).parameters
-        guidance = self.config.guidance or _default_guidance()
-        if "guidance" in accepted and guidance is not None:
-            # NAVL1_PERIOD / NAVL1_DAMPING (PX4: FW_L1_*) as the parameters now say
-            period = self._param("NAVL1_PERIOD", "FW_L1_PERIOD", default=guidance.period)
-            damping = self._param("NAVL1_DAMPING", "FW_L1_DAMPING", default=guidance.damping)
-            kwargs["guidance"] = replace(guidance, period=period, damping=damping)
-        self.flight = Flight(targets, **{k: v for k, v in kwargs.items() if k in accepted})
+        # NAVL1_PERIOD / NAVL1_DAMPING (PX4: FW_L1_*) as the parameters now say
+        guidance = self.config.guidance
+        period = self._param("NAVL1_PERIOD", "FW_L1_PERIOD", default=guidance.period)
+        damping = self._param("NAVL1_DAMPING", "FW_L1_DAMPING", default=guidance.damping)
+        kwargs["guidance"] = replace(guidance, period=period, damping=damping)
+        self.flight = Flight(targets, **kwargs)
         if first_seq is not None and first_seq != targets[0].seq:
             self.flight.set_current(first_seq)
         self._sim_wall = now
@@ -810,11 +805,8 @@ class SimVehicle:
         targets = []
         for it in items:
             xy = local.get(id(it))
-            radius = (
-                it.param2
-                if it.command == Command.NAV_WAYPOINT and it.param2 > 0
-                else self._param("WP_RADIUS", "NAV_ACC_RAD", default=self.config.acceptance_radius)
-            )
+            # param2 of a NAV_WAYPOINT; 0: the flight uses turn_distance(WP_RADIUS, next turn).
+            radius = it.param2 if it.command == Command.NAV_WAYPOINT and it.param2 > 0 else 0.0
             targets.append(
                 Target(
                     seq=it.seq,
@@ -1028,15 +1020,6 @@ class SimVehicle:
 
     def _time_boot_ms(self) -> int:
         return int(max(self._now - self._boot_time, 0.0) * 1000) & 0xFFFFFFFF
-
-
-def _default_guidance():
-    """planner.flight.Guidance() where the planner has it (the L1 law), else None."""
-    try:
-        from planner.flight import Guidance
-    except ImportError:
-        return None
-    return Guidance()
 
 
 def _param_id(raw) -> str:
