@@ -46,10 +46,15 @@ def bench_flight() -> tuple[str, list[list[object]]]:
         if not plan.has_tasks:
             continue
         v = plan.vehicle
+        home = missions[v.id][0]  # the vehicle starts where its plan's home line is
         sim = SimVehicle(
             1,
             VehicleConfig(
-                speed=v.speed, max_turn_rate=v.max_turn_rate, heading=v.heading, speedup=1e9
+                speed=v.speed,
+                max_turn_rate=v.max_turn_rate,
+                heading=v.heading,
+                home=(home.x, home.y, home.z),
+                speedup=1e9,
             ),
             now=0.0,
         )
@@ -87,7 +92,7 @@ def bench_server(items: int = 1000, repeats: int = 3) -> float:
     """Median seconds per upload exchange inside one SimVehicle (no sockets)."""
     per_exchange = []
     for _ in range(repeats):
-        vehicle = SimVehicle(1, VehicleConfig(), now=0.0)
+        vehicle = SimVehicle(1, VehicleConfig(capacity=items), now=0.0)  # ArduPlane: 724
         gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
         vehicle.receive(gcs.mission_count_encode(1, 1, items, 0).pack(gcs), ("gcs", 1), 0.0)
         vehicle.poll(0.0)

@@ -363,14 +363,15 @@ class _ArduPilotProtocols(_Rules):
         if mission_type == MissionType.FENCE:
             up.new_items[item.seq] = stored
             return ACCEPTED
-        store = list(self.s.stores[mission_type])
+        store = self.s.stores[mission_type]  # changed in place: no copy per item
         if item.seq < len(store):
             store[item.seq] = stored  # replace_cmd
         elif item.seq == len(store):
             store.append(stored)  # add_cmd
         else:
             return ERROR  # "beyond the end of the command list"
-        self.s.set_store(mission_type, store)
+        if self.s.on_stored is not None:
+            self.s.on_stored(mission_type)
         return ACCEPTED
 
     def _complete(self, mission_type: int, sender: Sender, fence: list | None) -> list:
