@@ -65,7 +65,7 @@ def _print_event(event) -> None:
 @click.option("--speedup", default=1.0, show_default=True, help="Simulated s per wall-clock s.")
 @click.option(
     "--autopilot",
-    type=click.Choice([*AUTOPILOTS, *AUTOPILOT_ALIASES, "px4"], case_sensitive=False),
+    type=click.Choice([*AUTOPILOTS, *AUTOPILOT_ALIASES], case_sensitive=False),
     default="ardupilot-plane",
     show_default=True,
     help="The autopilot profile simulated (storage, protocol, heartbeat); ardupilot is "
@@ -138,6 +138,9 @@ def command(
         speedup=speedup,
         faults=faults,
     )
+    ctx = click.get_current_context()
+    if scenario and ctx.get_parameter_source("vehicles") != click.core.ParameterSource.DEFAULT:
+        raise click.UsageError("--vehicles and --scenario exclude each other")
     configs = scenario_configs(scenario, base) if scenario else [base] * vehicles
     fleet = Fleet(len(configs), base_port=base_port, config=configs, on_event=_print_event)
     fleet.start()

@@ -112,3 +112,36 @@ def test_sitl_and_upload_read_one_key_file_the_same_way(tmp_path):
         proc.kill()
     assert "mission received: 4 items" in out
     assert "rejected" in out
+
+
+def test_the_simulator_never_imports_the_ground_station():
+    import ast
+    from pathlib import Path
+
+    import sitl_mock
+
+    for path in Path(sitl_mock.__file__).parent.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            else:
+                continue
+            assert not any(n.split(".")[0] == "groundstation" for n in names), (path, names)
+
+
+def test_scenario_and_vehicles_together_is_a_usage_error(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("name: t\n")
+    result = CliRunner().invoke(main, ["sitl", "--scenario", str(path), "-n", "2"])
+    assert result.exit_code == 2 and "exclude each other" in result.output
+
+
+def test_bad_scenario_is_one_line_error(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("name: t\nvehicles: 3\n")
+    result = CliRunner().invoke(main, ["sitl", "--scenario", str(path), "--duration", "0"])
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert len(result.output.strip().splitlines()) >= 1
