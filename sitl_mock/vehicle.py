@@ -774,10 +774,14 @@ class SimVehicle:
                 now,
             )
         elif event.kind == "finished":
-            self._send(
-                mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, b"Mission complete"),
-                now,
-            )
+            text = b"Mission complete"
+            if self.profile.name == "ardupilot-plane" and self._mode == "auto":
+                # Plane::exit_mission_callback: "Mission complete, changing mode to RTL"
+                self._mode = "rtl"
+                text = b"Mission complete, changing mode to RTL"
+            elif self.is_px4 and self._mode == "auto":
+                self._mode = "loiter"  # PX4: loiter at the last item (NAV_LOITER)
+            self._send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, text), now)
             flight = self.flight
             self._emit(
                 "finished",

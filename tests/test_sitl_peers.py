@@ -183,7 +183,8 @@ def test_mavproxy_shows_position_mode_and_mission_progress(tmp_path):
     assert "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in output, output
     assert "ARMED" in output and "Mode AUTO" in output, output
     assert all(f"waypoint {k}" in output for k in range(1, 5)), output
-    assert "Mission complete" in output, output
+    assert "Mission complete, changing mode to RTL" in output, output
+    assert "Mode RTL" in output, output
     lats = [int(m) for m in re.findall(r"GLOBAL_POSITION_INT \{[^}]*lat : (-?\d+)", output)]
     assert len(set(lats)) >= 2 and max(lats) > round(items[0].x * 1e7) + 10_000, lats
 
