@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from groundstation.protocol.engine import item_to_message
 from mavproto.items import Command, MissionItem, MissionType
-from mavproto.profiles import ARDUPILOT_PLANE, PX4
+from mavproto.profiles import ARDUPILOT_COPTER, ARDUPILOT_PLANE, PX4
 from sitl_mock.mission_server import (
     ACCEPTED,
     DENIED,
@@ -403,3 +403,13 @@ def test_px4_download_needs_request_list_first():
     req = mavlink.MAVLink_mission_request_int_message(1, 1, 0, MISSION)
     assert server.handle(req, OTHER, 0.0) == []  # not the partner, no transfer: ignored
     assert len(download(server)) == 2
+
+
+def test_copter_keeps_what_copter_keeps():
+    server = MissionServer(ARDUPILOT_COPTER)
+    items = [item(0), item(1, param1=5.0, param2=30.0)]
+    assert upload(server, items).type == ACCEPTED
+    got = download(server)[1]
+    expected = ARDUPILOT_COPTER.stored(items[1], MISSION)
+    assert got.same_on_wire(expected) and got.param1 == 5.0  # the delay is kept
+    assert expected != ARDUPILOT_PLANE.stored(items[1], MISSION)
