@@ -1,21 +1,18 @@
-"""Mission upload time: mavplan vs MAVSDK MissionRaw vs MAVProxy `wp load`, one sitl_mock run.
+"""Mission upload over a bad link: mavplan vs MAVSDK MissionRaw vs MAVProxy `wp load`.
 
-Every client uploads the same 1000-item mission (a .waypoints file: home plus
-999 waypoints; the simulated autopilots are ArduPilot-like, so all 1000 lines
-go up) to the same simulated vehicle, one client at a time, in one run:
+The default run (issue 10): 20 uploads of the same 100-item mission (a
+.waypoints file: home plus 99 waypoints) per client over a link with 10% loss
+and 100 ms delay each way, to the ArduPlane simulator (`mavplan sitl`, a
+separate process). Each run is its own client process talking to its own
+simulated vehicle through its own seeded lossy relay (a separate process too),
+``--parallel`` runs at a time, the same for every client. Reported per client:
+success rate and median time; mavplan's upload phase (what the others do) and
+its upload + verifying download. Target: mavplan 20/20, and its upload no
+slower than the fastest peer that also succeeds every run.
 
-1. loopback: median of a few uploads each (mavplan also with its verification
-   download, which the others do not do);
-2. a bad link, 10% loss and 20 ms delay each way (a relay between client and
-   vehicle): one upload each; mavplan's must also verify;
-3. 1 vs 10 vehicles in parallel (`upload_all`, verified), on loopback and on
-   a 20 ms-each-way link.
-
-Targets: mavplan <= MAVSDK on loopback; the lossy upload completes and
-verifies; 10 vehicles <= 1.5x one. The simulated vehicles run in a separate
-process (`mavplan sitl`), so the clients do not share its interpreter.
-
-    python benchmarks/transfer.py [--items 1000] [--repeats 3] [--quick]
+    python benchmarks/transfer.py [--runs 20] [--parallel 10] [--items 100]
+    python benchmarks/transfer.py --runs 4          # a quick run
+    python benchmarks/transfer.py --legacy          # the older loopback/parallel suite
 """
 
 from __future__ import annotations
@@ -199,12 +196,13 @@ def parallel(base: int, n: int, items, via_proxy: bool) -> float:
             p.close()
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def legacy_main(argv: list[str]) -> None:
+    """The earlier suite: loopback medians, a 10%/20 ms link, 1 vs 10 vehicles."""
+    ap = argparse.ArgumentParser(description="mavplan transfer: loopback and parallel suite")
     ap.add_argument("--items", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="bad-link uploads with 200 items")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     bad_items = 200 if args.quick else args.items
     delayed_items = 200  # 10 vehicles x 2 transfers x 40 ms round trips: keep the run short
     limit = 180.0  # s, for a client on the bad link
@@ -311,7 +309,206 @@ def main() -> None:
         f"- Bad-link rows use {bad_items} items, the 20 ms parallel rows {delayed_items}; the "
         "relay adds loss and delay in both directions. A client that fails is shown as such.",
     ]
-    write_section("transfer", "Mission transfer", body + "\n\n" + "\n".join(notes))
+    write_section(
+        "transfer-legacy",
+        "Mission transfer: loopback and parallel",
+        body + "\n\n" + "\n".join(notes),
+    )
+
+
+# -- the bad-link comparison (default) ---------------------------------------------
+
+BAD_LOSS, BAD_DELAY = 0.10, 0.100  # each way
+RUN_LIMIT = 90.0  # s a single client run may take before it counts as failed
+
+
+def bench_items(n: int) -> list:
+    """``n`` lines (home + n-1 waypoints) with whole-centimetre altitudes and whole-metre
+    radii, as mavplan plans them: ArduPlane stores such a mission exactly."""
+    from dataclasses import replace
+
+    lines = file_items(n - 1)
+    return [lines[0]] + [replace(it, z=100.0 + (i % 7) * 0.25) for i, it in enumerate(lines[1:])]
+
+
+def run_one(client: str, port: int, path: str) -> dict:
+    """One upload by ``client`` to 127.0.0.1:``port`` (in this process); a result dict."""
+    lines = read_waypoints(Path(path))
+    try:
+        if client == "mavplan":
+            with Link(f"udpout:127.0.0.1:{port}") as link:
+                link.wait_heartbeat(timeout=15)
+                r = upload_mission(link, lines)
+            return {
+                "ok": r.verified,
+                "time": r.upload_seconds,
+                "total": r.seconds,
+                "invalid_sequence": r.invalid_sequence,
+                "notes": list(r.notes),
+            }
+        if client == "mavsdk":
+            from groundstation.link import ARDUPILOT, VehicleInfo
+
+            wire, _ = items_for_autopilot(lines, VehicleInfo(1, 1, ARDUPILOT, 1))
+            return {"ok": True, "time": mavsdk_upload(port, wire, 1)[0]}
+        if client == "mavproxy":
+            own, wall = mavproxy_upload(port, Path(path), RUN_LIMIT)
+            return {"ok": True, "time": own, "total": wall}
+        raise ValueError(client)
+    except Exception as exc:  # a failed run is a result
+        why = getattr(getattr(exc, "result", None), "name", None) or str(exc)
+        return {"ok": False, "error": f"{type(exc).__name__}: {why}"[:200]}
+
+
+def _proxy_main(argv: list[str]) -> None:
+    """``--_proxies SEED PORT...``: one lossy relay per vehicle port; prints the relay ports."""
+    seed, ports = int(argv[0]), [int(p) for p in argv[1:]]
+    proxies = [
+        LossyProxy(p, loss=BAD_LOSS, delay=BAD_DELAY, seed=seed + k) for k, p in enumerate(ports)
+    ]
+    print(" ".join(str(p.port) for p in proxies), flush=True)
+    sys.stdin.read()  # until the parent closes our stdin
+    for p in proxies:
+        p.close()
+
+
+@contextlib.contextmanager
+def relays(ports: list[int], seed: int):
+    """Lossy relays to ``ports`` in a child process; yields the ports to dial."""
+    proc = subprocess.Popen(
+        [sys.executable, __file__, "--_proxies", str(seed), *map(str, ports)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        yield [int(p) for p in proc.stdout.readline().split()]
+    finally:
+        with contextlib.suppress(OSError):
+            proc.stdin.close()
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+def client_runs(client: str, runs: int, parallel: int, path: Path, seed: int) -> list[dict]:
+    """``runs`` uploads by ``client``, each its own process, vehicle and relay."""
+    import json
+
+    results: list[dict] = []
+    with sitl(runs) as base, relays([base + k for k in range(runs)], seed) as ports:
+        pending = list(range(runs))
+        while pending:
+            batch, pending = pending[:parallel], pending[parallel:]
+            procs = [
+                subprocess.Popen(
+                    [sys.executable, __file__, "--_run", client, str(ports[k]), str(path)],
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.DEVNULL,
+                    text=True,
+                )
+                for k in batch
+            ]
+            for proc in procs:
+                try:
+                    out, _ = proc.communicate(timeout=RUN_LIMIT + 30)
+                    results.append(json.loads(out.strip().splitlines()[-1]))
+                except (subprocess.TimeoutExpired, ValueError, IndexError):
+                    proc.kill()
+                    proc.wait()
+                    results.append({"ok": False, "error": f"no result within {RUN_LIMIT:g} s"})
+    return results
+
+
+def main() -> None:
+    import json
+
+    if len(sys.argv) > 1 and sys.argv[1] == "--_run":
+        print(json.dumps(run_one(*sys.argv[2:5])), flush=True)
+        return
+    if len(sys.argv) > 1 and sys.argv[1] == "--_proxies":
+        _proxy_main(sys.argv[2:])
+        return
+    if "--legacy" in sys.argv:
+        legacy_main([a for a in sys.argv[1:] if a != "--legacy"])
+        return
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=20)
+    ap.add_argument("--parallel", type=int, default=10, help="runs at a time (every client)")
+    ap.add_argument("--items", type=int, default=100)
+    ap.add_argument("--clients", default="mavplan,mavsdk,mavproxy")
+    args = ap.parse_args()
+    work = Path(tempfile.mkdtemp(prefix="mavplan-bench-"))
+    path = work / "mission.waypoints"
+    write_waypoints(path, bench_items(args.items))
+    t_start = time.perf_counter()
+    stats: dict[str, list[dict]] = {}
+    for client in args.clients.split(","):
+        print(f"{client}: {args.runs} runs, {args.parallel} at a time ...", flush=True)
+        stats[client] = client_runs(client, args.runs, args.parallel, path, seed=101)
+    med = statistics.median
+    names = {
+        "mavplan": "mavplan (upload; then verified by download)",
+        "mavsdk": "MAVSDK MissionRaw upload_mission",
+        "mavproxy": "MAVProxy wp load (its own timer)",
+    }
+    rows = []
+    medians: dict[str, float] = {}
+    for client, res in stats.items():
+        ok = [r for r in res if r.get("ok")]
+        m = med(r["time"] for r in ok) if ok else float("nan")
+        medians[client] = m
+        errors = sorted({r.get("error", "") for r in res if not r.get("ok")})
+        rows.append(
+            [names.get(client, client), f"{len(ok)}/{len(res)}", m, "; ".join(errors)[:120]]
+        )
+        if client == "mavplan" and ok:
+            rows.append(
+                [
+                    "mavplan upload + verifying download",
+                    f"{len(ok)}/{len(res)}",
+                    med(r["total"] for r in ok),
+                    "",
+                ]
+            )
+    elapsed = time.perf_counter() - t_start
+    body = table(["client", "succeeded", "median s", "failures"], rows)
+    ours = stats.get("mavplan", [])
+    full = [
+        c for c, res in stats.items() if c != "mavplan" and res and all(r.get("ok") for r in res)
+    ]
+    fastest = min((medians[c] for c in full), default=float("nan"))
+    ratio = medians.get("mavplan", float("nan")) / fastest if full else float("nan")
+    inv = sum(r.get("invalid_sequence", 0) for r in ours)
+    lost_acks = sum(1 for r in ours for n in r.get("notes", []) if "final MISSION_ACK" in n)
+    any_ok = [c for c, res in stats.items() if c != "mavplan" and any(r.get("ok") for r in res)]
+    fastest_any = min((medians[c] for c in any_ok), default=float("nan"))
+    notes = [
+        f"- {args.runs} runs per client, {args.items} items, {BAD_LOSS:.0%} loss and "
+        f"{BAD_DELAY * 1e3:.0f} ms delay each way (a seeded relay per run), ArduPlane "
+        f"simulator; {args.parallel} runs at a time for every client; whole benchmark "
+        f"{elapsed:.0f} s.",
+        f"- mavplan succeeded {sum(1 for r in ours if r.get('ok'))}/{len(ours)} "
+        "(each verified by a full download compared with what ArduPlane keeps).",
+        f"- mavplan upload / fastest peer that succeeded every run: **{ratio:.2f}**"
+        f" (target <= 1; peers with every run ok: {', '.join(full) or 'none'}).",
+        "- Times are measured inside each client process (no start-up): mavplan's upload "
+        "phase and MAVSDK's upload_mission call from MISSION_COUNT to the final ACK, "
+        "MAVProxy's own 'Loaded N waypoints in X s'. MAVSDK and MAVProxy do not verify.",
+        f"- mavplan / fastest peer's median over the runs it completed: "
+        f"**{medians.get('mavplan', float('nan')) / fastest_any:.2f}**.",
+        f"- mavplan took {inv} MAV_MISSION_INVALID_SEQUENCE answers in stride over all runs, and "
+        f"{lost_acks} runs lost the final ACK and were settled by the verifying download.",
+    ]
+    print(body)
+    print("\n".join(notes))
+    write_section(
+        "transfer",
+        "Mission upload over a bad link (issue 10)",
+        body + "\n\n" + "\n".join(notes),
+    )
 
 
 if __name__ == "__main__":
