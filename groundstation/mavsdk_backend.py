@@ -190,11 +190,24 @@ def upload_target_mavsdk(
         if options.start:
             first = 1 if profile.home_at_seq0 else 0
             report("start", 0, 1)
+            from mavsdk.plugins.action import Action, ActionError
+
+            action = Action(system)
             try:
                 mission_raw.set_current_mission_item(first)
+                # an autopilot flies AUTO only armed, and MissionRaw.start_mission does not arm
+                action.arm()
                 mission_raw.start_mission()
             except MissionRawError as exc:
                 raise _error(exc, operation="start", **where_mission(target, sysid)) from None
+            except ActionError as exc:
+                name = getattr(getattr(exc, "result", None), "name", str(exc))
+                raise LinkError(
+                    f"vehicle {target.vehicle} (sysid {sysid}): "
+                    f"arming through MAVSDK failed: {name}"
+                ) from None
+            finally:
+                action.destroy()
         return reports[0], (reports[1] if len(reports) > 1 else None)
     finally:
         drone.destroy()

@@ -31,10 +31,16 @@ from dataclasses import dataclass, replace
 
 from groundstation.link import Link, ProgressCallback, VehicleInfo
 from groundstation.protocol.engine import Clear, Download, Upload, check_items, mavlink
-from groundstation.protocol.results import CommandFailed, CommandNotAcked, VerificationMismatch
+from groundstation.protocol.results import (
+    CommandFailed,
+    CommandNotAcked,
+    TransferRejected,
+    VerificationMismatch,
+)
 from groundstation.protocol.timing import Timeouts
 from mavproto.items import MissionItem, MissionType
 from mavproto.profiles import AutopilotProfile, get_profile, profile_for_heartbeat
+from mavproto.results import MissionResult
 
 HOME_KEPT = "home kept as seq 0"
 HOME_DROPPED = "home line dropped"
@@ -398,16 +404,30 @@ def clear_mission(
     timeouts: Timeouts | None = None,
     heartbeat_timeout: float = 10.0,
 ) -> VehicleInfo:
-    """Erase the vehicle's list of ``mission_type`` (MissionType.ALL: every list)."""
+    """Erase the vehicle's list of ``mission_type`` (MissionType.ALL: every list, one by
+    one where the vehicle does not take ALL)."""
     info = link.wait_heartbeat(system_id, heartbeat_timeout)
-    clear = Clear(
-        target_system=info.system_id,
-        target_component=info.component_id,
-        mission_type=mission_type,
-        timeouts=timeouts,
-        vehicle=vehicle if vehicle is not None else str(info.system_id),
-    )
-    link.run(clear)
+
+    def clear(kind: int) -> None:
+        link.run(
+            Clear(
+                target_system=info.system_id,
+                target_component=info.component_id,
+                mission_type=kind,
+                timeouts=timeouts,
+                vehicle=vehicle if vehicle is not None else str(info.system_id),
+            )
+        )
+
+    try:
+        clear(mission_type)
+    except TransferRejected as exc:
+        # ArduPilot has no protocol for MAV_MISSION_TYPE_ALL (get_prot_for_mission_type)
+        # and answers UNSUPPORTED: clear the three lists one by one instead.
+        if mission_type != MissionType.ALL or exc.result != MissionResult.UNSUPPORTED:
+            raise
+        for kind in (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY):
+            clear(kind)
     return info
 
 

@@ -39,13 +39,20 @@ pytestmark = pytest.mark.timeout(30)
 ZONE = ((45.76, 126.64), (45.77, 126.64), (45.77, 126.66))
 
 
-def slow_fleet(n: int = 1) -> Fleet:
+def slow_fleet(n: int = 1, autopilot: str = "ardupilot-plane") -> Fleet:
     """Vehicles whose every datagram is delayed 5 ms: a 300-item upload takes > 1.5 s."""
-    return Fleet(n, base_port=None, config=VehicleConfig(faults=Faults(delay=0.005)))
+    config = VehicleConfig(faults=Faults(delay=0.005), autopilot=autopilot)
+    return Fleet(n, base_port=None, config=config)
+
+
+# The cancel tests run against PX4, which stops an upload on the ground station's
+# MISSION_ACK(OPERATION_CANCELLED) (MavlinkMissionManager::handle_mission_ack). ArduPilot
+# ignores a ground station's MISSION_ACK (GCS_MAVLINK::handle_common_mission_message,
+# "not used") and gives the upload up only after its 8 s timeout.
 
 
 def test_cancel_mid_transfer_tells_the_vehicle_and_ends_at_once():
-    with slow_fleet() as f, Link(f.connection(1)) as link:
+    with slow_fleet(autopilot="px4") as f, Link(f.connection(1)) as link:
         link.wait_heartbeat(timeout=5)
         errors: list[Exception] = []
 
@@ -228,7 +235,7 @@ def test_upload_inputs_are_checked(tmp_path):
 def test_ctrl_c_cancels_every_vehicle_mid_transfer():
     import _thread
 
-    with slow_fleet(3) as f:
+    with slow_fleet(3, autopilot="px4") as f:
         targets = [UploadTarget(str(k), f.connection(k), tuple(file_items(300))) for k in (1, 2, 3)]
 
         def press_ctrl_c():
