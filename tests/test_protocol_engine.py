@@ -694,6 +694,20 @@ def test_download_error_ack_is_rejected():
         down.outcome()
 
 
+def test_download_right_after_an_upload_ignores_the_uploads_straggling_acks():
+    """ArduPilot answers our late items of the finished upload with ERROR (no upload in
+    progress) or INVALID_SEQUENCE; they arrive during the verifying download."""
+    down = Download(target_system=SYS)
+    down.start(0)
+    down.receive(ack(MissionResult.ERROR), 0)
+    down.receive(count(2), 0)
+    down.receive(ack(MissionResult.INVALID_SEQUENCE), 0)
+    down.receive(item_msg(items(2)[0]), 0)
+    down.receive(ack(MissionResult.ERROR), 0)
+    down.receive(item_msg(items(2)[1]), 0)
+    assert len(down.outcome()) == 2 and down.stats.invalid_sequence == 3
+
+
 def test_clear_retries_then_times_out_and_reports_a_nack():
     clear = Clear(target_system=SYS, mission_type=MissionType.FENCE)
     clear.start(0)

@@ -558,6 +558,9 @@ def check_items(
             raise ItemRefused(f"refused, nothing sent: {problem}", **where(None))
 
 
+_UPLOAD_STRAGGLERS = frozenset({MissionResult.ERROR, MissionResult.INVALID_SEQUENCE})
+
+
 class Download(Transfer):
     """Read the vehicle's list of ``mission_type``; the result is ``list[MissionItem]``."""
 
@@ -595,6 +598,14 @@ class Download(Transfer):
         if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             return self._on_item(msg, now)
         if kind == "MISSION_ACK":
+            if msg.type in _UPLOAD_STRAGGLERS:
+                # Answers to our own late items of the upload just before (a resend or a
+                # duplicate on a slow link reaching the vehicle after it finished):
+                # GCS_MAVLINK::handle_mission_item answers ERROR to an item with no upload
+                # running, MissionItemProtocol INVALID_SEQUENCE to a duplicate. They say
+                # nothing about this download, which asks only for items 0..count-1.
+                self.stats.invalid_sequence += 1
+                return []
             return self._reject(msg.type, None if self.count is None else len(self.items))
         return []
 
