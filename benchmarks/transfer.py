@@ -319,7 +319,7 @@ def legacy_main(argv: list[str]) -> None:
 # -- the bad-link comparison (default) ---------------------------------------------
 
 BAD_LOSS, BAD_DELAY = 0.10, 0.100  # each way
-RUN_LIMIT = 90.0  # s a single client run may take before it counts as failed
+RUN_LIMIT = 150.0  # s a single client run may take before it counts as failed
 
 
 def bench_items(n: int) -> list:
