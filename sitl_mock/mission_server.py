@@ -47,6 +47,7 @@ DENIED = int(MissionResult.DENIED)
 OPERATION_CANCELLED = int(MissionResult.OPERATION_CANCELLED)
 
 STORED_TYPES = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
+_DO_JUMP = 177  # MAV_CMD_DO_JUMP
 
 _FENCE_AND_RALLY = frozenset(
     {
@@ -359,6 +360,13 @@ class _ArduPilotProtocols(_Rules):
         result = self.s.item_result(item, mission_type)
         if result != ACCEPTED:
             return result
+        if mission_type == MissionType.MISSION and item.command == _DO_JUMP:
+            # MissionItemProtocol_Waypoints::append_item/replace_item: "sanity check for
+            # DO_JUMP command": a target beyond the upload, or 0 (home), is an ERROR
+            target = int(item.param1)
+            store_len = len(self.s.stores[mission_type])
+            if (target >= store_len and target > up.request_last) or target == 0:
+                return ERROR
         stored = self.s.stored(item, mission_type)
         if mission_type == MissionType.FENCE:
             up.new_items[item.seq] = stored

@@ -413,3 +413,14 @@ def test_copter_keeps_what_copter_keeps():
     expected = ARDUPILOT_COPTER.stored(items[1], MISSION)
     assert got.same_on_wire(expected) and got.param1 == 5.0  # the delay is kept
     assert expected != ARDUPILOT_PLANE.stored(items[1], MISSION)
+
+
+def test_do_jump_beyond_the_upload_or_to_home_is_an_error():
+    server = ardupilot()
+    jump = MissionItem(seq=2, command=177, frame=2, param1=9, param2=1)
+    server.handle(count_msg(3), GCS, 0.0)
+    server.handle(item_msg(item(0)), GCS, 0.0)
+    server.handle(item_msg(item(1)), GCS, 0.0)
+    assert only(server.handle(item_msg(jump), GCS, 0.0), "MISSION_ACK").type == ERROR
+    ok = MissionItem(seq=2, command=177, frame=2, param1=1, param2=1)
+    assert upload(server, [item(0), item(1), ok]).type == ACCEPTED
