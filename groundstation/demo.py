@@ -225,6 +225,10 @@ def run_demo(
             )
             for k, p in enumerate(plans, start=1)
         ]
+        with fleet.lock:
+            # ArduPlane flies AUTO only when armed: the pilot arms before the upload starts it.
+            for vehicle in fleet.vehicles:
+                vehicle.arm(time.monotonic())
         t0 = time.perf_counter()
         outcomes = upload_all(targets, UploadOptions(start=True), show_progress=show_progress)
         raise_for_failures(outcomes)

@@ -30,6 +30,7 @@ from groundstation.transfer import (
     HOME_DROPPED,
     HOME_KEPT,
     TransferReport,
+    check_upload,
     start_mission,
 )
 from mavproto.items import MissionItem, MissionType
@@ -66,6 +67,7 @@ class VehicleOutcome:
     mission: TransferReport | None = None
     fence: TransferReport | None = None
     started: bool = False
+    start_steps: list[str] = field(default_factory=list)  # what --start did, step by step
     error: str | None = None
     seconds: float = 0.0
     transaction: TransactionReport | None = None  # what was kept or restored (our backend)
@@ -83,6 +85,7 @@ class UploadOptions:
     start: bool = False
     heartbeat_timeout: float = 10.0
     restore: bool = True  # read each list first and put it back if the new one fails
+    autopilot: str | None = None  # --autopilot: a profile name instead of the HEARTBEAT's
 
 
 def upload_all(
@@ -165,6 +168,17 @@ def _run_one(
             lists = [(MissionType.MISSION, target.items)]
             if target.fence is not None:
                 lists.append((MissionType.FENCE, target.fence))
+
+            def precheck(info) -> None:  # refuse every list before anything is sent
+                for mission_type, items in lists:
+                    check_upload(
+                        items,
+                        info,
+                        mission_type,
+                        vehicle=target.vehicle,
+                        autopilot=options.autopilot,
+                    )
+
             done = outcome.transaction = upload_transactionally(
                 link,
                 lists,
@@ -175,6 +189,8 @@ def _run_one(
                 on_phase=report,
                 heartbeat_timeout=options.heartbeat_timeout,
                 interrupt=interrupt,
+                precheck=precheck,
+                autopilot=options.autopilot,
             )
             outcome.mission = done.report(MissionType.MISSION)
             outcome.fence = done.report(MissionType.FENCE)
@@ -188,7 +204,13 @@ def _run_one(
                 )
             elif options.start:
                 report("start", 0, 1)
-                start_mission(link, sysid, outcome.mission, vehicle=target.vehicle)
+                outcome.start_steps = start_mission(
+                    link,
+                    sysid,
+                    outcome.mission,
+                    vehicle=target.vehicle,
+                    autopilot=options.autopilot,
+                )
                 outcome.started = True
     except (VehicleNotFound, LinkError) as exc:
         outcome.error = f"vehicle {target.vehicle}: {exc}"
@@ -337,7 +359,35 @@ def targets_from_path(
         raise UploadInputError(f"{path}: one file needs exactly one --to ID=CONNECTION")
     ((vid, conn),) = to.items()
     items, zones = load(path)
-    return [UploadTarget(vid or path.stem, conn, items, None, zones, path.name)]
+    sysid = planned_system_id(path)
+    return [UploadTarget(vid or path.stem, conn, items, sysid, zones, path.name)]
+
+
+def planned_system_id(file: Path) -> int | None:
+    """The system id a single mission file was planned for, if it says.
+
+    The ``plan.json`` beside it (its entry's ``system_id``, else a numeric ``id``),
+    else a ``vehicle-<N>`` file name. The upload then talks only to that system,
+    so a wrong port fails naming who answered instead of loading the wrong vehicle.
+    """
+    from groundstation.plan_output import PlanIndexError, read_plan_index
+
+    plan_json = file.parent / "plan.json"
+    if plan_json.exists():
+        try:
+            entries = read_plan_index(plan_json)
+        except PlanIndexError:
+            entries = []
+        for e in entries:
+            if e.get("file") == file.name:
+                if e.get("system_id") is not None:
+                    return int(e["system_id"])
+                if str(e.get("id", "")).isdigit():
+                    return int(e["id"])
+    stem = file.stem
+    if stem.startswith("vehicle-") and stem[len("vehicle-") :].isdigit():
+        return int(stem[len("vehicle-") :])
+    return None
 
 
 def _shared_links_need_ids(targets: list[UploadTarget]) -> None:
