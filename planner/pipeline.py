@@ -30,6 +30,7 @@ from planner.sample import sample_waypoints
 from planner.scenario import Scenario, Vehicle
 from planner.smooth import smooth_route
 from planner.track import Track
+from planner.turns import planned_radius, run_in_length
 
 STAGES = ("paths", "assign", "smooth")
 
@@ -187,6 +188,8 @@ def _smooth(
         planner=planner,
         return_home=flies_home,
         task_ids=[scenario.tasks[j].id for j in route],
+        turn_radius=planned_radius(vehicle),
+        run_in=functools.partial(run_in_length, vehicle),
     )
     margin = scenario.mission.max_deviation
     if scenario.zones and margin > 0:

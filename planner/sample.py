@@ -6,7 +6,9 @@ waypoint i, the farthest sample j such that every sample between i and j lies wi
 ``max_deviation`` of the segment i-j (all candidates of a window are tested at once). When
 feasibility is hereditary (a sub-chord of a feasible chord is feasible, true on arcs of one
 sign and on straight runs) greedy farthest reach is optimal; on S-bends it may use one more
-waypoint than the optimum (the tests compare it with an exact dynamic programme).
+waypoint than the optimum (the tests compare it with an exact dynamic programme). A section
+that ends on a task is walked backwards from the task, so the waypoint leg into each task is
+the longest chord ending there (it covers the track's run-in, see :mod:`planner.turns`).
 """
 
 from __future__ import annotations
@@ -64,8 +66,17 @@ def sample_waypoints(track: Track, max_deviation: float) -> tuple[np.ndarray, tu
     """
     pts = np.asarray(track.points, dtype=float)
     fixed = sorted({0, *track.task_indices, len(pts) - 1})
+    tasks = set(track.task_indices)
     idx = [0]
     for a, b in itertools.pairwise(fixed):
-        idx += _section(pts, a, b, max_deviation)
+        if b in tasks:
+            # Into a task, walk back from it: its leg is then the longest chord ending on
+            # it, the whole run-in and more, so the autopilot has the longest straight to
+            # settle on before the task (a waypoint inside the run-in would restart its
+            # transient).
+            back = _section(pts[a : b + 1][::-1], 0, b - a, max_deviation)
+            idx += [*sorted(b - k for k in back[:-1]), b]
+        else:
+            idx += _section(pts, a, b, max_deviation)
     position = {k: n for n, k in enumerate(idx)}
     return pts[idx].copy(), tuple(position[k] for k in track.task_indices)

@@ -56,7 +56,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import shapely
@@ -141,9 +141,14 @@ class _Smoother:
         start_heading: tuple[float, float] | None,
         return_home: bool,
         task_ids: Sequence[str] | None,
+        turn_radius: float | None = None,
+        run_in=None,
+        run_in_scale: Sequence[float] | None = None,
     ) -> None:
         self.vehicle_id = vehicle_id
         self.r_min = r_min
+        # Planned radius of stop turns (>= r_min (1 + TURN_MARGIN)); see planner.turns.
+        self.r_plan = max(turn_radius or 0.0, r_min * (1.0 + TURN_MARGIN))
         self.safety = safety
         self.zones = zones
         self.union = shapely.union_all(zones) if zones else None
@@ -160,12 +165,17 @@ class _Smoother:
                 kind = "end" if last else "task"
                 self.stops.append(Stop(leg[-1].copy(), kind, f"task {ids[m]}"))
         self.n_tasks = n_tasks
+        if run_in is not None:
+            for m, stop in enumerate(self.stops[1 : 1 + n_tasks]):
+                stop.run_in = run_in
+                if run_in_scale is not None:
+                    stop.run_in_scale = float(run_in_scale[m])
         self.start_heading = None if start_heading is None else unit(np.array(start_heading))
         # Obstacle slots of each leg: zone-vertex turns, then wraps added by fixes.
         self.obstacle_vertices = [self._vertices(leg) for leg in legs]
         # Wraps per leg: (distance along the leg, zone point, push direction, side).
         self.wraps: list[list[tuple[float, np.ndarray, np.ndarray, int]]] = [[] for _ in legs]
-        self.curv_margin = TURN_MARGIN
+        self.curv_margin = 0.0  # extra on the planned radius, grown by curvature fixes
         self.effort = 0  # chains evaluated, bounded by MAX_CHAINS
         self.last_x = self.stops[0].xy  # where the last violation was
         self.track: Track | None = None  # the result of run()
@@ -189,7 +199,7 @@ class _Smoother:
         # The spline runs inside a circle through its control points by at most about
         # (1 - cos step) / 3 of the radius (a hair more between knots, hence 1.01).
         inset = 1.01 * (1.0 - math.cos(step)) / 3.0
-        r_turn = self.r_min * (1.0 + self.curv_margin) / (1.0 - inset)
+        r_turn = self.r_plan * (1.0 + self.curv_margin) / (1.0 - inset)
         r_safe = (self.safety + self.clear_margin) / (1.0 - inset)
         return TurnParams(r_turn, r_safe, step, inset)
 
@@ -325,6 +335,8 @@ class _Smoother:
             stop.half = min(
                 [params.r_turn * 2.0 * math.sin(params.step / 2)] + [d / 4 for d in near]
             )
+            stop.post = stop.half  # a short run-out; the run-in is per option (_pre)
+            stop.pre = stop.half
         turns_of = [self._leg_turns(m, params) for m in range(len(self.legs))]
         self._params_key = dataclasses.astuple(params)
         cost = [
@@ -338,7 +350,7 @@ class _Smoother:
             for j, ob in enumerate(b_stop.options):
                 best, arg = math.inf, None
                 if j not in b_stop.banned:
-                    t_in, _ = stop_turns(b_stop, ob, params)
+                    t_in, _ = stop_turns(b_stop, ob, params, self._pre(m + 1, ob))
                     for i, oa in enumerate(a_stop.options):
                         if not math.isfinite(cost[i]):
                             continue
@@ -364,7 +376,16 @@ class _Smoother:
     def _leg_chain(self, m, a_stop, oa, t_out, b_stop, ob, t_in, turns):
         """Length and pieces of leg m between options oa and ob (None: infeasible). Cached:
         most rounds only ban an option, so the other legs' chains come back unchanged."""
-        key = (m, oa, ob, a_stop.half, b_stop.half, self._params_key, len(self.wraps[m]))
+        key = (
+            m,
+            oa,
+            ob,
+            a_stop.half,
+            b_stop.half,
+            b_stop.run_in_scale,
+            self._params_key,
+            len(self.wraps[m]),
+        )
         if key not in self._chains:
             self._chains[key] = self._new_leg_chain(m, a_stop, oa, t_out, b_stop, ob, t_in, turns)
         return self._chains[key]
@@ -376,9 +397,10 @@ class _Smoother:
         else:
             first = (Turn(float(a_stop.xy[0]), float(a_stop.xy[1]), 0.0, 1, "point"), -1)
             start = a_stop.xy
+        pre = self._pre(m + 1, ob)
         if t_in is not None:
             last = (t_in, 10**9)
-            end = b_stop.xy - b_stop.half * np.asarray(ob.heading)
+            end = b_stop.xy - pre * np.asarray(ob.heading)
         else:
             last = (Turn(float(b_stop.xy[0]), float(b_stop.xy[1]), 0.0, 1, "point"), 10**9)
             end = b_stop.xy
@@ -392,14 +414,39 @@ class _Smoother:
         # A free start / end needs a straight of length c along its first / last line.
         if t_out is None and not _starts_straight(pieces[:1], a_stop.half):
             return None
-        if t_in is None and not _starts_straight(pieces[-1:], b_stop.half):
+        if t_in is None and not _starts_straight(pieces[-1:], pre):
             return None
         for p in pieces:
             if p.kind == "arc" and p.turn is t_out:
                 p.stop = m
             elif p.kind == "arc" and p.turn is t_in:
                 p.stop = m + 1
+        if t_in is not None and pre > b_stop.half * (1 + 1e-9):
+            # The run-in: straight from the end of the turn in to the stop's extension line.
+            h = np.asarray(ob.heading)
+            run = Piece("line", end, b_stop.xy - b_stop.half * h, leg=m, slot=10**9, stop=m + 1)
+            pieces = [*pieces, run]
+            length += pre - b_stop.half
+        elif t_in is None and pre > b_stop.half * (1 + 1e-9):
+            pieces[-1].stop = m + 1  # the free end's last line is its run-in
         return length, pieces
+
+    def _pre(self, k: int, opt: Option) -> float:
+        """Run-in of stop k with option ``opt``: ``run_in(turn)`` for the turn from the route's
+        arrival direction to the option's heading (a free end: a full turn), times the stop's
+        scale, at most half the distance from the previous stop, at least c."""
+        stop = self.stops[k]
+        if stop.run_in is None or stop.run_in_scale <= 0.0:
+            return stop.half
+        d_in, _ = self._directions(k)
+        if opt.heading is None or d_in is None:
+            turn = math.pi
+        else:
+            cos = float(d_in @ np.asarray(opt.heading))
+            turn = math.acos(max(-1.0, min(1.0, cos)))
+        want = stop.run_in(turn) * stop.run_in_scale
+        room = 0.5 * float(np.hypot(*(stop.xy - self.stops[k - 1].xy)))
+        return max(stop.half, min(want, room))
 
     def _assemble(self, choice: list[int], legs_pieces: list[list[Piece]]) -> list[Piece]:
         """Whole path: extension line through each stop, then the legs' pieces."""
@@ -443,6 +490,20 @@ class _Smoother:
             out.append(Piece("line", last.p, last.q - c * u, leg=last.leg, slot=last.slot))
         return out
 
+    def _shorten_run_in(self, stops: Sequence[Stop]) -> bool:
+        """Halve the run-in of the first of ``stops`` that has one (no run-in below a tenth),
+        with its options allowed again; False when none has a run-in left."""
+        for stop in stops:
+            if stop.run_in is not None and stop.run_in_scale > 0.0:
+                stop.run_in_scale = 0.5 * stop.run_in_scale if stop.run_in_scale > 0.2 else 0.0
+                stop.banned.clear()
+                self.notes.append(
+                    f"run-in to {stop.label} shortened to "
+                    f"{stop.run_in_scale:.0%} (no room between zones and stops)"
+                )
+                return True
+        return False
+
     def _can_extend(self, stop: Stop) -> bool:
         """Whether more ways through ``stop`` remain to be tried (a given heading is fixed)."""
         return not stop.extended and not (stop.kind == "start" and self.start_heading is not None)
@@ -459,6 +520,8 @@ class _Smoother:
                 break
             except _NoChoice as exc:
                 ends = [self.stops[exc.stop], self.stops[exc.stop - 1]]
+                if self._shorten_run_in(ends):
+                    continue
                 stop = next((s for s in ends if self._can_extend(s)), None)
                 if stop is not None:
                     stop.extended = True
@@ -502,7 +565,7 @@ class _Smoother:
         """Apply one fix for the worst violation; None when the spline meets everything."""
         if kappa.max() > 1.0 / self.r_min:
             i = int(kappa.argmax())
-            self.curv_margin *= 2.0
+            self.curv_margin = max(TURN_MARGIN, 2.0 * self.curv_margin)
             self.notes.append(f"turn radii enlarged (margin {self.curv_margin:.0%})")
             return f"turn radius {1 / kappa.max():.0f} m at ({pts[i, 0]:.0f}, {pts[i, 1]:.0f})"
         if not self.zones:
@@ -549,6 +612,8 @@ class _Smoother:
             # A wrap here did not help (its circle could not be flown from the neighbouring
             # turns): change how the track passes the stops at either end of this leg instead.
             ends = sorted((m, m + 1), key=lambda k: float(np.hypot(*(self.stops[k].xy - x))))
+            if self._shorten_run_in([self.stops[k] for k in ends]):
+                return where
             for k in ends:
                 stop = self.stops[k]
                 if len(stop.options) > 1 and len(stop.banned) + 1 < len(stop.options):
@@ -698,8 +763,20 @@ def smooth_route(
     planner=None,
     return_home: bool | None = None,
     task_ids: Sequence[str] | None = None,
+    turn_radius: float | None = None,
+    run_in: Callable[[float], float] | None = None,
+    run_in_scale: Sequence[float] | None = None,
 ) -> Track:
     """The flyable track of one vehicle along its predicted route.
+
+    Designed for the autopilot (see :mod:`planner.turns`): the turns at the start and the
+    tasks have radius ``turn_radius`` (default r_min (1 + ``TURN_MARGIN``); the pipeline
+    passes :func:`planner.turns.planned_radius`), and each task is entered on a straight of
+    ``run_in(turn angle)`` m (default: none; the pipeline passes
+    :func:`planner.turns.run_in_length`) times ``run_in_scale[m]`` for task m (default 1;
+    the flight check raises it where a task is flown too far off). Where a zone or a
+    neighbouring stop leaves no room, a run-in is shortened (noted); if the track still
+    cannot be built, it is built without run-ins, then at the minimum radius (noted).
 
     ``legs[m]`` is the polyline (array (k, 2) or a Route with ``.points``) of leg m: start ->
     task 1, task 1 -> task 2, ..., and last task -> home when ``return_home`` (None: inferred
@@ -743,15 +820,53 @@ def smooth_route(
     flown_ids = [ids[m] for m in flown if m < n_tasks]
     flown_legs = [pts[m] for m in flown]
 
-    def attempt(route: list[np.ndarray]) -> _Smoother:
+    scales = None
+    if run_in_scale is not None:
+        scales = [float(run_in_scale[m]) for m in flown if m < n_tasks]
+
+    def attempt(route: list[np.ndarray], radius, runs) -> _Smoother:
         smoother = _Smoother(
-            route, vehicle_id, r_min, safety_distance, zone_list, start_heading, home, flown_ids
+            route,
+            vehicle_id,
+            r_min,
+            safety_distance,
+            zone_list,
+            start_heading,
+            home,
+            flown_ids,
+            radius,
+            runs,
+            scales,
         )
         smoother.track = smoother.run()
         return smoother
 
+    def attempt_route(route: list[np.ndarray]) -> _Smoother:
+        # The designed geometry first; without run-ins, then at the minimum radius, when
+        # it leaves no room (the flight check then reports the tasks flown too far off).
+        tries = [(turn_radius, run_in)]
+        if run_in is not None:
+            tries.append((turn_radius, None))
+        if turn_radius is not None:
+            tries.append((None, None))
+        first = None
+        for k, (radius, runs) in enumerate(tries):
+            try:
+                smoother = attempt(route, radius, runs)
+            except TrackError as exc:
+                first = first or exc
+                continue
+            if k and runs is None and run_in is not None:
+                smoother.notes.append("built without run-ins to its tasks (no room)")
+            if k and radius is None and turn_radius is not None:
+                smoother.notes.append(
+                    f"turns at its tasks planned at r_min, not {turn_radius:.0f} m (no room)"
+                )
+            return smoother
+        raise first
+
     try:
-        smoother = attempt(flown_legs)
+        smoother = attempt_route(flown_legs)
     except TrackError as exc:
         # More room to turn: re-plan the legs with a wider clearance and try once more.
         wider = safety_distance + min(r_min, safety_distance)
@@ -759,7 +874,7 @@ def smooth_route(
         if replanned is None:
             raise
         try:
-            smoother = attempt(replanned)
+            smoother = attempt_route(replanned)
         except TrackError:
             raise exc from None
         smoother.notes.append(f"route re-planned with {wider:.0f} m clearance")

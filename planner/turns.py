@@ -3,6 +3,10 @@
 Every circle is a :class:`planner.arcs.Turn`. :class:`TurnParams` holds the radii of one
 smoothing round (they grow when a check fails); :class:`Stop` and :class:`Option` describe a
 point the track must pass (start, task, end) and one way of passing it.
+
+The geometry is designed for the autopilot that flies it, not only for the turn-rate limit
+(issue 11): :func:`planned_radius` and :func:`run_in_length` state it, so that the
+assignment's leg costs can model the same track.
 """
 
 from __future__ import annotations
@@ -13,6 +17,52 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.arcs import Turn
+
+#: Turns at stops are planned this many times r_min: flying a turn at r_min leaves the
+#: autopilot no turn rate to correct its lag (an L1-guided 90 deg turn at r_min is flown 370 m
+#: off; at 1.5 r_min, 120 m), and the remaining third of the rate absorbs the lag.
+PLANNED_RADIUS_FACTOR = 1.5
+#: Straight run-in before a task, in L1 distances, after a turn of RUN_IN_FULL_TURN or more.
+#: Leg-by-leg L1 guidance settles on the run-in's line within about 2 L1: measured after
+#: turns of 30-180 deg at 1.5 r_min, the closest approach to the task is <= 0.27 L1 with no
+#: run-in, <= 0.15 L1 after 1 L1, <= 0.08 L1 after 1.5 L1, <= 0.04 L1 after 2 L1.
+RUN_IN_L1 = 1.5
+#: Turns from this angle up get the whole run-in; smaller turns a proportional share (the
+#: transient after a turn grows with its last heading change, about 20-30 deg per waypoint
+#: chord on an arc, and saturates there).
+RUN_IN_FULL_TURN = math.radians(30.0)
+
+
+def _l1_distance(vehicle) -> float:
+    """The vehicle's L1 distance (ArduPlane NAVL1_PERIOD / NAVL1_DAMPING, library defaults
+    20 s / 0.75 when the scenario gives no guidance): damping * period * speed / pi."""
+    guidance = getattr(vehicle, "guidance", None)
+    if guidance is not None:
+        return float(guidance.l1_distance(vehicle.speed))
+    from planner.flight import Guidance  # the flight model's defaults, one place
+
+    return float(Guidance().l1_distance(vehicle.speed))
+
+
+def planned_radius(vehicle) -> float:
+    """Radius of every turn the track makes at its start and tasks, m:
+    ``PLANNED_RADIUS_FACTOR * r_min`` = 1.5 V / u_max. Zone turns use
+    ``max(safety circle, planned_radius)`` (a larger circle pushed into the zone so it still
+    contains the safety circle). The track's curvature stays <= 1 / r_min with a third of
+    the turn rate to spare."""
+    return PLANNED_RADIUS_FACTOR * float(vehicle.r_min)
+
+
+def run_in_length(vehicle, turn_angle_rad: float) -> float:
+    """Length (m) of the straight the track flies into a task after a turn of
+    ``turn_angle_rad``: ``RUN_IN_L1 * L1 * min(1, |turn| / 30 deg)`` with the vehicle's L1
+    distance ``L1 = damping * period * speed / pi`` (955 m at 200 m/s with the defaults,
+    so 1.43 km after any turn of 30 deg or more). The track leaves the task on a short
+    run-out (one control-point spacing, about 0.09 planned radius) and then turns.
+    Where a zone or the previous stop leaves no room, the smoothing shortens it (at most to
+    half the distance from the previous stop) and notes it."""
+    share = min(1.0, abs(float(turn_angle_rad)) / RUN_IN_FULL_TURN)
+    return RUN_IN_L1 * _l1_distance(vehicle) * share
 
 
 @dataclass(frozen=True)
@@ -30,7 +80,9 @@ class Stop:
 
     ``options`` are the ways of passing it tried this round, ``banned`` those a check rejected,
     ``extended`` whether the longer list of headings is in use, ``half`` the half-length c of
-    its straight (the spacing of its extension points)."""
+    its straight (the spacing of its extension points); ``pre`` / ``post`` how far its
+    straight reaches before / after it (>= c: the run-in and run-out), ``run_in`` the run-in
+    wanted for a turn of angle a (None: c), ``run_in_scale`` a factor on it."""
 
     xy: np.ndarray
     kind: str  # "start" | "task" | "end"
@@ -39,6 +91,10 @@ class Stop:
     banned: set[int] = field(default_factory=set)
     extended: bool = False
     half: float = 0.0  # half-length c of its straight
+    pre: float = 0.0  # straight before the stop (run-in), >= half
+    post: float = 0.0  # straight after the stop (run-out), >= half
+    run_in: object = None  # callable turn angle (rad) -> run-in length (m), or None
+    run_in_scale: float = 1.0  # multiplies run_in; lowered where a zone is in the way
 
 
 @dataclass
@@ -83,18 +139,22 @@ def safety_turn(z: np.ndarray, away: np.ndarray, side: int, params: TurnParams, 
     return Turn(float(centre[0]), float(centre[1]), radius, side, kind, radius > params.r_safe)
 
 
-def stop_turns(stop: Stop, opt: Option, params: TurnParams) -> tuple[Turn | None, Turn | None]:
-    """Turn into and out of ``stop`` for option ``opt`` (tangent to its straight's ends)."""
+def stop_turns(
+    stop: Stop, opt: Option, params: TurnParams, pre: float | None = None
+) -> tuple[Turn | None, Turn | None]:
+    """Turn into and out of ``stop`` for option ``opt``, tangent to its straight's ends: the
+    run-in ``pre`` (default ``stop.pre``) before it and ``stop.post`` after it."""
     if opt.heading is None:
         return None, None
     h = np.asarray(opt.heading)
     left = np.array([-h[1], h[0]])
-    c, r = stop.half, params.r_turn
+    r = params.r_turn
     t_in = t_out = None
     if opt.side_in:
-        ctr = stop.xy - c * h + opt.side_in * r * left
+        back = stop.pre if pre is None else pre
+        ctr = stop.xy - back * h + opt.side_in * r * left
         t_in = Turn(float(ctr[0]), float(ctr[1]), r, opt.side_in, "task_in")
     if opt.side_out:
-        ctr = stop.xy + c * h + opt.side_out * r * left
+        ctr = stop.xy + stop.post * h + opt.side_out * r * left
         t_out = Turn(float(ctr[0]), float(ctr[1]), r, opt.side_out, "task_out")
     return t_in, t_out
