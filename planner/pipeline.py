@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+import math
 import time
 from collections.abc import Callable
 
@@ -22,6 +23,7 @@ import shapely
 
 from planner.assign import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
+from planner.flight import FlownPath, Guidance, fly
 from planner.objective import objective_from_legs
 from planner.paths import CostMatrix, PathPlanner, scenario_planner, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
@@ -124,8 +126,9 @@ def _vehicle_plan(
     predicted_legs = [float(leg.length) for leg in legs]
     route_points = _join([np.asarray(leg.points, dtype=float) for leg in legs])
 
-    track = _smooth(scenario, vehicle, legs, planner, flies_home, route)
-    waypoints, on_task = sample_waypoints(track, scenario.mission.max_deviation)
+    track, waypoints, on_task, _flown = flyable_track(
+        scenario, vehicle, legs, planner, flies_home, route
+    )
     waypoints = np.asarray(waypoints, dtype=float)
     on_task = tuple(int(k) for k in on_task)
     if len(on_task) != len(route):
@@ -162,6 +165,74 @@ def _vehicle_plan(
     )
 
 
+#: A task flown farther off than this fraction of its acceptance radius gets a longer run-in.
+RETRY_MISS_FRACTION = 0.8
+#: Factor on a task's run-in per retry, and the retries (a closed loop: fly, lengthen, re-smooth).
+RETRY_RUN_IN_FACTOR = 1.6
+MAX_RETRIES = 2
+
+
+def flyable_track(
+    scenario: Scenario,
+    vehicle: Vehicle,
+    legs: list,
+    planner: PathPlanner,
+    flies_home: bool,
+    route: tuple[int, ...],
+) -> tuple[Track, np.ndarray, tuple[int, ...], FlownPath]:
+    """The vehicle's track, its waypoints, the waypoint index on each task, and how the
+    vehicle's guidance flies them (:func:`planner.flight.fly`, task items with param2 =
+    ``mission.acceptance_radius``).
+
+    Closed loop: where a task is flown farther off than ``RETRY_MISS_FRACTION`` of the
+    acceptance radius, its run-in is lengthened by ``RETRY_RUN_IN_FACTOR`` and the track
+    re-smoothed (at most ``MAX_RETRIES`` times; the best flight is kept: fewest tasks
+    outside the radius, then the smallest worst miss). The returned flight is the one of
+    the returned waypoints (a flight check need not fly them again).
+    """
+    mission = scenario.mission
+    scale = [1.0] * len(route)
+    best = None
+    for attempt in range(MAX_RETRIES + 1):
+        track = _smooth(scenario, vehicle, legs, planner, flies_home, route, scale)
+        waypoints, on_task = sample_waypoints(track, mission.max_deviation)
+        flown = _fly(vehicle, waypoints, on_task, mission.acceptance_radius)
+        miss = np.array([flown.miss_m[k - 1] for k in on_task], dtype=float)
+        miss = np.where(np.isfinite(miss), miss, np.inf)
+        score = (int((miss > mission.acceptance_radius).sum()), float(miss.max(initial=0.0)))
+        if best is None or score < best[0]:
+            best = (score, track, waypoints, on_task, flown)
+        late = miss > RETRY_MISS_FRACTION * mission.acceptance_radius
+        if not late.any() or attempt == MAX_RETRIES:
+            break
+        scale = [s * RETRY_RUN_IN_FACTOR if bad else s for s, bad in zip(scale, late, strict=True)]
+    _, track, waypoints, on_task, flown = best
+    return track, np.asarray(waypoints, dtype=float), tuple(int(k) for k in on_task), flown
+
+
+def _fly(
+    vehicle: Vehicle, waypoints: np.ndarray, on_task: tuple[int, ...], acceptance: float
+) -> FlownPath:
+    """The vehicle's guidance flying the mission items ``waypoints[1:]`` from its start."""
+    wp = np.asarray(waypoints, dtype=float)
+    acc = np.zeros(len(wp))
+    acc[list(on_task)] = acceptance
+    if vehicle.heading is not None:
+        heading = float(vehicle.heading)
+    else:  # no heading given: it sets off towards the first item
+        heading = math.degrees(math.atan2(wp[1, 0] - wp[0, 0], wp[1, 1] - wp[0, 1]))
+    guidance = getattr(vehicle, "guidance", None) or Guidance()
+    return fly(
+        wp[1:],
+        (float(wp[0, 0]), float(wp[0, 1])),
+        heading,
+        vehicle.speed,
+        vehicle.max_turn_rate,
+        guidance,
+        acceptance=acc[1:],
+    )
+
+
 def _smooth(
     scenario: Scenario,
     vehicle: Vehicle,
@@ -169,6 +240,7 @@ def _smooth(
     planner: PathPlanner,
     flies_home: bool,
     route: tuple[int, ...],
+    run_in_scale: list[float] | None = None,
 ) -> Track:
     """Smooth one vehicle's legs, keeping room for the waypoint chords.
 
@@ -190,6 +262,7 @@ def _smooth(
         task_ids=[scenario.tasks[j].id for j in route],
         turn_radius=planned_radius(vehicle),
         run_in=functools.partial(run_in_length, vehicle),
+        run_in_scale=run_in_scale,
     )
     margin = scenario.mission.max_deviation
     if scenario.zones and margin > 0:
