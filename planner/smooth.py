@@ -497,10 +497,9 @@ class _Smoother:
             if stop.run_in is not None and stop.run_in_scale > 0.0:
                 stop.run_in_scale = 0.5 * stop.run_in_scale if stop.run_in_scale > 0.2 else 0.0
                 stop.banned.clear()
-                self.notes.append(
-                    f"run-in to {stop.label} shortened to "
-                    f"{stop.run_in_scale:.0%} (no room between zones and stops)"
-                )
+                said = f"run-in to {stop.label} shortened"
+                self.notes = [n for n in self.notes if not n.startswith(said)]
+                self.notes.append(f"{said} to {stop.run_in_scale:.0%} (no room near zones)")
                 return True
         return False
 
@@ -520,13 +519,13 @@ class _Smoother:
                 break
             except _NoChoice as exc:
                 ends = [self.stops[exc.stop], self.stops[exc.stop - 1]]
-                if self._shorten_run_in(ends):
-                    continue
                 stop = next((s for s in ends if self._can_extend(s)), None)
                 if stop is not None:
                     stop.extended = True
                     stop.banned.clear()
                     self.notes.append(f"more headings tried at {stop.label}")
+                    continue
+                if self._shorten_run_in(ends):
                     continue
                 a, b = ends[1], ends[0]
                 raise TrackError(
@@ -612,8 +611,6 @@ class _Smoother:
             # A wrap here did not help (its circle could not be flown from the neighbouring
             # turns): change how the track passes the stops at either end of this leg instead.
             ends = sorted((m, m + 1), key=lambda k: float(np.hypot(*(self.stops[k].xy - x))))
-            if self._shorten_run_in([self.stops[k] for k in ends]):
-                return where
             for k in ends:
                 stop = self.stops[k]
                 if len(stop.options) > 1 and len(stop.banned) + 1 < len(stop.options):
@@ -625,6 +622,8 @@ class _Smoother:
                     stop.banned.clear()
                     self.notes.append(f"more headings tried at {stop.label}")
                     return where
+            if self._shorten_run_in([self.stops[k] for k in ends]):
+                return where
             raise _Stuck(where, m)
         along = self._along(m, x)
         self.wraps[m].append((along, z, away, side))
