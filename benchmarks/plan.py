@@ -1,12 +1,18 @@
-"""End-to-end planning benchmark: the paper's 4x12 scenario and a seeded 20x200 instance.
+"""End-to-end planning benchmark: the paper's 4x12 scenario, seeded 20x200 and 50x1000
+instances, and a set of small random missions.
 
 Per instance: time per stage (median of repeats), waypoints per vehicle, track length /
 predicted length, flown / predicted objective, and the violations :func:`planner.track.check_track`
-finds (turn radius, clearance, tasks, start heading). Also the whole ``mavplan plan`` command as a
-subprocess (median of 3). Targets (issue 5): paper compute <= 0.3 s, whole command <= 3 s,
-20x200 <= 10 s, flown objective >= 98 % of predicted, zero violations.
+finds (turn radius, clearance, tasks, start heading). Then the mission *as an autopilot flies it*
+(issue 11): every vehicle's waypoints flown by :func:`planner.flight.fly` (ArduPlane L1 guidance,
+NAVL1_PERIOD 20 s, damping 0.75, task items with param2 = acceptance radius): tasks passed
+within the acceptance radius (%), the worst miss, the flown path's clearance, and the objective
+with the flown arrival times / predicted. Also the whole ``mavplan plan`` command as a
+subprocess (median of 3). Targets: paper compute <= 0.3 s, whole command <= 3 s, 20x200
+<= 10 s, zero violations, 100 % of tasks within radius, flown/predicted >= 0.99.
 
-Run: ``python benchmarks/plan.py`` (about a minute); writes its section of RESULTS.md.
+Run: ``python benchmarks/plan.py`` (a few minutes; ``--quick`` skips 50x1000); writes its
+section of RESULTS.md.
 """
 
 from __future__ import annotations
@@ -31,11 +37,16 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks._results import table, write_section  # noqa: E402
 from planner.errors import MavplanError  # noqa: E402
+from planner.flight import Guidance, fly  # noqa: E402
 from planner.load import load_scenario  # noqa: E402
+from planner.objective import objective_from_legs  # noqa: E402
+from planner.paths import cost_matrix  # noqa: E402
 from planner.pipeline import plan_scenario  # noqa: E402
 from planner.plan_result import PlanResult  # noqa: E402
+from planner.problem import Problem  # noqa: E402
 from planner.scenario import MissionSettings, NoFlyZone, Origin, Scenario, Task, Vehicle  # noqa: E402
 from planner.track import check_track, polyline_clearance, zone_polygons  # noqa: E402
+from tests.smooth_scenes import random_mission  # noqa: E402
 
 PAPER = ROOT / "missions" / "paper-4x12.yaml"
 CLI_TIMEOUT_S = 120
@@ -138,6 +149,45 @@ def violations(scenario: Scenario, result: PlanResult) -> tuple[int, list[str], 
     return len(problems), problems, clearance
 
 
+def flown(scenario: Scenario, result: PlanResult) -> dict:
+    """The plan as the vehicles' guidance flies it: per task the closest approach, the flown
+    paths' clearance, and the objective with the flown arrival times."""
+    problem = Problem.from_scenario(scenario, cost_matrix(scenario).lengths)
+    union = shapely.union_all(zone_polygons(scenario.zones)) if scenario.zones else None
+    radius = scenario.mission.acceptance_radius
+    misses: list[float] = []
+    clearance = math.inf
+    objective = 0.0
+    for i, plan in enumerate(result.vehicles):
+        if not plan.has_tasks:
+            continue
+        v, wp = plan.vehicle, plan.waypoints
+        acc = np.zeros(len(wp))
+        acc[list(plan.task_waypoint_indices)] = radius
+        heading = v.heading
+        if heading is None:
+            heading = math.degrees(math.atan2(wp[1, 0] - wp[0, 0], wp[1, 1] - wp[0, 1]))
+        guidance = getattr(v, "guidance", None) or Guidance()
+        path = fly(wp[1:], tuple(wp[0]), heading, v.speed, v.max_turn_rate, guidance, acc[1:])
+        on = [k - 1 for k in plan.task_waypoint_indices]
+        misses += [float(path.miss_m[k]) for k in on]
+        arrive = np.nan_to_num(path.closest_time_s[on], nan=np.inf) * v.speed
+        legs = np.diff(np.concatenate([[0.0], arrive]))
+        objective += objective_from_legs(problem, i, plan.task_indices, legs)
+        if union is not None:
+            clearance = min(
+                clearance, float(shapely.distance(shapely.LineString(path.positions), union))
+            )
+    miss = np.nan_to_num(np.array(misses), nan=np.inf)
+    return {
+        "within": float(np.mean(miss <= radius)) if len(miss) else 1.0,
+        "worst": float(miss.max(initial=0.0)),
+        "clearance": clearance,
+        "ratio": objective / result.predicted_objective if result.predicted_objective else 1.0,
+        "floor": scenario.safety_distance - scenario.mission.max_deviation,
+    }
+
+
 def run_instance(label: str, scenario: Scenario, repeats: int) -> tuple[list, list, list[str]]:
     results = []
     for _ in range(repeats):
@@ -166,6 +216,17 @@ def run_instance(label: str, scenario: Scenario, repeats: int) -> tuple[list, li
         n_bad,
         f"{clearance:.0f}",
     ]
+    f = flown(scenario, result)
+    flight_row = [
+        label,
+        f"{len(scenario.vehicles)}x{len(scenario.tasks)}",
+        f"{100 * f['within']:.1f}",
+        f"{f['worst']:.0f}",
+        f"{scenario.mission.acceptance_radius:g}",
+        f"{f['clearance']:.0f} (>= {f['floor']:.0f})",
+        f["ratio"],
+        stage["total"],
+    ]
     per_vehicle = [
         [
             label,
@@ -179,7 +240,33 @@ def run_instance(label: str, scenario: Scenario, repeats: int) -> tuple[list, li
         ]
         for p in active
     ]
-    return summary, per_vehicle, problems
+    return summary, per_vehicle, problems, flight_row
+
+
+def random_set(seeds: range) -> list:
+    """The flight row over small random missions (tests.smooth_scenes.random_mission)."""
+    within, worst, ratios, times, n_tasks, worst_clear = [], 0.0, [], [], 0, math.inf
+    for seed in seeds:
+        scenario = random_mission(seed)
+        result = plan_scenario(scenario, seed=0)
+        f = flown(scenario, result)
+        n = sum(len(p.task_indices) for p in result.vehicles)
+        n_tasks += n
+        within.append(f["within"] * n)
+        worst = max(worst, f["worst"] / scenario.mission.acceptance_radius)
+        ratios.append(f["ratio"])
+        times.append(result.timings_s["total"])
+        worst_clear = min(worst_clear, f["clearance"] - f["floor"])
+    return [
+        f"random missions {seeds.start}-{seeds.stop - 1}",
+        f"{len(seeds)} (1-3 x 3-7)",
+        f"{100 * sum(within) / n_tasks:.1f}",
+        f"{100 * worst:.0f} % of radius",
+        "60-150",
+        f"floor + {worst_clear:.0f}",
+        f"{min(ratios):.4g} (min), {statistics.median(ratios):.4g} (median)",
+        f"{statistics.median(times):.3g} (median), {max(times):.3g} (max)",
+    ]
 
 
 def time_cli(args: list[str], repeats: int = 3) -> tuple[float, float]:
@@ -216,26 +303,34 @@ def main() -> None:
     # 300 km: 2.7x the paper's task density; 490 km: the paper's density (12 tasks / 120 km^2).
     dense = random_scenario(20, 200, seed=0, size=300_000.0)
     sparse = random_scenario(20, 200, seed=0, size=490_000.0)
-    rows, vehicles, problems = [], [], []
-    instances = (("paper", paper, 3), ("random-300km", dense, 1), ("random-490km", sparse, 1))
+    rows, vehicles, problems, flights = [], [], [], []
+    instances = [("paper", paper, 5), ("random-300km", dense, 1), ("random-490km", sparse, 1)]
+    if "--quick" not in sys.argv:
+        # The 20x200 density (200 tasks / 300 km square) over 1000 tasks and 30 zones.
+        huge = random_scenario(50, 1000, n_zones=30, seed=0, size=670_000.0)
+        instances.append(("random-670km", huge, 1))
     failures = []
     for label, scenario, repeats in instances:
         try:
-            summary, per_vehicle, bad = run_instance(label, scenario, repeats)
+            summary, per_vehicle, bad, flight_row = run_instance(label, scenario, repeats)
         except MavplanError as exc:  # reported in the results, not hidden
             failures.append(f"- {label}: **failed**: {exc}")
             continue
         rows.append(summary)
         vehicles += per_vehicle
         problems += bad
+        flights.append(flight_row)
+    flights.append(random_set(range(20)))
     cli, cli_cpu = time_cli(["plan", str(PAPER), "--out", "{out}"])
     startup, _ = time_cli(["--version"])
     load = os.getloadavg()[0]
     body = [
-        "Compute times are `timings_s` of `plan_scenario` (median of 3 for the paper, 1 run for "
-        "20x200); the random instances are `random_scenario(20, 200, seed=0, size=...)` of this "
-        "script (12 convex zones, paper kinematics, range 1500 km) in a 300 km square (2.7x the "
-        "paper's task density) and a 490 km square (the paper's density). Violations are what "
+        "Compute times are `timings_s` of `plan_scenario` (median of 5 for the paper, 1 run "
+        "for the others); the random instances are `random_scenario(20, 200, seed=0, size=...)` "
+        "of this script (12 convex zones, paper kinematics, range 1500 km) in a 300 km square "
+        "(2.7x the paper's task density) and a 490 km square (the paper's density), and "
+        "`random_scenario(50, 1000, n_zones=30, size=670 km)` (the 300 km density). "
+        "Violations are what "
         "`planner.track.check_track` finds on every track; clearance is the smallest distance "
         "of any waypoint polyline to a raw zone (m; safety distance 3000 m).",
         "",
@@ -266,6 +361,30 @@ def main() -> None:
         "",
         "Targets: paper total <= 0.3 s, 20x200 total <= 10 s, flown/predicted >= 0.98, "
         "zero violations.",
+        "",
+        "As flown by the vehicles' guidance (`planner.flight.fly`: ArduPlane L1, period 20 s, "
+        "damping 0.75, roll time constant 0.5 s; task items with param2 = acceptance radius, "
+        "others WP_RADIUS 90 m). Miss = closest approach to a task; clearance = the flown "
+        "path's distance to the raw zones (floor: safety distance - max_deviation); flown/"
+        "predicted = the objective with the flown arrival times over the predicted objective. "
+        "The random missions are `tests.smooth_scenes.random_mission(seed)`: 20 to 250 m/s, "
+        "3 to 20 deg/s, 0-3 zones.",
+        "",
+        table(
+            [
+                "instance",
+                "size",
+                "tasks within radius %",
+                "worst miss m",
+                "radius m",
+                "flown clearance m",
+                "flown/predicted obj",
+                "compute s",
+            ],
+            flights,
+        ),
+        "",
+        "Targets: 100 % within radius, worst miss <= radius, flown/predicted >= 0.99.",
         "",
         "Per vehicle, paper scenario:",
         "",

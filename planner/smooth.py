@@ -13,10 +13,15 @@ clearance we control, turn it into control points, and check the spline itself:
 1. **Turns.** The route's turning vertices lie on the zones grown by R_s; consecutive ones
    around the same raw zone point P (the bevels of one grown corner) make one turn, flown on
    the paper's safety circle about P: radius R_s' = R_s plus the spline's inset (see 4). When
-   r_min' (r_min + ``TURN_MARGIN``) exceeds R_s', the circle gets radius r_min' and its centre
-   is pushed into the zone so it still contains the safety circle of P. Each task (and the
-   start, along the vehicle heading) becomes a short straight of half-length c through it,
-   between a turn of radius r_min' *into* it and one *out of* it (left or right each).
+   the planned radius r_p exceeds R_s', the circle gets radius r_p and its centre is pushed
+   into the zone so it still contains the safety circle of P. Each task (and the start, along
+   the vehicle heading) becomes a straight through it, between a turn of radius r_p *into* it
+   and one *out of* it (left or right each). r_p is ``turn_radius`` (the pipeline plans
+   1.5 r_min, :func:`planner.turns.planned_radius`: an autopilot needs turn rate to spare) and
+   at least r_min (1 + ``TURN_MARGIN``). The straight reaches c past the stop (the run-out)
+   and ``run_in(turn)`` before it (the run-in, :func:`planner.turns.run_in_length`: leg-by-leg
+   guidance settles on the line before the task), at least c; a run-in no zone lets fit is
+   halved until it fits (noted), as the last resort after every other heading.
 2. **Tangents** (:mod:`planner.arcs`). Consecutive circles are joined by the tangent line that
    fits both turning directions (Dubins' LSL / RSR / LSR / RSL): "the tangents from A and C to
    the safety circle of B", generalised to chains of circles. A zone circle the taut line would
@@ -28,7 +33,9 @@ clearance we control, turn it into control points, and check the spline itself:
    perpendiculars (a Dubins-style loop around either side); more headings and every side
    combination only when a check rejects these. Tasks closer than 2 r_min get S-bends or
    loops from the same geometry, never a kink. A turn of angle a at a task costs about
-   0.08 r_min (60 deg), 0.23 (90), 0.51 (120), 0.93 (150), 1.5 (180) of extra length.
+   0.08 r_min (60 deg), 0.23 (90), 0.49 (120), 0.91 (150), 1.47 (180) of extra length at
+   r_min without run-ins; with the pipeline's geometry (1.5 r_min, run-in 1.5 L1, L1 =
+   0.5 r_min as at 200 m/s, 6 deg/s): 0.16 (60), 0.51 (90), 1.07 (120), 1.85 (150), 2.86 (180).
 4. **Control points** (:mod:`planner.control_points`). Each stop gives the paper's extension
    triple ``X - c h, X, X + c h``: the spline passes exactly through X with heading h. Between
    stops the lines and arcs are resampled at one even spacing <= c, i.e. at most
