@@ -23,7 +23,7 @@ import shapely
 
 from planner.assign import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
-from planner.flight import FlownPath, Guidance, fly
+from planner.flight import Guidance, fly
 from planner.objective import objective_from_legs
 from planner.paths import CostMatrix, PathPlanner, scenario_planner, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
@@ -126,7 +126,7 @@ def _vehicle_plan(
     predicted_legs = [float(leg.length) for leg in legs]
     route_points = _join([np.asarray(leg.points, dtype=float) for leg in legs])
 
-    track, waypoints, on_task, _flown = flyable_track(
+    track, waypoints, on_task, _misses = flyable_track(
         scenario, vehicle, legs, planner, flies_home, route
     )
     waypoints = np.asarray(waypoints, dtype=float)
@@ -170,6 +170,9 @@ RETRY_MISS_FRACTION = 0.8
 #: Factor on a task's run-in per retry, and the retries (a closed loop: fly, lengthen, re-smooth).
 RETRY_RUN_IN_FACTOR = 1.6
 MAX_RETRIES = 2
+#: Time step of the closed loop's flights, s: twice the flight check's 0.1 s, measured within
+#: 8 m of it on the paper and 20x200 scenarios (hence the retry margin), at a third the cost.
+LOOP_DT = 0.2
 
 
 def flyable_track(
@@ -179,16 +182,16 @@ def flyable_track(
     planner: PathPlanner,
     flies_home: bool,
     route: tuple[int, ...],
-) -> tuple[Track, np.ndarray, tuple[int, ...], FlownPath]:
-    """The vehicle's track, its waypoints, the waypoint index on each task, and how the
-    vehicle's guidance flies them (:func:`planner.flight.fly`, task items with param2 =
+) -> tuple[Track, np.ndarray, tuple[int, ...], np.ndarray]:
+    """The vehicle's track, its waypoints, the waypoint index on each task, and each task's
+    closest approach when the vehicle's guidance flies them (:func:`planner.flight.fly` at
+    ``LOOP_DT``, up to the item after the last task; task items with param2 =
     ``mission.acceptance_radius``).
 
     Closed loop: where a task is flown farther off than ``RETRY_MISS_FRACTION`` of the
     acceptance radius, its run-in is lengthened by ``RETRY_RUN_IN_FACTOR`` and the track
     re-smoothed (at most ``MAX_RETRIES`` times; the best flight is kept: fewest tasks
-    outside the radius, then the smallest worst miss). The returned flight is the one of
-    the returned waypoints (a flight check need not fly them again).
+    outside the radius, then the smallest worst miss).
     """
     mission = scenario.mission
     scale = [1.0] * len(route)
@@ -196,25 +199,28 @@ def flyable_track(
     for attempt in range(MAX_RETRIES + 1):
         track = _smooth(scenario, vehicle, legs, planner, flies_home, route, scale)
         waypoints, on_task = sample_waypoints(track, mission.max_deviation)
-        flown = _fly(vehicle, waypoints, on_task, mission.acceptance_radius)
-        miss = np.array([flown.miss_m[k - 1] for k in on_task], dtype=float)
-        miss = np.where(np.isfinite(miss), miss, np.inf)
+        miss = _task_misses(vehicle, waypoints, on_task, mission.acceptance_radius)
         score = (int((miss > mission.acceptance_radius).sum()), float(miss.max(initial=0.0)))
         if best is None or score < best[0]:
-            best = (score, track, waypoints, on_task, flown)
+            best = (score, track, waypoints, on_task, miss)
         late = miss > RETRY_MISS_FRACTION * mission.acceptance_radius
         if not late.any() or attempt == MAX_RETRIES:
             break
         scale = [s * RETRY_RUN_IN_FACTOR if bad else s for s, bad in zip(scale, late, strict=True)]
-    _, track, waypoints, on_task, flown = best
-    return track, np.asarray(waypoints, dtype=float), tuple(int(k) for k in on_task), flown
+    _, track, waypoints, on_task, miss = best
+    return track, np.asarray(waypoints, dtype=float), tuple(int(k) for k in on_task), miss
 
 
-def _fly(
+def _task_misses(
     vehicle: Vehicle, waypoints: np.ndarray, on_task: tuple[int, ...], acceptance: float
-) -> FlownPath:
-    """The vehicle's guidance flying the mission items ``waypoints[1:]`` from its start."""
-    wp = np.asarray(waypoints, dtype=float)
+) -> np.ndarray:
+    """Closest approach (m, inf if never reached) to each task when the vehicle's guidance
+    flies the mission items ``waypoints[1:]`` from its start (up to the item after the last
+    task: what comes later cannot change how the tasks are passed)."""
+    if not on_task:
+        return np.zeros(0)
+    end = min(len(waypoints), on_task[-1] + 2)
+    wp = np.asarray(waypoints, dtype=float)[:end]
     acc = np.zeros(len(wp))
     acc[list(on_task)] = acceptance
     if vehicle.heading is not None:
@@ -222,7 +228,7 @@ def _fly(
     else:  # no heading given: it sets off towards the first item
         heading = math.degrees(math.atan2(wp[1, 0] - wp[0, 0], wp[1, 1] - wp[0, 1]))
     guidance = getattr(vehicle, "guidance", None) or Guidance()
-    return fly(
+    flown = fly(
         wp[1:],
         (float(wp[0, 0]), float(wp[0, 1])),
         heading,
@@ -230,7 +236,10 @@ def _fly(
         vehicle.max_turn_rate,
         guidance,
         acceptance=acc[1:],
+        dt=LOOP_DT,
     )
+    miss = np.array([flown.miss_m[k - 1] for k in on_task], dtype=float)
+    return np.where(np.isfinite(miss), miss, np.inf)
 
 
 def _smooth(
