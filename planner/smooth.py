@@ -438,6 +438,15 @@ class _Smoother:
             pieces[-1].stop = m + 1  # the free end's last line is its run-in
         return length, pieces
 
+    def _turn_in(self, k: int, opt: Option) -> float:
+        """The turn before stop k with option ``opt`` (rad): from the route's arrival
+        direction to the option's heading; a free end: pi (its turn is not known)."""
+        d_in, _ = self._directions(k)
+        if opt.heading is None or d_in is None:
+            return math.pi
+        cos = float(d_in @ np.asarray(opt.heading))
+        return math.acos(max(-1.0, min(1.0, cos)))
+
     def _pre(self, k: int, opt: Option) -> float:
         """Run-in of stop k with option ``opt``: ``run_in(turn)`` for the turn from the route's
         arrival direction to the option's heading (a free end: a full turn), times the stop's
@@ -445,13 +454,7 @@ class _Smoother:
         stop = self.stops[k]
         if stop.run_in is None or stop.run_in_scale <= 0.0:
             return stop.half
-        d_in, _ = self._directions(k)
-        if opt.heading is None or d_in is None:
-            turn = math.pi
-        else:
-            cos = float(d_in @ np.asarray(opt.heading))
-            turn = math.acos(max(-1.0, min(1.0, cos)))
-        want = stop.run_in(turn) * stop.run_in_scale
+        want = stop.run_in(self._turn_in(k, opt)) * stop.run_in_scale
         room = 0.5 * float(np.hypot(*(stop.xy - self.stops[k - 1].xy)))
         return max(stop.half, min(want, room))
 
@@ -503,10 +506,7 @@ class _Smoother:
         for stop in stops:
             if stop.run_in is not None and stop.run_in_scale > 0.0:
                 stop.run_in_scale = 0.5 * stop.run_in_scale if stop.run_in_scale > 0.2 else 0.0
-                stop.banned.clear()
-                said = f"run-in to {stop.label} shortened"
-                self.notes = [n for n in self.notes if not n.startswith(said)]
-                self.notes.append(f"{said} to {stop.run_in_scale:.0%} (no room near zones)")
+                stop.banned.clear()  # noted with its length by _note_run_ins
                 return True
         return False
 
@@ -557,6 +557,7 @@ class _Smoother:
                 ) from None
             if problem is None:
                 self._note_turns(path)
+                self._note_run_ins(choice)
                 return self._track(pts, u, stop_idx, float(kappa.max()))
             last_problem = problem
         where = last_problem
@@ -636,6 +637,21 @@ class _Smoother:
         self.wraps[m].append((along, z, away, side))
         self.notes.append(f"track wrapped around a zone point at ({z[0]:.0f}, {z[1]:.0f})")
         return where
+
+    def _note_run_ins(self, choice: list[int]) -> None:
+        """Note every task whose run-in is shorter than asked for (the previous stop is too
+        close, or a zone shortened it): the autopilot may pass it farther off."""
+        for k, stop in enumerate(self.stops):
+            if stop.run_in is None:
+                continue
+            opt = stop.options[choice[k]]
+            got = self._pre(k, opt)
+            want = stop.run_in(self._turn_in(k, opt))
+            if got < 0.9 * want:
+                why = "a zone in the way" if stop.run_in_scale < 1.0 else "the stop before is close"
+                self.notes.append(
+                    f"run-in to {stop.label} shortened to {got:.0f} m of {want:.0f} m ({why})"
+                )
 
     def _note_turns(self, path: list[Piece]) -> None:
         """Note every stop where the track turns much more than the route (loops, reversals)."""
