@@ -69,7 +69,7 @@ import numpy as np
 import shapely
 
 from planner import bspline
-from planner.arcs import Piece, Turn, chain
+from planner.arcs import Piece, Turn, chain, piece_length
 from planner.control_points import control_points
 from planner.errors import MavplanError, PlanningError
 from planner.track import (
@@ -346,6 +346,7 @@ class _Smoother:
             stop.pre = stop.half
         turns_of = [self._leg_turns(m, params) for m in range(len(self.legs))]
         self._params_key = dataclasses.astuple(params)
+        self._cur_params = params
         cost = [
             0.0 if i not in self.stops[0].banned else math.inf
             for i in range(len(self.stops[0].options))
@@ -398,13 +399,36 @@ class _Smoother:
         return self._chains[key]
 
     def _new_leg_chain(self, m, a_stop, oa, t_out, b_stop, ob, t_in, turns):
+        pre = self._pre(m + 1, ob)
+        res = self._build_leg(m, a_stop, oa, t_out, b_stop, ob, t_in, turns, pre)
+        if res is None or t_in is None or b_stop.run_in is None or b_stop.run_in_scale <= 0:
+            return res
+        # The run-in was sized for the route's turn; the turn flown into the stop is what the
+        # arcs before it sweep (within a full run-in's length: earlier turns have died out by
+        # the time the vehicle is there). Where that is wider, size the run-in for it (if the
+        # leg still fits).
+        swept, span, reach = 0.0, 0.0, b_stop.run_in(math.pi)
+        for p in reversed(res[1]):
+            if span > reach:
+                break
+            if p.kind == "arc":
+                swept += p.angle
+            span += piece_length(p)
+        want = self._pre(m + 1, ob, max(self._turn_in(m + 1, ob), swept))
+        if want <= pre * 1.05:
+            return res
+        t_in2, _ = stop_turns(b_stop, ob, self._cur_params, want)
+        wider = self._build_leg(m, a_stop, oa, t_out, b_stop, ob, t_in2, turns, want)
+        return wider if wider is not None else res
+
+    def _build_leg(self, m, a_stop, oa, t_out, b_stop, ob, t_in, turns, pre):
+        """Lines and arcs of leg m from option oa to ob, with run-in ``pre`` into stop m+1."""
         if t_out is not None:
             first = (t_out, -1)
             start = a_stop.xy + a_stop.half * np.asarray(oa.heading)
         else:
             first = (Turn(float(a_stop.xy[0]), float(a_stop.xy[1]), 0.0, 1, "point"), -1)
             start = a_stop.xy
-        pre = self._pre(m + 1, ob)
         if t_in is not None:
             last = (t_in, 10**9)
             end = b_stop.xy - pre * np.asarray(ob.heading)
@@ -447,14 +471,19 @@ class _Smoother:
         cos = float(d_in @ np.asarray(opt.heading))
         return math.acos(max(-1.0, min(1.0, cos)))
 
-    def _pre(self, k: int, opt: Option) -> float:
-        """Run-in of stop k with option ``opt``: ``run_in(turn)`` for the turn from the route's
-        arrival direction to the option's heading (a free end: a full turn), times the stop's
-        scale, at most half the distance from the previous stop, at least c."""
+    def _pre(self, k: int, opt: Option, turn: float | None = None) -> float:
+        """Run-in of stop k with option ``opt``: ``run_in(turn)`` for ``turn`` (default: from
+        the route's arrival direction to the option's heading; a free end: pi; a stop whose
+        scale the flight check raised above 1: pi), times the stop's scale, at most half the
+        distance from the previous stop, at least c."""
         stop = self.stops[k]
         if stop.run_in is None or stop.run_in_scale <= 0.0:
             return stop.half
-        want = stop.run_in(self._turn_in(k, opt)) * stop.run_in_scale
+        if turn is None:
+            turn = self._turn_in(k, opt)
+        if stop.run_in_scale > 1.0:  # flown too far off: the run-in of a full turn, and more
+            turn = math.pi
+        want = stop.run_in(turn) * stop.run_in_scale
         room = 0.5 * float(np.hypot(*(stop.xy - self.stops[k - 1].xy)))
         return max(stop.half, min(want, room))
 
