@@ -188,6 +188,7 @@ class _Smoother:
         self.track: Track | None = None  # the result of run()
         self._near: dict[tuple[float, float], np.ndarray | None] = {}
         self._chains: dict[tuple, tuple[float, list[Piece]] | None] = {}
+        self._pres: dict[tuple, float] = {}  # run-in per (stop, option, turn, scale, c)
         self._params_key: tuple = ()
         self.clear_margin = 1e-4 * safety + 0.01
 
@@ -407,7 +408,7 @@ class _Smoother:
         # arcs before it sweep (within a full run-in's length: earlier turns have died out by
         # the time the vehicle is there). Where that is wider, size the run-in for it (if the
         # leg still fits).
-        swept, span, reach = 0.0, 0.0, b_stop.run_in(math.pi)
+        swept, span, reach = 0.0, 0.0, self._pre(m + 1, ob, math.pi)
         for p in reversed(res[1]):
             if span > reach:
                 break
@@ -479,6 +480,13 @@ class _Smoother:
         stop = self.stops[k]
         if stop.run_in is None or stop.run_in_scale <= 0.0:
             return stop.half
+        key = (k, opt, turn, stop.run_in_scale, stop.half)
+        if key not in self._pres:
+            self._pres[key] = self._new_pre(k, opt, turn)
+        return self._pres[key]
+
+    def _new_pre(self, k: int, opt: Option, turn: float | None) -> float:
+        stop = self.stops[k]
         if turn is None:
             turn = self._turn_in(k, opt)
         if stop.run_in_scale > 1.0:  # flown too far off: the run-in of a full turn, and more

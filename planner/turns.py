@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.arcs import Turn
+from planner.flight import Guidance  # the flight model's defaults, one place
 
 #: Turns at stops are planned this many times r_min: flying a turn at r_min leaves the
 #: autopilot no turn rate to correct its lag (an L1-guided 90 deg turn at r_min is flown 370 m
@@ -36,12 +37,8 @@ RUN_IN_FULL_TURN = math.radians(30.0)
 def _l1_distance(vehicle) -> float:
     """The vehicle's L1 distance (ArduPlane NAVL1_PERIOD / NAVL1_DAMPING, library defaults
     20 s / 0.75 when the scenario gives no guidance): damping * period * speed / pi."""
-    guidance = getattr(vehicle, "guidance", None)
-    if guidance is not None:
-        return float(guidance.l1_distance(vehicle.speed))
-    from planner.flight import Guidance  # the flight model's defaults, one place
-
-    return float(Guidance().l1_distance(vehicle.speed))
+    guidance = getattr(vehicle, "guidance", None) or Guidance()
+    return float(guidance.l1_distance(vehicle.speed))
 
 
 def planned_radius(vehicle) -> float:
