@@ -189,9 +189,11 @@ def flown(scenario: Scenario, result: PlanResult) -> dict:
 
 
 def run_instance(label: str, scenario: Scenario, repeats: int) -> tuple[list, list, list[str]]:
-    results = []
+    results, cpu = [], []
     for _ in range(repeats):
+        t0 = time.process_time()
         results.append(plan_scenario(scenario, seed=0))
+        cpu.append(time.process_time() - t0)
     result = results[-1]
     stage = {k: statistics.median(r.timings_s[k] for r in results) for k in result.timings_s}
     n_bad, problems, clearance = violations(scenario, result)
@@ -225,7 +227,7 @@ def run_instance(label: str, scenario: Scenario, repeats: int) -> tuple[list, li
         f"{scenario.mission.acceptance_radius:g}",
         f"{f['clearance']:.0f} (>= {f['floor']:.0f})",
         f["ratio"],
-        stage["total"],
+        f"{stage['total']:.3g} ({statistics.median(cpu):.3g} CPU)",
     ]
     per_vehicle = [
         [
@@ -379,7 +381,7 @@ def main() -> None:
                 "radius m",
                 "flown clearance m",
                 "flown/predicted obj",
-                "compute s",
+                "compute s (wall, CPU)",
             ],
             flights,
         ),

@@ -191,7 +191,8 @@ def flyable_track(
     Closed loop: where a task is flown farther off than ``RETRY_MISS_FRACTION`` of the
     acceptance radius, its run-in is lengthened by ``RETRY_RUN_IN_FACTOR`` and the track
     re-smoothed (at most ``MAX_RETRIES`` times; the best flight is kept: fewest tasks
-    outside the radius, then the smallest worst miss).
+    outside the radius, then the smallest worst miss). A task still passed outside its
+    radius is named in the track's notes with its predicted miss.
     """
     mission = scenario.mission
     scale = [1.0] * len(route)
@@ -208,6 +209,14 @@ def flyable_track(
             break
         scale = [s * RETRY_RUN_IN_FACTOR if bad else s for s, bad in zip(scale, late, strict=True)]
     _, track, waypoints, on_task, miss = best
+    off = [
+        f"task {scenario.tasks[j].id} is flown {m:.0f} m off (acceptance radius "
+        f"{mission.acceptance_radius:g} m): no room for a run-in the guidance settles on"
+        for j, m in zip(route, miss, strict=True)
+        if m > mission.acceptance_radius
+    ]
+    if off:
+        track = dataclasses.replace(track, notes=(*track.notes, *off))
     return track, np.asarray(waypoints, dtype=float), tuple(int(k) for k in on_task), miss
 
 

@@ -676,18 +676,19 @@ class _Smoother:
         return where
 
     def _note_run_ins(self, choice: list[int]) -> None:
-        """Note every task whose run-in is shorter than asked for (the previous stop is too
-        close, or a zone shortened it): the autopilot may pass it farther off."""
+        """Note every task whose run-in a zone shortened: the autopilot may pass it farther
+        off. (A run-in cut to half the distance from a close previous stop is not noted: the
+        flight check says whether that task is missed.)"""
         for k, stop in enumerate(self.stops):
-            if stop.run_in is None:
+            if stop.run_in is None or stop.run_in_scale >= 1.0:
                 continue
             opt = stop.options[choice[k]]
             got = self._pre(k, opt)
             want = stop.run_in(self._turn_in(k, opt))
             if got < 0.9 * want:
-                why = "a zone in the way" if stop.run_in_scale < 1.0 else "the stop before is close"
                 self.notes.append(
-                    f"run-in to {stop.label} shortened to {got:.0f} m of {want:.0f} m ({why})"
+                    f"run-in to {stop.label} shortened to {got:.0f} m of {want:.0f} m "
+                    "(a zone in the way)"
                 )
 
     def _note_turns(self, path: list[Piece]) -> None:
