@@ -196,3 +196,25 @@ def test_no_room_for_a_run_in_is_said_and_the_track_still_meets_every_bound():
         )
         == []
     )
+
+
+def test_closed_loop_lengthens_the_run_in_of_a_task_flown_too_far_off(paper_scenario, monkeypatch):
+    # Run-ins a third as long as designed: some tasks are flown > 0.8 acceptance radius off;
+    # the loop lengthens their run-ins and re-smooths until every task is within the radius.
+    import planner.pipeline as pipeline
+
+    monkeypatch.setattr(pipeline, "run_in_length", lambda v, a: run_in_length(v, a) / 3.0)
+    rounds: list[np.ndarray] = []
+    task_misses = pipeline._task_misses
+
+    def spy(*args):
+        rounds.append(task_misses(*args))
+        return rounds[-1]
+
+    monkeypatch.setattr(pipeline, "_task_misses", spy)
+    result = plan_scenario(paper_scenario)
+    first = np.concatenate(rounds[:1])
+    limit = pipeline.RETRY_MISS_FRACTION * paper_scenario.mission.acceptance_radius
+    assert len(rounds) > len(paper_scenario.vehicles)  # some vehicle was re-smoothed
+    assert any((r > limit).any() for r in rounds), first
+    _assert_flyable(paper_scenario, result)
