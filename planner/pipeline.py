@@ -23,7 +23,7 @@ import shapely
 
 from planner.assign import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
-from planner.flight import Guidance, fly
+from planner.flight import WP_RADIUS, Guidance, fly
 from planner.objective import objective_from_legs
 from planner.paths import CostMatrix, PathPlanner, scenario_planner, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
@@ -245,6 +245,7 @@ def _task_misses(
         vehicle.max_turn_rate,
         guidance,
         acceptance=acc[1:],
+        wp_radius=getattr(guidance, "wp_radius", WP_RADIUS),
         dt=LOOP_DT,
     )
     miss = np.array([flown.miss_m[k - 1] for k in on_task], dtype=float)
