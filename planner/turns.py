@@ -56,8 +56,15 @@ def run_in_length(vehicle, turn_angle_rad: float) -> float:
     distance ``L1 = damping * period * speed / pi`` (955 m at 200 m/s with the defaults,
     so 1.43 km after any turn of 30 deg or more). The track leaves the task on a short
     run-out (one control-point spacing, about 0.09 planned radius) and then turns.
-    Where a zone or the previous stop leaves no room, the smoothing shortens it (at most to
-    half the distance from the previous stop) and notes it."""
+
+    The smoothing takes as the turn the larger of the route's (arrival direction to the
+    task's heading) and what the track's arcs sweep within a full run-in before it; the
+    run-in is at most half the distance from the previous stop, halved while a zone leaves
+    no room (noted), and 1.6x a full-turn run-in per retry where the flight check finds the
+    task flown > 0.8 acceptance radius off. With the turns at :func:`planned_radius`, a task
+    where the route turns by a costs about this much extra length over the route through it
+    (measured at 200 m/s, 6 deg/s, in r_min): 0.16 (60 deg), 0.51 (90), 1.07 (120),
+    1.85 (150), 2.86 (180)."""
     share = min(1.0, abs(float(turn_angle_rad)) / RUN_IN_FULL_TURN)
     return RUN_IN_L1 * _l1_distance(vehicle) * share
 
