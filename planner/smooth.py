@@ -476,7 +476,7 @@ class _Smoother:
         """Run-in of stop k with option ``opt``: ``run_in(turn)`` for ``turn`` (default: from
         the route's arrival direction to the option's heading; a free end: pi; a stop whose
         scale the flight check raised above 1: pi), times the stop's scale, at most half the
-        distance from the previous stop, at least c."""
+        distance from the previous stop (unless the scale is above 1), at least c."""
         stop = self.stops[k]
         if stop.run_in is None or stop.run_in_scale <= 0.0:
             return stop.half
@@ -493,6 +493,10 @@ class _Smoother:
             turn = math.pi
         want = stop.run_in(turn) * stop.run_in_scale
         room = 0.5 * float(np.hypot(*(stop.xy - self.stops[k - 1].xy)))
+        if stop.run_in_scale > 1.0:
+            # Flown too far off with the run-in the previous stop left room for: the whole
+            # run-in, even if the track must loop away from that stop and come back.
+            room = math.inf
         return max(stop.half, min(want, room))
 
     def _assemble(self, choice: list[int], legs_pieces: list[list[Piece]]) -> list[Piece]:
