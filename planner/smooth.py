@@ -13,10 +13,15 @@ clearance we control, turn it into control points, and check the spline itself:
 1. **Turns.** The route's turning vertices lie on the zones grown by R_s; consecutive ones
    around the same raw zone point P (the bevels of one grown corner) make one turn, flown on
    the paper's safety circle about P: radius R_s' = R_s plus the spline's inset (see 4). When
-   r_min' (r_min + ``TURN_MARGIN``) exceeds R_s', the circle gets radius r_min' and its centre
-   is pushed into the zone so it still contains the safety circle of P. Each task (and the
-   start, along the vehicle heading) becomes a short straight of half-length c through it,
-   between a turn of radius r_min' *into* it and one *out of* it (left or right each).
+   the planned radius r_p exceeds R_s', the circle gets radius r_p and its centre is pushed
+   into the zone so it still contains the safety circle of P. Each task (and the start, along
+   the vehicle heading) becomes a straight through it, between a turn of radius r_p *into* it
+   and one *out of* it (left or right each). r_p is ``turn_radius`` (the pipeline plans
+   1.5 r_min, :func:`planner.turns.planned_radius`: an autopilot needs turn rate to spare) and
+   at least r_min (1 + ``TURN_MARGIN``). The straight reaches c past the stop (the run-out)
+   and ``run_in(turn)`` before it (the run-in, :func:`planner.turns.run_in_length`: leg-by-leg
+   guidance settles on the line before the task), at least c; a run-in no zone lets fit is
+   halved until it fits (noted), as the last resort after every other heading.
 2. **Tangents** (:mod:`planner.arcs`). Consecutive circles are joined by the tangent line that
    fits both turning directions (Dubins' LSL / RSR / LSR / RSL): "the tangents from A and C to
    the safety circle of B", generalised to chains of circles. A zone circle the taut line would
@@ -28,7 +33,9 @@ clearance we control, turn it into control points, and check the spline itself:
    perpendiculars (a Dubins-style loop around either side); more headings and every side
    combination only when a check rejects these. Tasks closer than 2 r_min get S-bends or
    loops from the same geometry, never a kink. A turn of angle a at a task costs about
-   0.08 r_min (60 deg), 0.23 (90), 0.51 (120), 0.93 (150), 1.5 (180) of extra length.
+   0.08 r_min (60 deg), 0.23 (90), 0.49 (120), 0.91 (150), 1.47 (180) of extra length at
+   r_min without run-ins; with the pipeline's geometry (1.5 r_min, run-in 1.5 L1, L1 =
+   0.5 r_min as at 200 m/s, 6 deg/s): 0.16 (60), 0.51 (90), 1.07 (120), 1.85 (150), 2.86 (180).
 4. **Control points** (:mod:`planner.control_points`). Each stop gives the paper's extension
    triple ``X - c h, X, X + c h``: the spline passes exactly through X with heading h. Between
    stops the lines and arcs are resampled at one even spacing <= c, i.e. at most
@@ -56,13 +63,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import shapely
 
 from planner import bspline
-from planner.arcs import Piece, Turn, chain
+from planner.arcs import Piece, Turn, chain, piece_length
 from planner.control_points import control_points
 from planner.errors import MavplanError, PlanningError
 from planner.track import (
@@ -141,9 +148,14 @@ class _Smoother:
         start_heading: tuple[float, float] | None,
         return_home: bool,
         task_ids: Sequence[str] | None,
+        turn_radius: float | None = None,
+        run_in=None,
+        run_in_scale: Sequence[float] | None = None,
     ) -> None:
         self.vehicle_id = vehicle_id
         self.r_min = r_min
+        # Planned radius of stop turns (>= r_min (1 + TURN_MARGIN)); see planner.turns.
+        self.r_plan = max(turn_radius or 0.0, r_min * (1.0 + TURN_MARGIN))
         self.safety = safety
         self.zones = zones
         self.union = shapely.union_all(zones) if zones else None
@@ -160,17 +172,23 @@ class _Smoother:
                 kind = "end" if last else "task"
                 self.stops.append(Stop(leg[-1].copy(), kind, f"task {ids[m]}"))
         self.n_tasks = n_tasks
+        if run_in is not None:
+            for m, stop in enumerate(self.stops[1 : 1 + n_tasks]):
+                stop.run_in = run_in
+                if run_in_scale is not None:
+                    stop.run_in_scale = float(run_in_scale[m])
         self.start_heading = None if start_heading is None else unit(np.array(start_heading))
         # Obstacle slots of each leg: zone-vertex turns, then wraps added by fixes.
         self.obstacle_vertices = [self._vertices(leg) for leg in legs]
         # Wraps per leg: (distance along the leg, zone point, push direction, side).
         self.wraps: list[list[tuple[float, np.ndarray, np.ndarray, int]]] = [[] for _ in legs]
-        self.curv_margin = TURN_MARGIN
+        self.curv_margin = 0.0  # extra on the planned radius, grown by curvature fixes
         self.effort = 0  # chains evaluated, bounded by MAX_CHAINS
         self.last_x = self.stops[0].xy  # where the last violation was
         self.track: Track | None = None  # the result of run()
         self._near: dict[tuple[float, float], np.ndarray | None] = {}
         self._chains: dict[tuple, tuple[float, list[Piece]] | None] = {}
+        self._pres: dict[tuple, float] = {}  # run-in per (stop, option, turn, scale, c)
         self._params_key: tuple = ()
         self.clear_margin = 1e-4 * safety + 0.01
 
@@ -189,7 +207,7 @@ class _Smoother:
         # The spline runs inside a circle through its control points by at most about
         # (1 - cos step) / 3 of the radius (a hair more between knots, hence 1.01).
         inset = 1.01 * (1.0 - math.cos(step)) / 3.0
-        r_turn = self.r_min * (1.0 + self.curv_margin) / (1.0 - inset)
+        r_turn = self.r_plan * (1.0 + self.curv_margin) / (1.0 - inset)
         r_safe = (self.safety + self.clear_margin) / (1.0 - inset)
         return TurnParams(r_turn, r_safe, step, inset)
 
@@ -325,8 +343,11 @@ class _Smoother:
             stop.half = min(
                 [params.r_turn * 2.0 * math.sin(params.step / 2)] + [d / 4 for d in near]
             )
+            stop.post = stop.half  # a short run-out; the run-in is per option (_pre)
+            stop.pre = stop.half
         turns_of = [self._leg_turns(m, params) for m in range(len(self.legs))]
         self._params_key = dataclasses.astuple(params)
+        self._cur_params = params
         cost = [
             0.0 if i not in self.stops[0].banned else math.inf
             for i in range(len(self.stops[0].options))
@@ -338,7 +359,7 @@ class _Smoother:
             for j, ob in enumerate(b_stop.options):
                 best, arg = math.inf, None
                 if j not in b_stop.banned:
-                    t_in, _ = stop_turns(b_stop, ob, params)
+                    t_in, _ = stop_turns(b_stop, ob, params, self._pre(m + 1, ob))
                     for i, oa in enumerate(a_stop.options):
                         if not math.isfinite(cost[i]):
                             continue
@@ -364,12 +385,45 @@ class _Smoother:
     def _leg_chain(self, m, a_stop, oa, t_out, b_stop, ob, t_in, turns):
         """Length and pieces of leg m between options oa and ob (None: infeasible). Cached:
         most rounds only ban an option, so the other legs' chains come back unchanged."""
-        key = (m, oa, ob, a_stop.half, b_stop.half, self._params_key, len(self.wraps[m]))
+        key = (
+            m,
+            oa,
+            ob,
+            a_stop.half,
+            b_stop.half,
+            b_stop.run_in_scale,
+            self._params_key,
+            len(self.wraps[m]),
+        )
         if key not in self._chains:
             self._chains[key] = self._new_leg_chain(m, a_stop, oa, t_out, b_stop, ob, t_in, turns)
         return self._chains[key]
 
     def _new_leg_chain(self, m, a_stop, oa, t_out, b_stop, ob, t_in, turns):
+        pre = self._pre(m + 1, ob)
+        res = self._build_leg(m, a_stop, oa, t_out, b_stop, ob, t_in, turns, pre)
+        if res is None or t_in is None or b_stop.run_in is None or b_stop.run_in_scale <= 0:
+            return res
+        # The run-in was sized for the route's turn; the turn flown into the stop is what the
+        # arcs before it sweep (within a full run-in's length: earlier turns have died out by
+        # the time the vehicle is there). Where that is wider, size the run-in for it (if the
+        # leg still fits).
+        swept, span, reach = 0.0, 0.0, self._pre(m + 1, ob, math.pi)
+        for p in reversed(res[1]):
+            if span > reach:
+                break
+            if p.kind == "arc":
+                swept += p.angle
+            span += piece_length(p)
+        want = self._pre(m + 1, ob, max(self._turn_in(m + 1, ob), swept))
+        if want <= pre * 1.05:
+            return res
+        t_in2, _ = stop_turns(b_stop, ob, self._cur_params, want)
+        wider = self._build_leg(m, a_stop, oa, t_out, b_stop, ob, t_in2, turns, want)
+        return wider if wider is not None else res
+
+    def _build_leg(self, m, a_stop, oa, t_out, b_stop, ob, t_in, turns, pre):
+        """Lines and arcs of leg m from option oa to ob, with run-in ``pre`` into stop m+1."""
         if t_out is not None:
             first = (t_out, -1)
             start = a_stop.xy + a_stop.half * np.asarray(oa.heading)
@@ -378,7 +432,7 @@ class _Smoother:
             start = a_stop.xy
         if t_in is not None:
             last = (t_in, 10**9)
-            end = b_stop.xy - b_stop.half * np.asarray(ob.heading)
+            end = b_stop.xy - pre * np.asarray(ob.heading)
         else:
             last = (Turn(float(b_stop.xy[0]), float(b_stop.xy[1]), 0.0, 1, "point"), 10**9)
             end = b_stop.xy
@@ -392,14 +446,58 @@ class _Smoother:
         # A free start / end needs a straight of length c along its first / last line.
         if t_out is None and not _starts_straight(pieces[:1], a_stop.half):
             return None
-        if t_in is None and not _starts_straight(pieces[-1:], b_stop.half):
+        if t_in is None and not _starts_straight(pieces[-1:], pre):
             return None
         for p in pieces:
             if p.kind == "arc" and p.turn is t_out:
                 p.stop = m
             elif p.kind == "arc" and p.turn is t_in:
                 p.stop = m + 1
+        if t_in is not None and pre > b_stop.half * (1 + 1e-9):
+            # The run-in: straight from the end of the turn in to the stop's extension line.
+            h = np.asarray(ob.heading)
+            run = Piece("line", end, b_stop.xy - b_stop.half * h, leg=m, slot=10**9, stop=m + 1)
+            pieces = [*pieces, run]
+            length += pre - b_stop.half
+        elif t_in is None and pre > b_stop.half * (1 + 1e-9):
+            pieces[-1].stop = m + 1  # the free end's last line is its run-in
         return length, pieces
+
+    def _turn_in(self, k: int, opt: Option) -> float:
+        """The turn before stop k with option ``opt`` (rad): from the route's arrival
+        direction to the option's heading; a free end: pi (its turn is not known)."""
+        d_in, _ = self._directions(k)
+        if opt.heading is None or d_in is None:
+            return math.pi
+        cos = float(d_in @ np.asarray(opt.heading))
+        return math.acos(max(-1.0, min(1.0, cos)))
+
+    def _pre(self, k: int, opt: Option, turn: float | None = None) -> float:
+        """Run-in of stop k with option ``opt``: ``run_in(turn)`` for ``turn`` (default: from
+        the route's arrival direction to the option's heading; a free end: pi; a stop whose
+        scale the flight check raised above 1: pi), times the stop's scale, at most half the
+        distance from the previous stop (unless the scale is above 1), at least c."""
+        stop = self.stops[k]
+        if stop.run_in is None or stop.run_in_scale <= 0.0:
+            return stop.half
+        key = (k, opt, turn, stop.run_in_scale, stop.half)
+        if key not in self._pres:
+            self._pres[key] = self._new_pre(k, opt, turn)
+        return self._pres[key]
+
+    def _new_pre(self, k: int, opt: Option, turn: float | None) -> float:
+        stop = self.stops[k]
+        if turn is None:
+            turn = self._turn_in(k, opt)
+        if stop.run_in_scale > 1.0:  # flown too far off: the run-in of a full turn, and more
+            turn = math.pi
+        want = stop.run_in(turn) * stop.run_in_scale
+        room = 0.5 * float(np.hypot(*(stop.xy - self.stops[k - 1].xy)))
+        if stop.run_in_scale > 1.0:
+            # Flown too far off with the run-in the previous stop left room for: the whole
+            # run-in, even if the track must loop away from that stop and come back.
+            room = math.inf
+        return max(stop.half, min(want, room))
 
     def _assemble(self, choice: list[int], legs_pieces: list[list[Piece]]) -> list[Piece]:
         """Whole path: extension line through each stop, then the legs' pieces."""
@@ -443,6 +541,16 @@ class _Smoother:
             out.append(Piece("line", last.p, last.q - c * u, leg=last.leg, slot=last.slot))
         return out
 
+    def _shorten_run_in(self, stops: Sequence[Stop]) -> bool:
+        """Halve the run-in of the first of ``stops`` that has one (no run-in below a tenth),
+        with its options allowed again; False when none has a run-in left."""
+        for stop in stops:
+            if stop.run_in is not None and stop.run_in_scale > 0.0:
+                stop.run_in_scale = 0.5 * stop.run_in_scale if stop.run_in_scale > 0.2 else 0.0
+                stop.banned.clear()  # noted with its length by _note_run_ins
+                return True
+        return False
+
     def _can_extend(self, stop: Stop) -> bool:
         """Whether more ways through ``stop`` remain to be tried (a given heading is fixed)."""
         return not stop.extended and not (stop.kind == "start" and self.start_heading is not None)
@@ -464,6 +572,8 @@ class _Smoother:
                     stop.extended = True
                     stop.banned.clear()
                     self.notes.append(f"more headings tried at {stop.label}")
+                    continue
+                if self._shorten_run_in(ends):
                     continue
                 a, b = ends[1], ends[0]
                 raise TrackError(
@@ -488,6 +598,7 @@ class _Smoother:
                 ) from None
             if problem is None:
                 self._note_turns(path)
+                self._note_run_ins(choice)
                 return self._track(pts, u, stop_idx, float(kappa.max()))
             last_problem = problem
         where = last_problem
@@ -502,7 +613,7 @@ class _Smoother:
         """Apply one fix for the worst violation; None when the spline meets everything."""
         if kappa.max() > 1.0 / self.r_min:
             i = int(kappa.argmax())
-            self.curv_margin *= 2.0
+            self.curv_margin = max(TURN_MARGIN, 2.0 * self.curv_margin)
             self.notes.append(f"turn radii enlarged (margin {self.curv_margin:.0%})")
             return f"turn radius {1 / kappa.max():.0f} m at ({pts[i, 0]:.0f}, {pts[i, 1]:.0f})"
         if not self.zones:
@@ -560,11 +671,29 @@ class _Smoother:
                     stop.banned.clear()
                     self.notes.append(f"more headings tried at {stop.label}")
                     return where
+            if self._shorten_run_in([self.stops[k] for k in ends]):
+                return where
             raise _Stuck(where, m)
         along = self._along(m, x)
         self.wraps[m].append((along, z, away, side))
         self.notes.append(f"track wrapped around a zone point at ({z[0]:.0f}, {z[1]:.0f})")
         return where
+
+    def _note_run_ins(self, choice: list[int]) -> None:
+        """Note every task whose run-in a zone shortened: the autopilot may pass it farther
+        off. (A run-in cut to half the distance from a close previous stop is not noted: the
+        flight check says whether that task is missed.)"""
+        for k, stop in enumerate(self.stops):
+            if stop.run_in is None or stop.run_in_scale >= 1.0:
+                continue
+            opt = stop.options[choice[k]]
+            got = self._pre(k, opt)
+            want = stop.run_in(self._turn_in(k, opt))
+            if got < 0.9 * want:
+                self.notes.append(
+                    f"run-in to {stop.label} shortened to {got:.0f} m of {want:.0f} m "
+                    "(a zone in the way)"
+                )
 
     def _note_turns(self, path: list[Piece]) -> None:
         """Note every stop where the track turns much more than the route (loops, reversals)."""
@@ -698,8 +827,20 @@ def smooth_route(
     planner=None,
     return_home: bool | None = None,
     task_ids: Sequence[str] | None = None,
+    turn_radius: float | None = None,
+    run_in: Callable[[float], float] | None = None,
+    run_in_scale: Sequence[float] | None = None,
 ) -> Track:
     """The flyable track of one vehicle along its predicted route.
+
+    Designed for the autopilot (see :mod:`planner.turns`): the turns at the start and the
+    tasks have radius ``turn_radius`` (default r_min (1 + ``TURN_MARGIN``); the pipeline
+    passes :func:`planner.turns.planned_radius`), and each task is entered on a straight of
+    ``run_in(turn angle)`` m (default: none; the pipeline passes
+    :func:`planner.turns.run_in_length`) times ``run_in_scale[m]`` for task m (default 1;
+    the flight check raises it where a task is flown too far off). Where a zone or a
+    neighbouring stop leaves no room, a run-in is shortened (noted); if the track still
+    cannot be built, it is built without run-ins, then at the minimum radius (noted).
 
     ``legs[m]`` is the polyline (array (k, 2) or a Route with ``.points``) of leg m: start ->
     task 1, task 1 -> task 2, ..., and last task -> home when ``return_home`` (None: inferred
@@ -743,15 +884,53 @@ def smooth_route(
     flown_ids = [ids[m] for m in flown if m < n_tasks]
     flown_legs = [pts[m] for m in flown]
 
-    def attempt(route: list[np.ndarray]) -> _Smoother:
+    scales = None
+    if run_in_scale is not None:
+        scales = [float(run_in_scale[m]) for m in flown if m < n_tasks]
+
+    def attempt(route: list[np.ndarray], radius, runs) -> _Smoother:
         smoother = _Smoother(
-            route, vehicle_id, r_min, safety_distance, zone_list, start_heading, home, flown_ids
+            route,
+            vehicle_id,
+            r_min,
+            safety_distance,
+            zone_list,
+            start_heading,
+            home,
+            flown_ids,
+            radius,
+            runs,
+            scales,
         )
         smoother.track = smoother.run()
         return smoother
 
+    def attempt_route(route: list[np.ndarray]) -> _Smoother:
+        # The designed geometry first; without run-ins, then at the minimum radius, when
+        # it leaves no room (the flight check then reports the tasks flown too far off).
+        tries = [(turn_radius, run_in)]
+        if run_in is not None:
+            tries.append((turn_radius, None))
+        if turn_radius is not None:
+            tries.append((None, None))
+        first = None
+        for k, (radius, runs) in enumerate(tries):
+            try:
+                smoother = attempt(route, radius, runs)
+            except TrackError as exc:
+                first = first or exc
+                continue
+            if k and runs is None and run_in is not None:
+                smoother.notes.append("built without run-ins to its tasks (no room)")
+            if k and radius is None and turn_radius is not None:
+                smoother.notes.append(
+                    f"turns at its tasks planned at r_min, not {turn_radius:.0f} m (no room)"
+                )
+            return smoother
+        raise first
+
     try:
-        smoother = attempt(flown_legs)
+        smoother = attempt_route(flown_legs)
     except TrackError as exc:
         # More room to turn: re-plan the legs with a wider clearance and try once more.
         wider = safety_distance + min(r_min, safety_distance)
@@ -759,7 +938,7 @@ def smooth_route(
         if replanned is None:
             raise
         try:
-            smoother = attempt(replanned)
+            smoother = attempt_route(replanned)
         except TrackError:
             raise exc from None
         smoother.notes.append(f"route re-planned with {wider:.0f} m clearance")
