@@ -121,9 +121,7 @@ def test_scenario_guidance_defaults_and_validation():
 
 def test_plan_json_and_png_carry_the_flight(tmp_path):
     out = tmp_path / "out"
-    result = CliRunner().invoke(
-        main, ["plan", "missions/paper-4x12.yaml", "--out", str(out), "--allow-misses"]
-    )
+    result = CliRunner().invoke(main, ["plan", "missions/paper-4x12.yaml", "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert "flight check" in result.output
     doc = json.loads((out / "plan.json").read_text())

@@ -23,9 +23,7 @@ TINY = MISSIONS / "tiny-2x4.yaml"
 
 
 def plan(*args: str):
-    # --allow-misses: today's tracks still pass some tasks outside their radius under L1
-    # guidance (issue 11); drop it once the tracks are designed for the controller.
-    return CliRunner().invoke(main, ["plan", *args, "--allow-misses"])
+    return CliRunner().invoke(main, ["plan", *args])
 
 
 @pytest.fixture(scope="module")
