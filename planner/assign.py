@@ -12,6 +12,12 @@ Solvers (all return plans that validate with :func:`planner.objective.objective`
 - ``greedy``: best-insertion baseline (:mod:`planner.greedy`).
 - ``regret``: regret-2 insertion; ``lns``: the heuristic of ``auto`` forced.
 
+With a turn model (``Problem.turns``, :mod:`planner.turn_cost`: what the turns at the start
+and at each task add to the legs) the heuristics (``auto``'s LNS, ``greedy``, ``regret``,
+``lns``) search it directly; ``exact`` and ``pso`` search the pairwise model (``exact`` stays
+exact on it) and their plans are then evaluated, and made profitable, on the turn-aware one;
+``auto`` polishes an exact plan there with local search.
+
 Every solver keeps plans *profitable*: a task is only assigned where its value
 is > 0 (so no vehicle flies to a task for nothing, e.g. to kill time before a
 window opens: SPEC's vehicles do not wait), and ``exact`` is optimal over
@@ -48,10 +54,23 @@ def _auto(problem: Problem, seed: int, **options: object) -> list[list[int]]:
 
     if exact.fast_enough(problem):
         try:
-            return exact.solve_exact(problem)
+            routes = exact.solve_exact(problem)
         except exact.ExactTooLargeError:
             pass  # too many non-dominated partial routes: fall back to the heuristic
+        else:
+            if problem.turns is None:
+                return routes
+            # exact is optimal without the turns: polish its plan on the turn-aware model
+            return lns.polish(problem, _profitable(problem, routes), seed=seed)
     return lns.solve_lns(problem, seed=seed, **options)  # type: ignore[arg-type]
+
+
+def _profitable(problem: Problem, routes: Sequence[Sequence[int]]) -> list[list[int]]:
+    """``routes`` made feasible and profitable on ``problem``'s own model (a no-op for the
+    solvers that search it; a pairwise plan may lose tasks the turns make unprofitable)."""
+    from planner.insertion import clean
+
+    return [clean(problem, i, list(r)).tasks.tolist() for i, r in enumerate(routes)]
 
 
 def _pso(problem: Problem, seed: int, **options: object) -> list[list[int]]:
@@ -143,6 +162,8 @@ def solve(problem: Problem, solver: str = "auto", seed: int = 0, **options: obje
         routes: list[list[int]] = [[] for _ in range(problem.n_vehicles)]
     else:
         routes = [list(map(int, r)) for r in fn(problem, seed, **options)]
+        if problem.turns is not None:  # pso and exact search the pairwise model
+            routes = _profitable(problem, routes)
     value = objective(problem, routes)
     return Assignment(
         routes=tuple(tuple(r) for r in routes),

@@ -300,7 +300,8 @@ def _incumbent(problem: Problem) -> list[list[int]]:
 
 
 def solve_exact(problem: Problem, initial: list[list[int]] | None = None) -> list[list[int]]:
-    """The optimal profitable plan; raises :class:`ExactTooLargeError` when too large.
+    """The optimal profitable plan of the pairwise model (``problem.pairwise()``: a turn model
+    is ignored); raises :class:`ExactTooLargeError` when too large.
 
     A valid plan (``initial``, or by default insertion + local search) gives
     the incumbent that the label bound prunes against; the optimum is never
@@ -308,6 +309,9 @@ def solve_exact(problem: Problem, initial: list[list[int]] | None = None) -> lis
     """
     from planner.objective import objective
 
+    # Exact on the pairwise model (route length = sum of the legs): turn terms depend on the
+    # next task too, which the (task set, last task) labels cannot see.
+    problem = problem.pairwise()
     if problem.n_tasks == 0:
         return [[] for _ in range(problem.n_vehicles)]
     cand = candidates(problem)

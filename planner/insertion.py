@@ -39,6 +39,27 @@ class RouteEval:
     length: float  # total, including the leg home when return_home
     value: float
     feasible: bool  # legs finite, range kept, every value > 0
+    # Turn terms (planner.turn_cost), all zero / NaN without a turn model:
+    arr: np.ndarray | None = None  # (L,) heading arriving at each task
+    dep_next: np.ndarray | None = None  # (L,) heading leaving each task (NaN: none)
+    e_in: np.ndarray | None = None  # (L,) turn length flown just before each task
+    e_out: np.ndarray | None = None  # (L,) turn length flown just after each task
+    e_start: float = 0.0  # turn length at the start
+
+
+def _legs(problem: Problem, i: int, orders: np.ndarray):
+    """Leg lengths (C, L or L + 1 with the leg home) of each row of ``orders`` (C, L >= 1),
+    turns included, and the turn terms (None without a turn model)."""
+    legs = np.concatenate(
+        (problem.start_dist[i, orders[:, :1]], problem.task_dist[orders[:, :-1], orders[:, 1:]]),
+        axis=1,
+    )
+    if problem.return_home:
+        legs = np.concatenate((legs, problem.home_dist[orders[:, -1:], i]), axis=1)
+    if problem.turns is None:
+        return legs, None
+    terms = problem.turns.route_terms(i, orders, problem.return_home)
+    return legs + terms.extras, terms
 
 
 def evaluate(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEval:
@@ -46,15 +67,33 @@ def evaluate(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEv
     r = np.asarray(tasks, dtype=np.intp)
     if len(r) == 0:
         e = np.zeros(0)
-        return RouteEval(r, e, e, e, 0.0, 0.0, True)
-    legs = np.concatenate((problem.start_dist[i, r[:1]], problem.task_dist[r[:-1], r[1:]]))
-    d = np.cumsum(legs)
+        return RouteEval(r, e, e, e, 0.0, 0.0, True, e, e, e, e, 0.0)
+    legs, terms = _legs(problem, i, r[None])
+    legs = legs[0]
+    d = np.cumsum(legs[: len(r)])
     svc = np.concatenate(([0.0], np.cumsum(problem.service[r])[:-1]))
     t = d / problem.speed[i] + svc
     vals = problem.value_at(i, r, t)
-    length = float(d[-1] + (problem.home_dist[r[-1], i] if problem.return_home else 0.0))
+    length = float(np.sum(legs))
     feasible = bool(np.isfinite(length) and length <= problem.range[i] and np.all(vals > 0))
-    return RouteEval(r, t, vals, d, length, float(vals.sum()) if feasible else -np.inf, feasible)
+    value = float(vals.sum()) if feasible else -np.inf
+    if terms is None:
+        nan, zero = np.full(len(r), np.nan), np.zeros(len(r))
+        return RouteEval(r, t, vals, d, length, value, feasible, nan, nan, zero, zero, 0.0)
+    return RouteEval(
+        r,
+        t,
+        vals,
+        d,
+        length,
+        value,
+        feasible,
+        terms.arr[0],
+        terms.dep_next[0],
+        terms.e_in[0],
+        terms.e_out[0],
+        float(terms.e_start[0]),
+    )
 
 
 def clean(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEval:
@@ -80,6 +119,11 @@ def insertion_gains(
     Position p means "before route.tasks[p]" (p = L: at the end). The gain is
     the change of the route's value; -inf where no position keeps the route
     profitable (range, reachability, every value > 0).
+
+    With a turn model an insertion between prev and next also changes the turns at both:
+    prev's arrival moves by its new turn-in (shift s1), next's by the detour (s2), every
+    later task by the detour plus next's new turn-out (s3); each is O(1) per (task,
+    position) from the cached turn terms of the route.
     """
     cand = np.asarray(cand, dtype=np.intp)
     k_count = len(cand)
@@ -88,36 +132,81 @@ def insertion_gains(
     speed = problem.speed[i]
     if k_count == 0:
         return np.zeros(0), np.zeros(0, dtype=np.intp)
+    home = problem.return_home
     # distances into the candidate from each position's predecessor, and out to its successor
     d_in = np.empty((k_count, n + 1))
     d_in[:, 0] = problem.start_dist[i, cand]
     d_out = np.empty((k_count, n + 1))
-    d_old = np.zeros(n + 1)
     if n:
         d_in[:, 1:] = problem.task_dist[r[None, :], cand[:, None]]
         d_out[:, :n] = problem.task_dist[cand[:, None], r[None, :]]
-        d_old[0] = problem.start_dist[i, r[0]]
-        d_old[1:n] = problem.task_dist[r[:-1], r[1:]]
-    home_tail = problem.home_dist[cand, i] if problem.return_home else np.zeros(k_count)
-    d_out[:, n] = home_tail
-    if problem.return_home and n:
-        d_old[n] = problem.home_dist[r[-1], i]
-    d_prev = np.concatenate(([0.0], route.d))
+    d_out[:, n] = problem.home_dist[cand, i] if home else 0.0
+    d_prev = np.concatenate(([0.0], route.d))  # arrival at each position's predecessor
     svc_prev = np.concatenate(([0.0], np.cumsum(problem.service[r])))
-    detour = d_in + d_out - d_old  # (K, P)
-    t_k = (d_prev + d_in) / speed + svc_prev
+    s1 = np.zeros((k_count, n + 1))  # shift of the predecessor's arrival (m)
+    turns = problem.turns
+    if turns is None:
+        at_k = d_prev + d_in  # arrival at the candidate
+        out_k = d_out  # from the candidate's arrival to the successor's
+    else:
+        dep_pk = np.empty((k_count, n + 1))
+        arr_pk = np.empty((k_count, n + 1))
+        dep_pk[:, 0], arr_pk[:, 0] = turns.start_dep[i, cand], turns.start_arr[i, cand]
+        dep_kq = np.full((k_count, n + 1), np.nan)
+        arr_kq = np.full((k_count, n + 1), np.nan)
+        if n:
+            dep_pk[:, 1:] = turns.task_dep[r[None, :], cand[:, None]]
+            arr_pk[:, 1:] = turns.task_arr[r[None, :], cand[:, None]]
+            dep_kq[:, :n] = turns.task_dep[cand[:, None], r[None, :]]
+            arr_kq[:, :n] = turns.task_arr[cand[:, None], r[None, :]]
+        if home:
+            dep_kq[:, n] = turns.home_dep[cand, i]
+        # the predecessor: the start (its turn-out only) or a task (turn-in and turn-out)
+        out_p = np.empty((k_count, n + 1))
+        out_p[:, 0] = turns.start_extra(i, dep_pk[:, 0])
+        if n:
+            in_p, out_p[:, 1:] = turns.stop(i, route.arr[None, :], dep_pk[:, 1:])
+            s1[:, 1:] = in_p - route.e_in[None, :]
+        in_k, out_k_turn = turns.stop(i, arr_pk, dep_kq)
+        at_k = d_prev + s1 + out_p + d_in + in_k
+        out_k = out_k_turn + d_out
+        if n:  # the successor's new turns (its own departure is unchanged)
+            in_q, out_q = turns.stop(i, arr_kq[:, :n], route.dep_next[None, :])
+            out_k[:, :n] += in_q
+    # arrival at the successor moves by s2, everything after its departure by s3
+    s2 = np.zeros((k_count, n + 1))
+    if n:
+        s2[:, :n] = at_k[:, :n] + out_k[:, :n] - route.d[None, :]
+    s3 = s2.copy()
+    if turns is not None and n:
+        s3[:, :n] += out_q - route.e_out[None, :]
+    new_length = np.empty((k_count, n + 1))
+    new_length[:, :n] = route.length + s3[:, :n]
+    new_length[:, n] = at_k[:, n] + out_k[:, n]
+    t_k = at_k / speed + svc_prev
     v_k = problem.value_at(i, cand[:, None], t_k)
-    ok = (v_k > 0) & np.isfinite(detour) & (route.length + detour <= problem.range[i])
+    ok = (v_k > 0) & np.isfinite(new_length) & (new_length <= problem.range[i])
     gain = v_k.copy()
     if n:
-        shift = detour[:, :n] / speed + problem.service[cand][:, None]  # (K, n)
-        later = _upper(n)  # (p, m): m >= p
-        new_t = route.t[None, None, :] + shift[:, :, None]  # (K, p, m)
-        new_v = problem.value_at(i, r[None, None, :], new_t)
-        diff = np.where(later, new_v - route.vals, 0.0).sum(axis=2)
-        still = np.all(np.where(later, new_v > 0, True), axis=2)
-        gain[:, :n] += diff
-        ok[:, :n] &= still
+        svc_k = problem.service[cand][:, None]
+        # the successor (position p's task p)
+        t_q = route.t[None, :] + s2[:, :n] / speed + svc_k
+        v_q = problem.value_at(i, r[None, :], t_q)
+        gain[:, :n] += v_q - route.vals[None, :]
+        ok[:, :n] &= v_q > 0
+        if turns is not None:  # the predecessor (position p's task p - 1)
+            v_p = problem.value_at(i, r[None, :], route.t[None, :] + s1[:, 1:] / speed)
+            gain[:, 1:] += v_p - route.vals[None, :]
+            ok[:, 1:] &= v_p > 0
+        if n > 1:  # every task after the successor
+            later = _upper(n - 1)  # (p, m): task m + 1 > p, for p < n - 1
+            shift = s3[:, : n - 1] / speed + svc_k  # (K, n - 1)
+            new_t = route.t[None, None, 1:] + shift[:, :, None]  # (K, p, m)
+            new_v = problem.value_at(i, r[None, None, 1:], new_t)
+            diff = np.where(later, new_v - route.vals[1:], 0.0).sum(axis=2)
+            still = np.all(np.where(later, new_v > 0, True), axis=2)
+            gain[:, : n - 1] += diff
+            ok[:, : n - 1] &= still
     gain = np.where(ok, gain, -np.inf)
     pos = np.argmax(gain, axis=1)
     return gain[np.arange(k_count), pos], pos
@@ -144,15 +233,12 @@ def evaluate_orders(problem: Problem, i: int, orders: np.ndarray) -> np.ndarray:
     c, n = orders.shape
     if n == 0:
         return np.zeros(c)
-    legs = np.concatenate(
-        (problem.start_dist[i, orders[:, :1]], problem.task_dist[orders[:, :-1], orders[:, 1:]]),
-        axis=1,
-    )
+    legs, _ = _legs(problem, i, orders)
     d = np.cumsum(legs, axis=1)
     svc = np.cumsum(problem.service[orders], axis=1) - problem.service[orders]
-    t = d / problem.speed[i] + svc
+    t = d[:, :n] / problem.speed[i] + svc
     vals = problem.value_at(i, orders, t)
-    length = d[:, -1] + (problem.home_dist[orders[:, -1], i] if problem.return_home else 0.0)
+    length = d[:, -1]
     ok = np.isfinite(length) & (length <= problem.range[i]) & np.all(vals > 0, axis=1)
     return np.where(ok, vals.sum(axis=1), -np.inf)
 

@@ -246,6 +246,16 @@ def default_iterations(problem: Problem) -> int:
     return 100
 
 
+def polish(problem: Problem, routes: list[list[int]], *, seed: int = 0) -> list[list[int]]:
+    """``routes`` (a profitable plan) improved by :func:`local_search`; never worse."""
+    rng = np.random.default_rng(seed)
+    start = [evaluate(problem, i, r) for i, r in enumerate(routes)]
+    small = problem.n_tasks <= EXACT_MOVES_TASKS
+    better = local_search(problem, list(start), rng, exact=small)
+    best = better if _total(better) > _total(start) + EPS_GAIN else start
+    return [r.tasks.tolist() for r in best]
+
+
 def solve_lns(
     problem: Problem,
     *,

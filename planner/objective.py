@@ -38,15 +38,19 @@ class InvalidPlanError(MavplanError):
 def leg_lengths(problem: Problem, vehicle: int, route: Sequence[int]) -> np.ndarray:
     """Lengths of start->j_1, j_1->j_2, ..., and, when ``return_home``, j_k->start.
 
-    An empty route has no legs (the vehicle stays home).
+    With a turn model (``problem.turns``) each leg also carries the turns flown on it
+    (:mod:`planner.turn_cost`). An empty route has no legs (the vehicle stays home).
     """
-    r = np.asarray(route, dtype=int)
+    r = np.asarray(route, dtype=np.intp)
     if len(r) == 0:
         return np.zeros(0)
     legs = [problem.start_dist[vehicle, r[:1]], problem.task_dist[r[:-1], r[1:]]]
     if problem.return_home:
         legs.append(problem.home_dist[r[-1:], vehicle])
-    return np.concatenate(legs)
+    out = np.concatenate(legs)
+    if problem.turns is not None:
+        out = out + problem.turns.route_terms(vehicle, r[None], problem.return_home).extras[0]
+    return out
 
 
 def route_length(problem: Problem, vehicle: int, route: Sequence[int]) -> float:

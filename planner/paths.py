@@ -314,6 +314,41 @@ class CostMatrix:
         poly = np.vstack([self.points[i : i + 1], self._node_xy[chain], self.points[j : j + 1]])
         return Route(poly, length)
 
+    def end_directions(self) -> tuple[np.ndarray, np.ndarray]:
+        """Headings (rad, atan2(dy, dx)) of the first and of the last segment of every
+        ``route(i, j)``: ``(dep, arr)``, each (P, P); NaN on the diagonal and where no route
+        exists. The same arg-mins as :meth:`route`, for all pairs at once."""
+        p = len(self.points)
+        bounds, node, dist = self._vis
+        first = np.broadcast_to(self.points[None, :, :], (p, p, 2)).copy()  # direct: b itself
+        last = np.broadcast_to(self.points[:, None, :], (p, p, 2)).copy()  # direct: a itself
+        routed = np.isfinite(self.lengths) & ~self._direct & ~self._flip
+        np.fill_diagonal(routed, False)
+        if routed.any():
+            v_of = np.zeros((p, p), dtype=np.intp)
+            for j in np.flatnonzero(routed.any(axis=0)).tolist():
+                vj, dj = node[bounds[j] : bounds[j + 1]], dist[bounds[j] : bounds[j + 1]]
+                v_of[:, j] = vj[np.argmin(self._m1[:, vj] + dj[None, :], axis=1)]
+            for i in np.flatnonzero(routed.any(axis=1)).tolist():
+                ui, di = node[bounds[i] : bounds[i + 1]], dist[bounds[i] : bounds[i + 1]]
+                cols = np.flatnonzero(routed[i])
+                v = v_of[i, cols]
+                u = ui[np.argmin(di[:, None] + self._dist[self._row[ui]][:, v], axis=0)]
+                first[i, cols] = self._node_xy[u]
+                last[i, cols] = self._node_xy[v]
+        # a flipped pair's route is the reverse of its transpose's
+        flip = self._flip
+        first[flip], last[flip] = last.transpose(1, 0, 2)[flip], first.transpose(1, 0, 2)[flip]
+        out_vec = first - self.points[:, None, :]
+        in_vec = self.points[None, :, :] - last
+        dep = np.arctan2(out_vec[..., 1], out_vec[..., 0])
+        arr = np.arctan2(in_vec[..., 1], in_vec[..., 0])
+        none = ~np.isfinite(self.lengths) | (np.hypot(*np.moveaxis(out_vec, -1, 0)) == 0)
+        none |= np.hypot(*np.moveaxis(in_vec, -1, 0)) == 0
+        dep[none] = np.nan
+        arr[none] = np.nan
+        return dep, arr
+
 
 def _min_plus(
     table: np.ndarray, idx: np.ndarray, dist: np.ndarray, starts: np.ndarray, ends: np.ndarray

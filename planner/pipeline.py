@@ -22,7 +22,7 @@ import shapely
 
 from planner.assign import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
-from planner.objective import objective_from_legs
+from planner.objective import leg_lengths, objective_from_legs
 from planner.paths import CostMatrix, PathPlanner, scenario_planner, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
 from planner.problem import Problem
@@ -68,7 +68,7 @@ def plan_scenario(
     timings["paths"] = time.perf_counter() - t0
 
     t0 = stage("assign")
-    problem = Problem.from_scenario(scenario, matrix.lengths)
+    problem = Problem.from_scenario(scenario, matrix)  # with the turn model of its routes
     assignment = solve(problem, solver=solver, seed=seed)
     timings["assign"] = time.perf_counter() - t0
 
@@ -120,7 +120,7 @@ def _vehicle_plan(
     if flies_home:
         stops.append(i)
     legs = [matrix.route(a, b) for a, b in itertools.pairwise(stops)]
-    predicted_legs = [float(leg.length) for leg in legs]
+    predicted_legs = leg_lengths(problem, i, route).tolist()  # what flying the legs costs
     route_points = _join([np.asarray(leg.points, dtype=float) for leg in legs])
 
     track = _smooth(scenario, vehicle, legs, planner, flies_home, route)

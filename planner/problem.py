@@ -10,6 +10,7 @@ the capability match, and the leg lengths. Index order is the scenario's
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -17,6 +18,7 @@ import numpy as np
 
 from planner.errors import MavplanError
 from planner.scenario import Scenario
+from planner.turn_cost import TurnModel, scenario_turns
 
 
 class ProblemError(MavplanError):
@@ -37,6 +39,9 @@ class Problem:
     task_dist: np.ndarray  # (M, M) m, task -> task
     home_dist: np.ndarray  # (M, N) m, task -> vehicle i's start (return_home and range)
     return_home: bool
+    # What flying the legs costs beyond their length (turns at the start and at each task,
+    # planner.turn_cost); None: the legs are the route (the SPEC's pairwise model).
+    turns: TurnModel | None = None
 
     def __post_init__(self) -> None:
         n, m = self.n_vehicles, self.n_tasks
@@ -63,6 +68,8 @@ class Problem:
             a = getattr(self, name)
             if np.any(np.isnan(a)) or np.any(a < 0):
                 raise ProblemError(f"Problem.{name} must be >= 0 (inf for unreachable), not NaN")
+        if self.turns is not None and (why := self.turns.check(n, m)) is not None:
+            raise ProblemError(why)
 
     @property
     def n_vehicles(self) -> int:
@@ -72,15 +79,22 @@ class Problem:
     def n_tasks(self) -> int:
         return len(self.score)
 
+    def pairwise(self) -> Problem:
+        """The same problem without the turn model: route length = sum of the legs."""
+        return self if self.turns is None else dataclasses.replace(self, turns=None)
+
     @classmethod
-    def from_scenario(cls, scenario: Scenario, lengths: np.ndarray) -> Problem:
+    def from_scenario(cls, scenario: Scenario, lengths) -> Problem:
         """The problem of ``scenario`` with leg lengths ``lengths``.
 
         ``lengths`` is the (P, P) cost matrix in ``scenario.points`` order
-        (vehicle starts, then tasks), ``inf`` where no safe path exists.
+        (vehicle starts, then tasks), ``inf`` where no safe path exists: an array (the
+        pairwise model), or a :class:`planner.paths.CostMatrix`, whose routes also give the
+        turn model (:mod:`planner.turn_cost`).
         """
         n, m = len(scenario.vehicles), len(scenario.tasks)
-        lengths = np.asarray(lengths, dtype=float)
+        turns = scenario_turns(scenario, lengths) if hasattr(lengths, "end_directions") else None
+        lengths = np.asarray(getattr(lengths, "lengths", lengths), dtype=float)
         if lengths.shape != (n + m, n + m):
             raise ProblemError(
                 f"cost matrix of scenario {scenario.name!r} has shape {lengths.shape}, "
@@ -108,6 +122,7 @@ class Problem:
             task_dist=lengths[n:, n:].copy(),
             home_dist=lengths[n:, :n].copy(),
             return_home=scenario.mission.flies_home,
+            turns=turns,
         )
 
     def restrict(self, vehicles: np.ndarray, tasks: np.ndarray) -> Problem:
@@ -126,6 +141,7 @@ class Problem:
             task_dist=self.task_dist[np.ix_(t, t)],
             home_dist=self.home_dist[np.ix_(t, v)],
             return_home=self.return_home,
+            turns=None if self.turns is None else self.turns.restrict(v, t),
         )
 
     def value_at(self, vehicle: int, tasks: np.ndarray, t: np.ndarray) -> np.ndarray:
