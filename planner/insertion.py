@@ -163,7 +163,7 @@ def insertion_gains(
             dep_kq[:, n] = turns.home_dep[cand, i]
         # the predecessor: the start (its turn-out only) or a task (turn-in and turn-out)
         out_p = np.empty((k_count, n + 1))
-        out_p[:, 0] = turns.start_extra(i, dep_pk[:, 0])
+        out_p[:, 0] = turns.start_cost[i, cand]
         if n:
             in_p, out_p[:, 1:] = turns.stop(i, route.arr[None, :], dep_pk[:, 1:])
             s1[:, 1:] = in_p - route.e_in[None, :]

@@ -314,6 +314,11 @@ class CostMatrix:
         poly = np.vstack([self.points[i : i + 1], self._node_xy[chain], self.points[j : j + 1]])
         return Route(poly, length)
 
+    @property
+    def direct(self) -> np.ndarray:
+        """(P, P) bool: the route is one straight segment."""
+        return self._direct
+
     def end_directions(self) -> tuple[np.ndarray, np.ndarray]:
         """Headings (rad, atan2(dy, dx)) of the first and of the last segment of every
         ``route(i, j)``: ``(dep, arr)``, each (P, P); NaN on the diagonal and where no route

@@ -99,12 +99,6 @@ def stop_tables(geometry: TrackGeometry) -> tuple[np.ndarray, np.ndarray]:
     return e_in[rows, best], e_out[rows, best]
 
 
-def start_table(geometry: TrackGeometry) -> np.ndarray:
-    """The start term on the grid of theta in [0, pi]."""
-    theta = np.linspace(0.0, math.pi, GRID)
-    return side_extra(theta, geometry.radius, np.full(GRID, geometry.start_straight))
-
-
 def deflection(arr: np.ndarray, dep: np.ndarray) -> np.ndarray:
     """Angle in [0, pi] between headings ``arr`` and ``dep`` (rad); NaN where either is NaN."""
     d = np.asarray(dep, dtype=float) - np.asarray(arr, dtype=float)
@@ -133,10 +127,9 @@ class TurnModel:
     task_dep: np.ndarray  # (M, M) heading leaving task j towards task k
     task_arr: np.ndarray  # (M, M) heading arriving at task k from task j
     home_dep: np.ndarray  # (M, N) heading leaving task j towards vehicle i's start
-    heading: np.ndarray  # (N,) initial heading of each vehicle; NaN: free
+    start_cost: np.ndarray  # (N, M) the start term of vehicle i flying first to task j
     stop_in: np.ndarray  # (N, GRID) eq. (2), share on the arriving leg
     stop_out: np.ndarray  # (N, GRID) eq. (2), share on the departing leg
-    start: np.ndarray  # (N, GRID) start term
 
     def check(self, n: int, m: int) -> str | None:
         """Why the arrays do not fit n vehicles and m tasks, or None."""
@@ -146,10 +139,9 @@ class TurnModel:
             "task_dep": (m, m),
             "task_arr": (m, m),
             "home_dep": (m, n),
-            "heading": (n,),
+            "start_cost": (n, m),
             "stop_in": (n, GRID),
             "stop_out": (n, GRID),
-            "start": (n, GRID),
         }
         for name, shape in shapes.items():
             if np.shape(getattr(self, name)) != shape:
@@ -164,10 +156,9 @@ class TurnModel:
             task_dep=self.task_dep[np.ix_(t, t)],
             task_arr=self.task_arr[np.ix_(t, t)],
             home_dep=self.home_dep[np.ix_(t, v)],
-            heading=self.heading[v],
+            start_cost=self.start_cost[np.ix_(v, t)],
             stop_in=self.stop_in[v],
             stop_out=self.stop_out[v],
-            start=self.start[v],
         )
 
     def stop(self, i: int, arr: np.ndarray, dep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -176,10 +167,6 @@ class TurnModel:
         leg after it: a free end)."""
         delta = deflection(arr, dep)
         return _lookup(self.stop_in[i], delta), _lookup(self.stop_out[i], delta)
-
-    def start_extra(self, i: int, dep: np.ndarray) -> np.ndarray:
-        """The start term of vehicle i leaving at ``dep`` (0 when it has no heading)."""
-        return _lookup(self.start[i], deflection(self.heading[i], dep))
 
     def leg_angles(self, i: int, orders: np.ndarray, home: bool) -> tuple[np.ndarray, np.ndarray]:
         """(dep, arr) headings of every leg of each row of ``orders`` (C, L): legs start->j_1,
@@ -205,7 +192,7 @@ class TurnModel:
         dep, arr = self.leg_angles(i, orders, home)
         dep_next = dep[:, 1:] if home else np.concatenate((dep[:, 1:], np.full((c, 1), np.nan)), 1)
         e_in, e_out = self.stop(i, arr[:, :n], dep_next)
-        e_start = self.start_extra(i, dep[:, 0])
+        e_start = self.start_cost[i, orders[:, 0]]
         extras = np.zeros(dep.shape)
         extras[:, :n] += e_in
         extras[:, 1:] += e_out[:, : dep.shape[1] - 1]
@@ -225,20 +212,86 @@ class RouteTurns:
     e_start: np.ndarray  # (C,) the start term
 
 
-def _tables(vehicles: Sequence) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-vehicle tables, computed once per distinct geometry."""
-    cache: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-    rows_in, rows_out, rows_start = [], [], []
-    for v in vehicles:
-        key = (v.speed, v.max_turn_rate)
+def _tables(geometries: Sequence[TrackGeometry]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-vehicle tables of eq. (2), computed once per distinct geometry."""
+    cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    rows_in, rows_out = [], []
+    for g in geometries:
+        key = next((k for k, h in enumerate(geometries) if h == g), 0)
         if key not in cache:
-            g = track_geometry(v)
-            cache[key] = (*stop_tables(g), start_table(g))
-        a, b, s = cache[key]
-        rows_in.append(a)
-        rows_out.append(b)
-        rows_start.append(s)
-    return np.array(rows_in), np.array(rows_out), np.array(rows_start)
+            cache[key] = stop_tables(g)
+        rows_in.append(cache[key][0])
+        rows_out.append(cache[key][1])
+    return np.array(rows_in).reshape(-1, GRID), np.array(rows_out).reshape(-1, GRID)
+
+
+def dubins_to_point(x: np.ndarray, y: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Length of the shortest path of curvature <= 1 / radius from the origin, heading +x, to
+    the point (x, y) with any final heading (arrays, broadcast): the shorter of the turn-then-
+    straight paths (CS, either side) and the two-turn paths (CC, either order) that reach
+    points inside a turning circle (Bui, Boissonnat, Soueres and Laumond 1994)."""
+    x, y, r = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, radius)))
+    best = np.full(x.shape, np.inf)
+    two_pi = 2.0 * math.pi
+    for sign in (1.0, -1.0):  # left first, then the mirror image (right first)
+        ys = sign * y
+        # CS: turn on the circle centred (0, r) by alpha, then the tangent straight of length L
+        rho2 = x**2 + (ys - r) ** 2
+        with np.errstate(invalid="ignore"):
+            straight = np.sqrt(rho2 - r**2)
+        alpha = np.mod(np.arctan2(ys - r, x) + np.arctan2(r, straight), two_pi)
+        cs = np.where(rho2 >= r**2, r * alpha + straight, np.inf)
+        best = np.minimum(best, np.nan_to_num(cs, nan=np.inf))
+        # CC: turn the other way (centre (0, -r)), then this way on a circle of centre c2 with
+        # |c2 - (0, -r)| = 2 r and |c2 - p| = r
+        dx, dy = x, ys + r  # p relative to the first centre
+        dist = np.hypot(dx, dy)
+        ok = (dist >= r) & (dist <= 3.0 * r) & (dist > 0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            a = (4.0 * r**2 - r**2 + dist**2) / (2.0 * dist)  # along the centre line
+            h = np.sqrt(np.maximum(4.0 * r**2 - a**2, 0.0))
+            ux, uy = dx / dist, dy / dist
+        for s2 in (1.0, -1.0):
+            cx = a * ux - s2 * h * uy
+            cy = a * uy + s2 * h * ux  # c2 relative to the first centre
+            qx, qy = cx / 2.0, cy / 2.0  # the tangency point
+            beta = np.mod(math.pi / 2 - np.arctan2(qy, qx), two_pi)  # clockwise from (0, r)
+            gamma = np.mod(np.arctan2(dy - cy, dx - cx) - np.arctan2(qy - cy, qx - cx), two_pi)
+            cc = np.where(ok, r * (beta + gamma), np.inf)
+            best = np.minimum(best, np.nan_to_num(cc, nan=np.inf))
+    return best
+
+
+def start_costs(
+    starts: np.ndarray,
+    headings: np.ndarray,
+    geometries: Sequence[TrackGeometry],
+    tasks: np.ndarray,
+    first_dep: np.ndarray,
+    first_direct: np.ndarray,
+) -> np.ndarray:
+    """The start term (N, M) of each vehicle flying first to each task.
+
+    The vehicle flies its straight along its heading, then the shortest curvature-bounded path
+    (:func:`dubins_to_point`) to the task when the leg is a straight line, or eq. (1) against
+    the leg's first segment (``first_dep``) when the leg bends round a zone. 0 without a
+    heading.
+    """
+    n, m = len(starts), len(tasks)
+    out = np.zeros((n, m))
+    for i in range(n):
+        if not np.isfinite(headings[i]):
+            continue
+        g = geometries[i]
+        h = np.array([math.cos(headings[i]), math.sin(headings[i])])
+        s = g.start_straight
+        rel = tasks - (starts[i] + s * h)
+        x, y = rel @ h, rel @ np.array([-h[1], h[0]])
+        direct = s + dubins_to_point(x, y, g.radius) - np.hypot(*(tasks - starts[i]).T)
+        theta = deflection(headings[i], first_dep[i])
+        far = side_extra(theta, g.radius, np.full(m, s))
+        out[i] = np.where(first_direct[i], direct, np.nan_to_num(far, nan=0.0))
+    return np.maximum(out, 0.0)
 
 
 def scenario_turns(scenario, matrix) -> TurnModel:
@@ -253,15 +306,19 @@ def scenario_turns(scenario, matrix) -> TurnModel:
         ],
         dtype=float,
     ).reshape(n)
-    stop_in, stop_out, start = _tables(scenario.vehicles)
+    geometries = [track_geometry(v) for v in scenario.vehicles]
+    stop_in, stop_out = _tables(geometries)
+    points = np.asarray(scenario.points, dtype=float).reshape(-1, 2)
+    start = start_costs(
+        points[:n], heading, geometries, points[n:], dep[:n, n:], matrix.direct[:n, n:]
+    )
     return TurnModel(
         start_dep=dep[:n, n:].copy(),
         start_arr=arr[:n, n:].copy(),
         task_dep=dep[n:, n:].copy(),
         task_arr=arr[n:, n:].copy(),
         home_dep=dep[n:, :n].copy(),
-        heading=heading,
-        stop_in=stop_in.reshape(n, GRID),
-        stop_out=stop_out.reshape(n, GRID),
-        start=start.reshape(n, GRID),
+        start_cost=start,
+        stop_in=stop_in,
+        stop_out=stop_out,
     )
