@@ -18,7 +18,8 @@ from planner.track import check_track
 # Golden plan of missions/paper-4x12.yaml, solver auto, seed 0 (task ids in visiting order).
 # Checked on plan.png: every task assigned, no two routes cross; each vehicle works the tasks
 # on its side of the map (vehicle 1's long flight east to task 5 is what the exact solver
-# proves best: every other vehicle's detour to 5 costs more). Objective = the exact optimum.
+# proves best: every other vehicle's detour to 5 costs more). Objective = the exact optimum of
+# the pairwise model (legs = shortest paths); "predicted" adds the turns (planner.turn_cost).
 PAPER_GOLDEN_TASKS = {
     "1": ("5",),
     "2": ("2", "11", "9"),
@@ -47,7 +48,7 @@ def test_stages_are_reported_in_order(tiny_scenario: Scenario) -> None:
 
 
 def test_plan_agrees_with_each_layer(tiny_scenario: Scenario, tiny_plan) -> None:
-    problem = Problem.from_scenario(tiny_scenario, cost_matrix(tiny_scenario).lengths)
+    problem = Problem.from_scenario(tiny_scenario, cost_matrix(tiny_scenario))  # with turns
     routes = [p.task_indices for p in tiny_plan.vehicles]
     assert tuple(routes) == tiny_plan.assignment.routes
     assert tiny_plan.predicted_objective == pytest.approx(objective(problem, routes), rel=1e-12)
@@ -73,7 +74,7 @@ def test_waypoints_start_at_the_vehicle_and_sit_on_every_task(tiny_scenario, tin
 
 
 def test_flown_objective_is_recomputed_from_the_waypoint_polyline(tiny_scenario, tiny_plan):
-    problem = Problem.from_scenario(tiny_scenario, cost_matrix(tiny_scenario).lengths)
+    problem = Problem.from_scenario(tiny_scenario, cost_matrix(tiny_scenario))
     total = 0.0
     for i, plan in enumerate(tiny_plan.vehicles):
         if not plan.has_tasks:
@@ -86,7 +87,8 @@ def test_flown_objective_is_recomputed_from_the_waypoint_polyline(tiny_scenario,
         assert plan.waypoint_length == pytest.approx(along[-1])
         total += flown
     assert tiny_plan.flown_objective == pytest.approx(total, rel=1e-12)
-    assert tiny_plan.flown_objective <= tiny_plan.predicted_objective + 1e-9
+    # predicted counts the turns flown (planner.turn_cost), so the two agree closely
+    assert tiny_plan.flown_objective == pytest.approx(tiny_plan.predicted_objective, rel=0.01)
 
 
 def test_every_track_passes_the_independent_check(tiny_scenario, tiny_plan) -> None:
@@ -149,6 +151,10 @@ def test_track_longer_than_range_is_refused(tiny_scenario: Scenario, tiny_plan) 
 def test_paper_golden(paper_scenario: Scenario, paper_plan) -> None:
     tasks = {p.vehicle.id: p.task_ids for p in paper_plan.vehicles}
     assert tasks == PAPER_GOLDEN_TASKS
-    assert paper_plan.predicted_objective == pytest.approx(PAPER_GOLDEN_OBJECTIVE, rel=1e-6)
-    assert paper_plan.flown_objective >= 0.98 * paper_plan.predicted_objective
+    problem = Problem.from_scenario(paper_scenario, cost_matrix(paper_scenario))
+    routes = [p.task_indices for p in paper_plan.vehicles]
+    assert objective(problem.pairwise(), routes) == pytest.approx(PAPER_GOLDEN_OBJECTIVE, rel=1e-6)
+    assert paper_plan.predicted_objective == pytest.approx(objective(problem, routes), rel=1e-12)
+    assert paper_plan.predicted_objective < objective(problem.pairwise(), routes)  # turns cost
+    assert paper_plan.flown_objective == pytest.approx(paper_plan.predicted_objective, rel=0.005)
     assert paper_plan.unassigned == ()
