@@ -1,0 +1,219 @@
+"""The turn-aware route length model (planner.turn_cost) and the solvers that use it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks.plan import random_scenario
+from planner.assign import SOLVERS, solve
+from planner.exact import solve_exact
+from planner.insertion import evaluate, evaluate_orders, insertion_gains
+from planner.objective import leg_lengths, objective
+from planner.paths import cost_matrix, scenario_planner
+from planner.pipeline import plan_scenario
+from planner.problem import Problem
+from planner.scenario import MissionSettings, Origin, Scenario, Task, Vehicle
+from planner.turn_cost import (
+    deflection,
+    dubins_to_point,
+    side_extra,
+    stop_tables,
+    track_geometry,
+)
+
+R = 1000.0
+
+
+def vehicle(**changes) -> Vehicle:
+    base = dict(id="1", position=(0.0, 0.0), speed=200.0, max_turn_rate=6.0, heading=90.0)
+    return Vehicle(**{**base, **changes})
+
+
+def scene(tasks, *, end="none", **vehicle_changes) -> Scenario:
+    return Scenario(
+        name="hand",
+        origin=Origin(45.0, 7.0),
+        safety_distance=0.0,
+        mission=MissionSettings(end=end),
+        vehicles=(vehicle(**vehicle_changes),),
+        tasks=tuple(
+            Task(id=str(k + 1), position=p, score=100.0, discount=0.0005)
+            for k, p in enumerate(tasks)
+        ),
+        zones=(),
+    )
+
+
+def test_side_term_by_hand() -> None:
+    # a quarter turn of radius 1000 m: arc 1570.8 m against its projection 1000 m
+    assert side_extra(math.pi / 2, R, 0.0) == pytest.approx(R * (math.pi / 2 - 1.0))
+    # plus a straight of 100 m after it, of which nothing counts along the old direction
+    assert side_extra(math.pi / 2, R, 100.0) == pytest.approx(R * (math.pi / 2 - 1.0) + 100.0)
+    assert side_extra(0.0, R, 100.0) == 0.0
+    assert deflection(0.1, 0.1 + 2 * math.pi - 0.3) == pytest.approx(0.3)
+
+
+def test_symmetric_geometry_turns_half_before_and_half_after_the_task() -> None:
+    g = track_geometry(vehicle())
+    e_in, e_out = stop_tables(g)
+    k = (len(e_in) - 1) // 2  # delta = pi / 2
+    half = side_extra(math.pi / 4, g.radius, g.start_straight)
+    assert e_in[k] == pytest.approx(half) and e_out[k] == pytest.approx(half)
+    assert np.all(np.diff(e_in + e_out) >= 0)  # a sharper turn never costs less
+
+
+def test_dubins_to_point_by_hand_and_against_random_paths() -> None:
+    assert dubins_to_point(5 * R, 0.0, R) == pytest.approx(5 * R)  # straight ahead
+    assert dubins_to_point(0.0, 2 * R, R) == pytest.approx(math.pi * R)  # half a circle
+    # straight behind: turn until the tangent meets it, pi + 2 atan(r / D), then D
+    d = 1e3 * R
+    behind = R * (math.pi + 2 * math.atan(R / d)) + d
+    assert dubins_to_point(-d, 0.0, R) == pytest.approx(behind, rel=1e-12)
+    # far away it is eq. (1): the arc against its projection
+    theta = 1.0
+    far = 1e7
+    assert dubins_to_point(far * math.cos(theta), far * math.sin(theta), R) - far == (
+        pytest.approx(side_extra(theta, R, 0.0), rel=1e-4)
+    )
+    # endpoints of random turn-straight and turn-turn paths: never longer than that path,
+    # never shorter than the straight line, and equal for most of them
+    rng = np.random.default_rng(3)
+    equal = 0
+    for _ in range(3000):
+        side = rng.choice([-1.0, 1.0])
+        p, h, length = np.zeros(2), 0.0, 0.0
+        for turn in (side, -side if rng.random() < 0.5 else 0.0):
+            if turn == 0.0:
+                run = rng.uniform(0, 3 * R)
+                p, length = p + run * np.array([math.cos(h), math.sin(h)]), length + run
+                continue
+            angle = rng.uniform(0, 2 * math.pi)
+            centre = p + turn * R * np.array([-math.sin(h), math.cos(h)])
+            a = turn * angle
+            rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+            p, h, length = centre + rot @ (p - centre), h + a, length + R * angle
+        d = float(dubins_to_point(p[0], p[1], R))
+        assert math.hypot(*p) - 1e-6 <= d <= length + 1e-6
+        equal += abs(d - length) < 1e-6
+    assert equal > 1000
+
+
+def test_leg_end_directions_are_those_of_the_routes(paper_scenario) -> None:
+    matrix = cost_matrix(paper_scenario)
+    dep, arr = matrix.end_directions()
+    p = len(paper_scenario.points)
+    bent = 0
+    for i in range(p):
+        for j in range(p):
+            if i == j:
+                assert math.isnan(dep[i, j])
+                continue
+            pts = matrix.route(i, j).points
+            first, last = pts[1] - pts[0], pts[-1] - pts[-2]
+            assert dep[i, j] == pytest.approx(math.atan2(first[1], first[0]), abs=1e-12)
+            assert arr[i, j] == pytest.approx(math.atan2(last[1], last[0]), abs=1e-12)
+            bent += len(pts) > 2
+    assert bent > 50  # the paper's zones bend many legs
+
+
+def test_hand_route_a_right_angle_at_one_task() -> None:
+    # heading east, task 1 straight ahead, then north to task 2 (a free end)
+    sc = scene([(10 * R, 0.0), (10 * R, 10 * R)])
+    problem = Problem.from_scenario(sc, cost_matrix(sc))
+    g = track_geometry(sc.vehicles[0])
+    half = side_extra(math.pi / 4, g.radius, g.start_straight)
+    legs = leg_lengths(problem, 0, [0, 1])
+    assert legs == pytest.approx([10 * R + half, 10 * R + half], rel=1e-9)
+    # the other order: task 2 first (45 deg left of the heading), then back south to task 1
+    legs = leg_lengths(problem, 0, [1, 0])
+    s = g.start_straight
+    rel = np.array([10 * R, 10 * R]) - np.array([s, 0.0])
+    start = s + float(dubins_to_point(rel[0], rel[1], g.radius)) - math.hypot(10 * R, 10 * R)
+    e_in, _ = stop_tables(g)
+    k = round(3 * math.pi / 4 / math.pi * (len(e_in) - 1))  # the route turns 135 deg there
+    assert legs[0] == pytest.approx(math.hypot(10 * R, 10 * R) + start + e_in[k], rel=1e-9)
+    assert start > 0
+
+
+def test_start_without_heading_and_home_leg() -> None:
+    sc = scene([(10 * R, 0.0), (10 * R, 10 * R)], heading=None, end="rtl")
+    problem = Problem.from_scenario(sc, cost_matrix(sc))
+    legs, base = leg_lengths(problem, 0, [0, 1]), leg_lengths(problem.pairwise(), 0, [0, 1])
+    g = track_geometry(sc.vehicles[0])
+    e_in, e_out = stop_tables(g)
+    grid = len(e_in) - 1
+    # no start term; 90 deg at task 1, 135 deg at task 2, home is a free end
+    assert legs - base == pytest.approx(
+        [e_in[grid // 2], e_out[grid // 2] + e_in[3 * grid // 4], e_out[3 * grid // 4]]
+    )
+
+
+@pytest.fixture(scope="module")
+def zoned() -> tuple[Scenario, Problem]:
+    sc = random_scenario(4, 24, 4, seed=5, size=150_000.0)
+    return sc, Problem.from_scenario(sc, scenario_planner(sc).cost_matrix(sc.points))
+
+
+def test_never_below_the_shortest_path(zoned) -> None:
+    _, problem = zoned
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        i = int(rng.integers(problem.n_vehicles))
+        route = rng.choice(problem.n_tasks, int(rng.integers(1, 9)), replace=False)
+        turned = leg_lengths(problem, i, route)
+        assert np.all(turned >= leg_lengths(problem.pairwise(), i, route) - 1e-9)
+
+
+def test_incremental_insertion_equals_evaluating_every_insertion(zoned) -> None:
+    _, problem = zoned
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        i = int(rng.integers(problem.n_vehicles))
+        tasks = rng.choice(problem.n_tasks, int(rng.integers(5, 11)), replace=False)
+        route, cand = tasks[:-4], tasks[-4:]
+        ev = evaluate(problem, i, route)
+        if not ev.feasible:
+            continue
+        gain, pos = insertion_gains(problem, i, ev, cand)
+        for k, c in enumerate(cand):
+            orders = np.array([np.insert(route, p, c) for p in range(len(route) + 1)])
+            values = evaluate_orders(problem, i, orders) - ev.value
+            assert gain[k] == pytest.approx(values.max(), abs=1e-9)
+            if np.isfinite(gain[k]):
+                assert values[pos[k]] == pytest.approx(gain[k], abs=1e-9)
+        # one evaluation agrees with the batch one
+        assert evaluate_orders(problem, i, route[None])[0] == pytest.approx(ev.value)
+
+
+def test_solvers_are_valid_on_the_turn_model_and_deterministic(zoned) -> None:
+    _, problem = zoned
+    for name in SOLVERS:
+        if name == "exact":
+            continue  # 24 tasks: too many for exact; see the next test
+        a = solve(problem, name, seed=2)
+        assert a.objective == pytest.approx(objective(problem, a.routes))
+        assert solve(problem, name, seed=2).routes == a.routes
+
+
+def test_exact_is_exact_on_the_pairwise_model(zoned) -> None:
+    _, problem = zoned
+    small = problem.restrict(np.arange(2), np.arange(8))
+    assert solve_exact(small) == solve_exact(small.pairwise())
+    a = solve(small, "exact")
+    assert a.objective == pytest.approx(objective(small, a.routes))
+    # auto polishes the exact plan on the turn-aware model: never worse there
+    assert solve(small, "auto").objective >= a.objective - 1e-9
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_flown_objective_within_one_percent_of_predicted(seed: int) -> None:
+    sc = random_scenario(4, 30, 5, seed=seed, size=160_000.0)
+    result = plan_scenario(sc, seed=0)
+    assert result.flown_objective == pytest.approx(result.predicted_objective, rel=0.01)
+    # and the model follows every vehicle's track
+    for p in result.vehicles:
+        if p.has_tasks:
+            assert p.track_length == pytest.approx(p.predicted_length, rel=0.05)
