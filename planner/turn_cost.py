@@ -60,23 +60,35 @@ class TrackGeometry:
 
 
 def track_geometry(vehicle) -> TrackGeometry:
-    """The geometry :mod:`planner.smooth` builds tracks with, for ``vehicle``.
+    """The geometry :mod:`planner.smooth` builds ``vehicle``'s track with, as the pipeline
+    asks for it (:func:`planner.turns.planned_radius` and :func:`planner.turns.run_in_length`).
 
-    Today: turns of ``r_min (1 + TURN_MARGIN) / (1 - inset)`` and a straight of half-length
-    ``c = 2 r sin(step / 2)`` on each side of a task and after the start (``_Smoother._params``
-    and ``_solve``; c is shorter only where stops are closer than 4 c).
+    Stop turns have radius ``r_plan / (1 - inset)`` (``_Smoother._params``: the spline runs
+    inside its circles by ``inset``); each task is entered on a straight of
+    ``max(c, run_in_length(turn))`` (``_Smoother._pre``) and left on one of c, the start is
+    left on one of c along the heading, with ``c = 2 r sin(step / 2)`` (``_Smoother._solve``).
+    Not modelled: a run-in shortened to half the distance from the previous stop, or for want
+    of room between zones.
     """
     from planner.smooth import ARC_STEP_DEG, TURN_MARGIN
+    from planner.turns import planned_radius, run_in_length
 
     step = math.radians(ARC_STEP_DEG)
     inset = 1.01 * (1.0 - math.cos(step)) / 3.0
-    radius = vehicle.r_min * (1.0 + TURN_MARGIN) / (1.0 - inset)
+    r_plan = max(planned_radius(vehicle), vehicle.r_min * (1.0 + TURN_MARGIN))
+    radius = r_plan / (1.0 - inset)
     c = radius * 2.0 * math.sin(step / 2.0)
+    # run_in_length is a scalar function: sample it once, finely (0.09 deg), and interpolate
+    grid = np.linspace(0.0, math.pi, 2001)
+    runs = np.array([max(c, run_in_length(vehicle, float(a))) for a in grid])
 
-    def straight(theta: np.ndarray) -> np.ndarray:
+    def run(theta: np.ndarray) -> np.ndarray:
+        return np.interp(theta, grid, runs)
+
+    def run_out(theta: np.ndarray) -> np.ndarray:
         return np.full(np.shape(theta), c)
 
-    return TrackGeometry(radius, straight, straight, c)
+    return TrackGeometry(radius, run, run_out, c)
 
 
 def side_extra(theta: np.ndarray, radius: float, straight: np.ndarray) -> np.ndarray:
@@ -212,17 +224,20 @@ class RouteTurns:
     e_start: np.ndarray  # (C,) the start term
 
 
-def _tables(geometries: Sequence[TrackGeometry]) -> tuple[np.ndarray, np.ndarray]:
-    """Per-vehicle tables of eq. (2), computed once per distinct geometry."""
-    cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    rows_in, rows_out = [], []
-    for g in geometries:
-        key = next((k for k, h in enumerate(geometries) if h == g), 0)
+def _geometries(vehicles: Sequence) -> tuple[list[TrackGeometry], np.ndarray, np.ndarray]:
+    """Each vehicle's geometry and tables of eq. (2), computed once per kind of vehicle."""
+    cache: dict[tuple, tuple[TrackGeometry, np.ndarray, np.ndarray]] = {}
+    out = []
+    for v in vehicles:
+        key = (v.speed, v.max_turn_rate, repr(getattr(v, "guidance", None)))
         if key not in cache:
-            cache[key] = stop_tables(g)
-        rows_in.append(cache[key][0])
-        rows_out.append(cache[key][1])
-    return np.array(rows_in).reshape(-1, GRID), np.array(rows_out).reshape(-1, GRID)
+            g = track_geometry(v)
+            cache[key] = (g, *stop_tables(g))
+        out.append(cache[key])
+    geometries = [g for g, _, _ in out]
+    stop_in = np.array([a for _, a, _ in out]).reshape(-1, GRID)
+    stop_out = np.array([b for _, _, b in out]).reshape(-1, GRID)
+    return geometries, stop_in, stop_out
 
 
 def dubins_to_point(x: np.ndarray, y: np.ndarray, radius: np.ndarray) -> np.ndarray:
@@ -306,8 +321,7 @@ def scenario_turns(scenario, matrix) -> TurnModel:
         ],
         dtype=float,
     ).reshape(n)
-    geometries = [track_geometry(v) for v in scenario.vehicles]
-    stop_in, stop_out = _tables(geometries)
+    geometries, stop_in, stop_out = _geometries(scenario.vehicles)
     points = np.asarray(scenario.points, dtype=float).reshape(-1, 2)
     start = start_costs(
         points[:n], heading, geometries, points[n:], dep[:n, n:], matrix.direct[:n, n:]
