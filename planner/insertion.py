@@ -24,6 +24,7 @@ from functools import lru_cache
 import numpy as np
 
 from planner.problem import Problem
+from planner.turn_cost import RouteTurns
 
 EPS_GAIN = 1e-9  # a move must gain more than this to count (avoids cycling on round-off)
 
@@ -39,27 +40,23 @@ class RouteEval:
     length: float  # total, including the leg home when return_home
     value: float
     feasible: bool  # legs finite, range kept, every value > 0
-    # Turn terms (planner.turn_cost), all zero / NaN without a turn model:
-    arr: np.ndarray | None = None  # (L,) heading arriving at each task
-    dep_next: np.ndarray | None = None  # (L,) heading leaving each task (NaN: none)
-    e_in: np.ndarray | None = None  # (L,) turn length flown just before each task
-    e_out: np.ndarray | None = None  # (L,) turn length flown just after each task
-    e_start: float = 0.0  # turn length at the start
+    turns: RouteTurns | None = None  # the turn terms (planner.turn_cost), with a turn model
+    base: np.ndarray | None = None  # (L or L + 1,) shortest-path length of each leg
 
 
 def _legs(problem: Problem, i: int, orders: np.ndarray):
     """Leg lengths (C, L or L + 1 with the leg home) of each row of ``orders`` (C, L >= 1),
-    turns included, and the turn terms (None without a turn model)."""
-    legs = np.concatenate(
+    turns included, the turn terms (None without a turn model) and the shortest-path legs."""
+    base = np.concatenate(
         (problem.start_dist[i, orders[:, :1]], problem.task_dist[orders[:, :-1], orders[:, 1:]]),
         axis=1,
     )
     if problem.return_home:
-        legs = np.concatenate((legs, problem.home_dist[orders[:, -1:], i]), axis=1)
+        base = np.concatenate((base, problem.home_dist[orders[:, -1:], i]), axis=1)
     if problem.turns is None:
-        return legs, None
-    terms = problem.turns.route_terms(i, orders, problem.return_home)
-    return legs + terms.extras, terms
+        return base, None, base
+    terms = problem.turns.route_terms(i, orders, base, problem.return_home)
+    return terms.legs, terms, base
 
 
 def evaluate(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEval:
@@ -67,8 +64,8 @@ def evaluate(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEv
     r = np.asarray(tasks, dtype=np.intp)
     if len(r) == 0:
         e = np.zeros(0)
-        return RouteEval(r, e, e, e, 0.0, 0.0, True, e, e, e, e, 0.0)
-    legs, terms = _legs(problem, i, r[None])
+        return RouteEval(r, e, e, e, 0.0, 0.0, True)
+    legs, terms, base = _legs(problem, i, r[None])
     legs = legs[0]
     d = np.cumsum(legs[: len(r)])
     svc = np.concatenate(([0.0], np.cumsum(problem.service[r])[:-1]))
@@ -77,23 +74,7 @@ def evaluate(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEv
     length = float(np.sum(legs))
     feasible = bool(np.isfinite(length) and length <= problem.range[i] and np.all(vals > 0))
     value = float(vals.sum()) if feasible else -np.inf
-    if terms is None:
-        nan, zero = np.full(len(r), np.nan), np.zeros(len(r))
-        return RouteEval(r, t, vals, d, length, value, feasible, nan, nan, zero, zero, 0.0)
-    return RouteEval(
-        r,
-        t,
-        vals,
-        d,
-        length,
-        value,
-        feasible,
-        terms.arr[0],
-        terms.dep_next[0],
-        terms.e_in[0],
-        terms.e_out[0],
-        float(terms.e_start[0]),
-    )
+    return RouteEval(r, t, vals, d, length, value, feasible, terms, base[0])
 
 
 def clean(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEval:
@@ -144,42 +125,18 @@ def insertion_gains(
     d_prev = np.concatenate(([0.0], route.d))  # arrival at each position's predecessor
     svc_prev = np.concatenate(([0.0], np.cumsum(problem.service[r])))
     s1 = np.zeros((k_count, n + 1))  # shift of the predecessor's arrival (m)
+    s3_extra = np.zeros((k_count, n + 1))  # change of the leg after the successor (m)
     turns = problem.turns
     if turns is None:
         at_k = d_prev + d_in  # arrival at the candidate
         out_k = d_out  # from the candidate's arrival to the successor's
     else:
-        dep_pk = np.empty((k_count, n + 1))
-        arr_pk = np.empty((k_count, n + 1))
-        dep_pk[:, 0], arr_pk[:, 0] = turns.start_dep[i, cand], turns.start_arr[i, cand]
-        dep_kq = np.full((k_count, n + 1), np.nan)
-        arr_kq = np.full((k_count, n + 1), np.nan)
-        if n:
-            dep_pk[:, 1:] = turns.task_dep[r[None, :], cand[:, None]]
-            arr_pk[:, 1:] = turns.task_arr[r[None, :], cand[:, None]]
-            dep_kq[:, :n] = turns.task_dep[cand[:, None], r[None, :]]
-            arr_kq[:, :n] = turns.task_arr[cand[:, None], r[None, :]]
-        if home:
-            dep_kq[:, n] = turns.home_dep[cand, i]
-        # the predecessor: the start (its turn-out only) or a task (turn-in and turn-out)
-        out_p = np.empty((k_count, n + 1))
-        out_p[:, 0] = turns.start_cost[i, cand]
-        if n:
-            in_p, out_p[:, 1:] = turns.stop(i, route.arr[None, :], dep_pk[:, 1:])
-            s1[:, 1:] = in_p - route.e_in[None, :]
-        in_k, out_k_turn = turns.stop(i, arr_pk, dep_kq)
-        at_k = d_prev + s1 + out_p + d_in + in_k
-        out_k = out_k_turn + d_out
-        if n:  # the successor's new turns (its own departure is unchanged)
-            in_q, out_q = turns.stop(i, arr_kq[:, :n], route.dep_next[None, :])
-            out_k[:, :n] += in_q
+        at_k, out_k = _turned_insertion(problem, i, route, cand, d_in, d_out, s1, s3_extra)
     # arrival at the successor moves by s2, everything after its departure by s3
     s2 = np.zeros((k_count, n + 1))
     if n:
         s2[:, :n] = at_k[:, :n] + out_k[:, :n] - route.d[None, :]
-    s3 = s2.copy()
-    if turns is not None and n:
-        s3[:, :n] += out_q - route.e_out[None, :]
+    s3 = s2 + s3_extra
     new_length = np.empty((k_count, n + 1))
     new_length[:, :n] = route.length + s3[:, :n]
     new_length[:, n] = at_k[:, n] + out_k[:, n]
@@ -212,6 +169,62 @@ def insertion_gains(
     return gain[np.arange(k_count), pos], pos
 
 
+def _turned_insertion(problem, i, route, cand, d_in, d_out, s1, s3_extra):
+    """The turn-aware part of :func:`insertion_gains`: inserting k at position p changes the
+    leg into the predecessor (its heading turns towards k: shift ``s1``, written in place),
+    adds the legs predecessor -> k -> successor, and changes the leg after the successor (its
+    heading: ``s3_extra``, in place). Returns (arrival at k, length from k's arrival to the
+    successor's arrival) per (candidate, position)."""
+    turns = problem.turns
+    r, n, k_count = route.tasks, len(route.tasks), len(cand)
+    home = problem.return_home
+    shape = (k_count, n + 1)
+    nan = np.full(shape, np.nan)
+    dep_pk, arr_pk, dir_pk = nan.copy(), nan.copy(), np.zeros(shape, dtype=bool)
+    dep_pk[:, 0], arr_pk[:, 0] = turns.start_dep[i, cand], turns.start_arr[i, cand]
+    dir_pk[:, 0] = turns.start_direct[i, cand]
+    dep_kq, arr_kq, dir_kq = nan.copy(), nan.copy(), np.zeros(shape, dtype=bool)
+    if n:
+        rr, cc = r[None, :], cand[:, None]
+        dep_pk[:, 1:], arr_pk[:, 1:] = turns.task_dep[rr, cc], turns.task_arr[rr, cc]
+        dir_pk[:, 1:] = turns.task_direct[rr, cc]
+        dep_kq[:, :n], arr_kq[:, :n] = turns.task_dep[cc, rr], turns.task_arr[cc, rr]
+        dir_kq[:, :n] = turns.task_direct[cc, rr]
+    if home:
+        dep_kq[:, n], dir_kq[:, n] = turns.home_dep[cand, i], turns.home_direct[cand, i]
+    h0 = turns.heading[i]
+    h_prev = np.full(shape, h0)  # heading through the predecessor after the insertion
+    if n:
+        rt = route.turns
+        n_legs = len(rt.legs[0])
+        legs, base, dep, arr, direct = (rt.legs[0], route.base, rt.dep[0], rt.arr[0], rt.direct[0])
+        h = rt.heading[0]
+        h_before = np.concatenate(([h0], h))  # heading at the start of each leg
+        h_after = np.concatenate((h, [np.nan]))  # heading at the end of each leg (home: free)
+        h_prev[:, 1:] = turns.task_heading(i, arr[None, :n], dep_pk[:, 1:])
+        # the leg into the predecessor, with its new heading
+        new = turns.legs(i, base[:n], direct[:n], dep[:n], arr[:n], h_before[:n], h_prev[:, 1:])
+        s1[:, 1:] = new - legs[:n]
+    h_k = turns.task_heading(i, arr_pk, dep_kq)
+    leg_pk = turns.legs(i, d_in, dir_pk, dep_pk, arr_pk, h_prev, h_k)
+    at_k = np.concatenate(([0.0], route.d))[None, :] + s1 + leg_pk
+    h_q = np.full(shape, np.nan)  # heading through the successor after the insertion
+    if n:
+        dep_next = np.concatenate((dep[1:n_legs], np.full(n + 1 - n_legs, np.nan)))[:n]
+        h_q[:, :n] = turns.task_heading(i, arr_kq[:, :n], dep_next[None, :])
+    leg_kq = turns.legs(i, d_out, dir_kq, dep_kq, arr_kq, h_k, h_q)
+    if n:
+        # the leg after the successor (if any), with the successor's new heading
+        m = np.arange(1, n + 1)  # index of that leg for positions 0..n-1
+        has = m < n_legs
+        mm = np.minimum(m, n_legs - 1)
+        new = turns.legs(
+            i, base[mm], direct[mm], dep[mm], arr[mm], h_q[:, :n], h_after[np.minimum(mm, n)]
+        )
+        s3_extra[:, :n] = np.where(has[None, :], new - legs[mm], 0.0)
+    return at_k, leg_kq
+
+
 @lru_cache(maxsize=256)
 def _upper(n: int) -> np.ndarray:
     return np.triu(np.ones((n, n), dtype=bool))
@@ -233,7 +246,7 @@ def evaluate_orders(problem: Problem, i: int, orders: np.ndarray) -> np.ndarray:
     c, n = orders.shape
     if n == 0:
         return np.zeros(c)
-    legs, _ = _legs(problem, i, orders)
+    legs, _, _ = _legs(problem, i, orders)
     d = np.cumsum(legs, axis=1)
     svc = np.cumsum(problem.service[orders], axis=1) - problem.service[orders]
     t = d[:, :n] / problem.speed[i] + svc

@@ -49,7 +49,7 @@ def leg_lengths(problem: Problem, vehicle: int, route: Sequence[int]) -> np.ndar
         legs.append(problem.home_dist[r[-1:], vehicle])
     out = np.concatenate(legs)
     if problem.turns is not None:
-        out = out + problem.turns.route_terms(vehicle, r[None], problem.return_home).extras[0]
+        out = problem.turns.route_terms(vehicle, r[None], out[None], problem.return_home).legs[0]
     return out
 
 

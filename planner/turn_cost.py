@@ -97,8 +97,9 @@ def side_extra(theta: np.ndarray, radius: float, straight: np.ndarray) -> np.nda
     return radius * (theta - np.sin(theta)) + straight * (1.0 - np.cos(theta))
 
 
-def stop_tables(geometry: TrackGeometry) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (2) on the grid of delta: (extra on the arriving leg, extra on the departing leg)."""
+def stop_tables(geometry: TrackGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (2) on the grid of delta: (extra on the arriving leg, extra on the departing leg,
+    the turn theta_in before the task) at the best split."""
     delta = np.linspace(0.0, math.pi, GRID)[:, None]
     theta_in = delta * np.linspace(0.0, 1.0, SPLITS)[None, :]
     theta_out = delta - theta_in
@@ -108,19 +109,25 @@ def stop_tables(geometry: TrackGeometry) -> tuple[np.ndarray, np.ndarray]:
     order = np.argsort(np.abs(np.arange(SPLITS) - (SPLITS - 1) / 2), kind="stable")
     best = order[np.argmin((e_in + e_out)[:, order], axis=1)]
     rows = np.arange(GRID)
-    return e_in[rows, best], e_out[rows, best]
+    return e_in[rows, best], e_out[rows, best], theta_in[rows, best]
 
 
 def deflection(arr: np.ndarray, dep: np.ndarray) -> np.ndarray:
     """Angle in [0, pi] between headings ``arr`` and ``dep`` (rad); NaN where either is NaN."""
+    return np.abs(_signed(arr, dep))
+
+
+def _signed(arr: np.ndarray, dep: np.ndarray) -> np.ndarray:
+    """The turn from heading ``arr`` to ``dep`` in [-pi, pi) (> 0: left)."""
     d = np.asarray(dep, dtype=float) - np.asarray(arr, dtype=float)
-    return np.abs((d + math.pi) % (2.0 * math.pi) - math.pi)
+    return (d + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _lookup(table: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Linear interpolation of ``table`` (on the uniform grid over [0, pi]) at ``angle``; 0 at
     NaN (an undefined direction: a zero-length leg, or no leg at all)."""
-    x = np.nan_to_num(np.asarray(angle, dtype=float), nan=0.0) * ((GRID - 1) / math.pi)
+    angle = np.asarray(angle, dtype=float)
+    x = np.nan_to_num(angle, nan=0.0) * ((GRID - 1) / math.pi)
     x = np.clip(x, 0.0, GRID - 1.0)
     k = np.minimum(x.astype(np.intp), GRID - 2)
     frac = x - k
@@ -128,20 +135,38 @@ def _lookup(table: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(angle), 0.0, out)
 
 
+#: Direct legs shorter than this many planned radii (plus the run-in) get the exact
+#: turn-straight-turn length; longer ones eq. (1) at both ends (the two agree there to < 0.1 %
+#: of the turn terms).
+SHORT_LEG_RADII = 8.0
+
+
 @dataclass(frozen=True, eq=False)
 class TurnModel:
-    """Leg end directions and per-vehicle turn tables of one problem (index order of
+    """Leg end directions and per-vehicle geometry of one problem (index order of
     :class:`planner.problem.Problem`). Angles are math headings (rad, atan2(dy, dx)); NaN where
-    a leg has no direction (zero length, unreachable)."""
+    a leg has no direction (zero length, unreachable) or a vehicle no initial heading.
+
+    A task's heading is its route turn split by eq. (2): ``arr + theta_in(delta)`` towards
+    the departing leg (free, NaN, at a free end). A leg's length given the headings at its
+    ends (:meth:`legs`): for a straight leg shorter than :data:`SHORT_LEG_RADII`, the straight
+    out of the first stop, the shortest turn-straight-turn path (:func:`dubins_csc`; to a free
+    end :func:`dubins_to_point`) and the run-in of the second; otherwise the leg's length plus
+    eq. (1) at both ends."""
 
     start_dep: np.ndarray  # (N, M) heading leaving vehicle i's start towards task j
     start_arr: np.ndarray  # (N, M) heading arriving at task j from vehicle i's start
     task_dep: np.ndarray  # (M, M) heading leaving task j towards task k
     task_arr: np.ndarray  # (M, M) heading arriving at task k from task j
     home_dep: np.ndarray  # (M, N) heading leaving task j towards vehicle i's start
-    start_cost: np.ndarray  # (N, M) the start term of vehicle i flying first to task j
-    stop_in: np.ndarray  # (N, GRID) eq. (2), share on the arriving leg
-    stop_out: np.ndarray  # (N, GRID) eq. (2), share on the departing leg
+    start_direct: np.ndarray  # (N, M) bool: the leg is one straight segment
+    task_direct: np.ndarray  # (M, M) bool
+    home_direct: np.ndarray  # (M, N) bool
+    heading: np.ndarray  # (N,) initial heading; NaN: free
+    radius: np.ndarray  # (N,) planned turn radius
+    straight: np.ndarray  # (N,) straight after the start and after each task (c)
+    run_in: np.ndarray  # (N, GRID) straight before a task, over the turn just before it
+    theta_in: np.ndarray  # (N, GRID) eq. (2): turn before the task, over the route's turn
 
     def check(self, n: int, m: int) -> str | None:
         """Why the arrays do not fit n vehicles and m tasks, or None."""
@@ -151,9 +176,14 @@ class TurnModel:
             "task_dep": (m, m),
             "task_arr": (m, m),
             "home_dep": (m, n),
-            "start_cost": (n, m),
-            "stop_in": (n, GRID),
-            "stop_out": (n, GRID),
+            "start_direct": (n, m),
+            "task_direct": (m, m),
+            "home_direct": (m, n),
+            "heading": (n,),
+            "radius": (n,),
+            "straight": (n,),
+            "run_in": (n, GRID),
+            "theta_in": (n, GRID),
         }
         for name, shape in shapes.items():
             if np.shape(getattr(self, name)) != shape:
@@ -162,82 +192,138 @@ class TurnModel:
 
     def restrict(self, v: np.ndarray, t: np.ndarray) -> TurnModel:
         """The model of a sub-problem (see :meth:`planner.problem.Problem.restrict`)."""
+        vt, tt, tv = np.ix_(v, t), np.ix_(t, t), np.ix_(t, v)
         return TurnModel(
-            start_dep=self.start_dep[np.ix_(v, t)],
-            start_arr=self.start_arr[np.ix_(v, t)],
-            task_dep=self.task_dep[np.ix_(t, t)],
-            task_arr=self.task_arr[np.ix_(t, t)],
-            home_dep=self.home_dep[np.ix_(t, v)],
-            start_cost=self.start_cost[np.ix_(v, t)],
-            stop_in=self.stop_in[v],
-            stop_out=self.stop_out[v],
+            start_dep=self.start_dep[vt],
+            start_arr=self.start_arr[vt],
+            task_dep=self.task_dep[tt],
+            task_arr=self.task_arr[tt],
+            home_dep=self.home_dep[tv],
+            start_direct=self.start_direct[vt],
+            task_direct=self.task_direct[tt],
+            home_direct=self.home_direct[tv],
+            heading=self.heading[v],
+            radius=self.radius[v],
+            straight=self.straight[v],
+            run_in=self.run_in[v],
+            theta_in=self.theta_in[v],
         )
 
-    def stop(self, i: int, arr: np.ndarray, dep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Eq. (2) for vehicle i through tasks arrived at heading ``arr``, left at ``dep``:
-        (extra on the arriving leg, extra on the departing leg); 0 where ``dep`` is NaN (no
-        leg after it: a free end)."""
-        delta = deflection(arr, dep)
-        return _lookup(self.stop_in[i], delta), _lookup(self.stop_out[i], delta)
+    def task_heading(self, i: int, arr: np.ndarray, dep: np.ndarray) -> np.ndarray:
+        """Vehicle i's heading through tasks arrived at ``arr`` and left at ``dep`` (NaN where
+        ``dep`` is: a free end; ``dep`` where ``arr`` is NaN)."""
+        turn = _signed(arr, dep)
+        theta = _lookup(self.theta_in[i], np.abs(turn))
+        h = np.asarray(arr, dtype=float) + np.sign(turn) * theta
+        return np.where(np.isnan(arr), dep, h)
 
-    def leg_angles(self, i: int, orders: np.ndarray, home: bool) -> tuple[np.ndarray, np.ndarray]:
-        """(dep, arr) headings of every leg of each row of ``orders`` (C, L): legs start->j_1,
+    def legs(
+        self,
+        i: int,
+        d: np.ndarray,
+        direct: np.ndarray,
+        dep: np.ndarray,
+        arr: np.ndarray,
+        h_a: np.ndarray,
+        h_b: np.ndarray,
+    ) -> np.ndarray:
+        """Flown length of legs of length ``d`` (``direct``: one straight segment) leaving at
+        ``dep``, arriving at ``arr``, with heading ``h_a`` through the first stop and ``h_b``
+        through the second (NaN: free). Never below ``d``."""
+        d, direct, dep, arr, h_a, h_b = np.broadcast_arrays(d, direct, dep, arr, h_a, h_b)
+        r, c = float(self.radius[i]), float(self.straight[i])
+        free_a, free_b = np.isnan(h_a), np.isnan(h_b)
+        post = np.where(free_a, 0.0, c)
+        ha = np.where(free_a, dep, h_a)
+        hb = np.where(free_b, arr, h_b)
+        theta_out = np.nan_to_num(deflection(ha, dep))
+        theta_in = np.nan_to_num(deflection(arr, hb))
+        # the run-in, at most half the leg (planner.smooth: half the distance between stops)
+        pre = np.where(
+            free_b, 0.0, np.maximum(c, np.minimum(_lookup(self.run_in[i], theta_in), d / 2))
+        )
+        out = d + side_extra(theta_out, r, post) + side_extra(theta_in, r, pre)
+        short = direct & (d < SHORT_LEG_RADII * r + pre) & (d > 0) & np.isfinite(d)
+        if short.any():
+            k = np.flatnonzero(short.ravel())
+            d_k, dep_k = d.ravel()[k], dep.ravel()[k]
+            ha_k, hb_k = ha.ravel()[k], hb.ravel()[k]
+            post_k, pre_k = post.ravel()[k], pre.ravel()[k]
+            # from the end of the first stop's straight to the start of the run-in
+            x = d_k * np.cos(dep_k) - post_k * np.cos(ha_k) - pre_k * np.cos(hb_k)
+            y = d_k * np.sin(dep_k) - post_k * np.sin(ha_k) - pre_k * np.sin(hb_k)
+            length = post_k + pre_k + dubins_csc(x, y, ha_k, hb_k, r)
+            fb = free_b.ravel()[k]
+            if fb.any():  # a free end: any final heading
+                cos, sin = np.cos(ha_k[fb]), np.sin(ha_k[fb])
+                xf = d_k[fb] * np.cos(dep_k[fb]) - post_k[fb] * cos
+                yf = d_k[fb] * np.sin(dep_k[fb]) - post_k[fb] * sin
+                length[fb] = post_k[fb] + dubins_to_point(
+                    xf * cos + yf * sin, yf * cos - xf * sin, r
+                )
+            flat = out.ravel().copy()
+            flat[k] = np.maximum(length, d_k)
+            out = flat.reshape(out.shape)
+        return np.where(d > 0, out, d)
+
+    def leg_angles(self, i: int, orders: np.ndarray, home: bool):
+        """(dep, arr, direct) of every leg of each row of ``orders`` (C, L): legs start->j_1,
         ..., j_{L-1}->j_L and, with ``home``, j_L->start (whose arrival is NaN: free)."""
-        orders = np.asarray(orders, dtype=np.intp)
-        dep = np.concatenate(
-            (self.start_dep[i, orders[:, :1]], self.task_dep[orders[:, :-1], orders[:, 1:]]),
-            axis=1,
-        )
-        arr = np.concatenate(
-            (self.start_arr[i, orders[:, :1]], self.task_arr[orders[:, :-1], orders[:, 1:]]),
-            axis=1,
-        )
+        o = np.asarray(orders, dtype=np.intp)
+        first, a, b = o[:, :1], o[:, :-1], o[:, 1:]
+        dep = np.concatenate((self.start_dep[i, first], self.task_dep[a, b]), axis=1)
+        arr = np.concatenate((self.start_arr[i, first], self.task_arr[a, b]), axis=1)
+        direct = np.concatenate((self.start_direct[i, first], self.task_direct[a, b]), axis=1)
         if home:
-            dep = np.concatenate((dep, self.home_dep[orders[:, -1:], i]), axis=1)
-            arr = np.concatenate((arr, np.full((len(orders), 1), np.nan)), axis=1)
-        return dep, arr
+            dep = np.concatenate((dep, self.home_dep[o[:, -1:], i]), axis=1)
+            arr = np.concatenate((arr, np.full((len(o), 1), np.nan)), axis=1)
+            direct = np.concatenate((direct, self.home_direct[o[:, -1:], i]), axis=1)
+        return dep, arr, direct
 
-    def route_terms(self, i: int, orders: np.ndarray, home: bool) -> RouteTurns:
-        """Eq. (1)-(2) along each row of ``orders`` (C, L), L >= 1 (see :class:`RouteTurns`)."""
+    def route_terms(self, i: int, orders: np.ndarray, base: np.ndarray, home: bool) -> RouteTurns:
+        """The flown legs of each row of ``orders`` (C, L >= 1) whose legs have lengths
+        ``base`` (C, L or L + 1 with the leg home), and what the heuristics cache."""
         orders = np.asarray(orders, dtype=np.intp)
         c, n = orders.shape
-        dep, arr = self.leg_angles(i, orders, home)
-        dep_next = dep[:, 1:] if home else np.concatenate((dep[:, 1:], np.full((c, 1), np.nan)), 1)
-        e_in, e_out = self.stop(i, arr[:, :n], dep_next)
-        e_start = self.start_cost[i, orders[:, 0]]
-        extras = np.zeros(dep.shape)
-        extras[:, :n] += e_in
-        extras[:, 1:] += e_out[:, : dep.shape[1] - 1]
-        extras[:, 0] += e_start
-        return RouteTurns(extras, arr[:, :n], dep_next, e_in, e_out, e_start)
+        dep, arr, direct = self.leg_angles(i, orders, home)
+        nan = np.full((c, 1), np.nan)
+        dep_next = dep[:, 1:] if home else np.concatenate((dep[:, 1:], nan), axis=1)
+        h = self.task_heading(i, arr[:, :n], dep_next)
+        h_a = np.concatenate((np.full((c, 1), self.heading[i]), h[:, : dep.shape[1] - 1]), axis=1)
+        h_b = h if not home else np.concatenate((h, nan), axis=1)
+        legs = self.legs(i, base, direct, dep, arr, h_a, h_b)
+        return RouteTurns(legs, dep, arr, direct, h)
 
 
 @dataclass(frozen=True, eq=False)
 class RouteTurns:
     """The turn terms along routes (C rows of L tasks): what the heuristics cache per route."""
 
-    extras: np.ndarray  # (C, L or L + 1) extra length of each leg (the leg home last)
-    arr: np.ndarray  # (C, L) heading arriving at each task
-    dep_next: np.ndarray  # (C, L) heading leaving each task (NaN: no leg after it)
-    e_in: np.ndarray  # (C, L) eq. (2) share flown before each task
-    e_out: np.ndarray  # (C, L) eq. (2) share flown after each task
-    e_start: np.ndarray  # (C,) the start term
+    legs: np.ndarray  # (C, L or L + 1) flown length of each leg (the leg home last)
+    dep: np.ndarray  # (C, L or L + 1) heading leaving along each leg
+    arr: np.ndarray  # (C, L or L + 1) heading arriving along each leg (NaN: home)
+    direct: np.ndarray  # (C, L or L + 1) bool: the leg is one straight segment
+    heading: np.ndarray  # (C, L) heading through each task (NaN: a free end)
 
 
-def _geometries(vehicles: Sequence) -> tuple[list[TrackGeometry], np.ndarray, np.ndarray]:
-    """Each vehicle's geometry and tables of eq. (2), computed once per kind of vehicle."""
-    cache: dict[tuple, tuple[TrackGeometry, np.ndarray, np.ndarray]] = {}
-    out = []
+def _geometries(vehicles: Sequence) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per vehicle: radius, straight c, run-in and theta_in tables (once per kind of vehicle)."""
+    cache: dict[tuple, tuple] = {}
+    rows = []
+    theta = np.linspace(0.0, math.pi, GRID)
     for v in vehicles:
         key = (v.speed, v.max_turn_rate, repr(getattr(v, "guidance", None)))
         if key not in cache:
             g = track_geometry(v)
-            cache[key] = (g, *stop_tables(g))
-        out.append(cache[key])
-    geometries = [g for g, _, _ in out]
-    stop_in = np.array([a for _, a, _ in out]).reshape(-1, GRID)
-    stop_out = np.array([b for _, _, b in out]).reshape(-1, GRID)
-    return geometries, stop_in, stop_out
+            cache[key] = (g.radius, g.start_straight, g.run_in(theta), stop_tables(g)[2])
+        rows.append(cache[key])
+    n = len(rows)
+    return (
+        np.array([r[0] for r in rows], dtype=float).reshape(n),
+        np.array([r[1] for r in rows], dtype=float).reshape(n),
+        np.array([r[2] for r in rows], dtype=float).reshape(n, GRID),
+        np.array([r[3] for r in rows], dtype=float).reshape(n, GRID),
+    )
 
 
 def dubins_to_point(x: np.ndarray, y: np.ndarray, radius: np.ndarray) -> np.ndarray:
@@ -277,43 +363,12 @@ def dubins_to_point(x: np.ndarray, y: np.ndarray, radius: np.ndarray) -> np.ndar
     return best
 
 
-def start_costs(
-    starts: np.ndarray,
-    headings: np.ndarray,
-    geometries: Sequence[TrackGeometry],
-    tasks: np.ndarray,
-    first_dep: np.ndarray,
-    first_direct: np.ndarray,
-) -> np.ndarray:
-    """The start term (N, M) of each vehicle flying first to each task.
-
-    The vehicle flies its straight along its heading, then the shortest curvature-bounded path
-    (:func:`dubins_to_point`) to the task when the leg is a straight line, or eq. (1) against
-    the leg's first segment (``first_dep``) when the leg bends round a zone. 0 without a
-    heading.
-    """
-    n, m = len(starts), len(tasks)
-    out = np.zeros((n, m))
-    for i in range(n):
-        if not np.isfinite(headings[i]):
-            continue
-        g = geometries[i]
-        h = np.array([math.cos(headings[i]), math.sin(headings[i])])
-        s = g.start_straight
-        rel = tasks - (starts[i] + s * h)
-        x, y = rel @ h, rel @ np.array([-h[1], h[0]])
-        direct = s + dubins_to_point(x, y, g.radius) - np.hypot(*(tasks - starts[i]).T)
-        theta = deflection(headings[i], first_dep[i])
-        far = side_extra(theta, g.radius, np.full(m, s))
-        out[i] = np.where(first_direct[i], direct, np.nan_to_num(far, nan=0.0))
-    return np.maximum(out, 0.0)
-
-
 def scenario_turns(scenario, matrix) -> TurnModel:
     """The turn model of ``scenario`` with cost matrix ``matrix`` (a
     :class:`planner.paths.CostMatrix` over ``scenario.points``: starts, then tasks)."""
     n = len(scenario.vehicles)
     dep, arr = matrix.end_directions()
+    direct = matrix.direct
     heading = np.array(
         [
             math.atan2(h[1], h[0]) if (h := v.heading_vector) is not None else np.nan
@@ -321,18 +376,65 @@ def scenario_turns(scenario, matrix) -> TurnModel:
         ],
         dtype=float,
     ).reshape(n)
-    geometries, stop_in, stop_out = _geometries(scenario.vehicles)
-    points = np.asarray(scenario.points, dtype=float).reshape(-1, 2)
-    start = start_costs(
-        points[:n], heading, geometries, points[n:], dep[:n, n:], matrix.direct[:n, n:]
-    )
+    radius, straight, run_in, theta_in = _geometries(scenario.vehicles)
     return TurnModel(
         start_dep=dep[:n, n:].copy(),
         start_arr=arr[:n, n:].copy(),
         task_dep=dep[n:, n:].copy(),
         task_arr=arr[n:, n:].copy(),
         home_dep=dep[n:, :n].copy(),
-        start_cost=start,
-        stop_in=stop_in,
-        stop_out=stop_out,
+        start_direct=direct[:n, n:].copy(),
+        task_direct=direct[n:, n:].copy(),
+        home_direct=direct[n:, :n].copy(),
+        heading=heading,
+        radius=radius,
+        straight=straight,
+        run_in=run_in,
+        theta_in=theta_in,
     )
+
+
+def _mod2pi(a: np.ndarray) -> np.ndarray:
+    return np.mod(a, 2.0 * math.pi)
+
+
+def dubins_csc(
+    dx: np.ndarray, dy: np.ndarray, h_a: np.ndarray, h_b: np.ndarray, radius: float
+) -> np.ndarray:
+    """Length of the shortest turn-straight-turn path (Dubins' LSL, RSR, LSR, RSL) of radius
+    ``radius`` from the origin, heading ``h_a``, to (dx, dy), heading ``h_b`` (rad, arrays,
+    broadcast). These are the paths :mod:`planner.smooth` joins its circles with (Shkel and
+    Lumelsky 2001, normalised form)."""
+    dx, dy, h_a, h_b = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (dx, dy, h_a, h_b))
+    )
+    d = np.hypot(dx, dy) / radius
+    theta = np.arctan2(dy, dx)
+    a, b = _mod2pi(h_a - theta), _mod2pi(h_b - theta)
+    sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
+    cab = np.cos(a - b)
+    best = np.full(d.shape, np.inf)
+    with np.errstate(invalid="ignore"):
+        # LSL
+        p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sa - sb)
+        tmp = np.arctan2(cb - ca, d + sa - sb)
+        length = _mod2pi(tmp - a) + np.sqrt(p2) + _mod2pi(b - tmp)
+        best = np.minimum(best, np.where(p2 >= 0, length, np.inf))
+        # RSR
+        p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sb - sa)
+        tmp = np.arctan2(ca - cb, d - sa + sb)
+        length = _mod2pi(a - tmp) + np.sqrt(p2) + _mod2pi(tmp - b)
+        best = np.minimum(best, np.where(p2 >= 0, length, np.inf))
+        # LSR
+        p2 = -2.0 + d * d + 2.0 * cab + 2.0 * d * (sa + sb)
+        p = np.sqrt(p2)
+        tmp = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
+        length = _mod2pi(tmp - a) + p + _mod2pi(tmp - b)
+        best = np.minimum(best, np.where(p2 >= 0, length, np.inf))
+        # RSL
+        p2 = d * d - 2.0 + 2.0 * cab - 2.0 * d * (sa + sb)
+        p = np.sqrt(p2)
+        tmp = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
+        length = _mod2pi(a - tmp) + p + _mod2pi(b - tmp)
+        best = np.minimum(best, np.where(p2 >= 0, length, np.inf))
+    return best * radius
