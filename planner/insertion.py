@@ -193,7 +193,10 @@ def _turned_insertion(problem, i, route, cand, d_in, d_out, s1, s3_extra):
     if home:
         dep_kq[:, n], dir_kq[:, n] = turns.home_dep[cand, i], turns.home_direct[cand, i]
     h0 = turns.heading[i]
-    h_prev = np.full(shape, h0)  # heading through the predecessor after the insertion
+    # headings after the insertion: through the predecessor, k and the successor
+    h_prev = np.full(shape, h0)
+    h_q = np.full(shape, np.nan)
+    groups = []  # (d, direct, dep, arr, h_a, h_b) of every leg whose length is needed
     if n:
         rt = route.turns
         n_legs = len(rt.legs[0])
@@ -202,26 +205,30 @@ def _turned_insertion(problem, i, route, cand, d_in, d_out, s1, s3_extra):
         h_before = np.concatenate(([h0], h))  # heading at the start of each leg
         h_after = np.concatenate((h, [np.nan]))  # heading at the end of each leg (home: free)
         h_prev[:, 1:] = turns.task_heading(i, arr[None, :n], dep_pk[:, 1:])
-        # the leg into the predecessor, with its new heading
-        new = turns.legs(i, base[:n], direct[:n], dep[:n], arr[:n], h_before[:n], h_prev[:, 1:])
-        s1[:, 1:] = new - legs[:n]
-    h_k = turns.task_heading(i, arr_pk, dep_kq)
-    leg_pk = turns.legs(i, d_in, dir_pk, dep_pk, arr_pk, h_prev, h_k)
-    at_k = np.concatenate(([0.0], route.d))[None, :] + s1 + leg_pk
-    h_q = np.full(shape, np.nan)  # heading through the successor after the insertion
-    if n:
         dep_next = np.concatenate((dep[1:n_legs], np.full(n + 1 - n_legs, np.nan)))[:n]
         h_q[:, :n] = turns.task_heading(i, arr_kq[:, :n], dep_next[None, :])
-    leg_kq = turns.legs(i, d_out, dir_kq, dep_kq, arr_kq, h_k, h_q)
-    if n:
+        # the leg into the predecessor, with its new heading
+        groups.append((base[:n], direct[:n], dep[:n], arr[:n], h_before[:n], h_prev[:, 1:]))
         # the leg after the successor (if any), with the successor's new heading
         m = np.arange(1, n + 1)  # index of that leg for positions 0..n-1
         has = m < n_legs
         mm = np.minimum(m, n_legs - 1)
-        new = turns.legs(
-            i, base[mm], direct[mm], dep[mm], arr[mm], h_q[:, :n], h_after[np.minimum(mm, n)]
-        )
-        s3_extra[:, :n] = np.where(has[None, :], new - legs[mm], 0.0)
+        after = h_after[np.minimum(mm, n)]
+        groups.append((base[mm], direct[mm], dep[mm], arr[mm], h_q[:, :n], after))
+    h_k = turns.task_heading(i, arr_pk, dep_kq)
+    groups.append((d_in, dir_pk, dep_pk, arr_pk, h_prev, h_k))
+    groups.append((d_out, dir_kq, dep_kq, arr_kq, h_k, h_q))
+    # one call for all of them: the per-call overhead dominates at these sizes
+    parts = [np.broadcast_arrays(*g) for g in groups]
+    flat = [np.concatenate([q[f].ravel() for q in parts]) for f in range(6)]
+    lengths = turns.legs(i, *flat)
+    sizes = np.cumsum([q[0].size for q in parts])[:-1]
+    out = [x.reshape(q[0].shape) for x, q in zip(np.split(lengths, sizes), parts, strict=True)]
+    leg_pk, leg_kq = out[-2], out[-1]
+    if n:
+        s1[:, 1:] = out[0] - legs[:n]
+        s3_extra[:, :n] = np.where(has[None, :], out[1] - legs[mm], 0.0)
+    at_k = np.concatenate(([0.0], route.d))[None, :] + s1 + leg_pk
     return at_k, leg_kq
 
 

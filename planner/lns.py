@@ -57,6 +57,7 @@ EXACT_MOVES_TASKS = 40  # exact re-solves in local search pay off on small probl
 LARGE = 300  # tasks: above this, less local search and fewer LNS iterations
 RELOCATE_NEAREST = 150  # relocate tries, per route, the tasks passing nearest to it
 NEAREST_VEHICLES = 6  # in LNS re-insertion, a task only tries the vehicles passing nearest
+TURN_ITERATIONS = 40  # LNS iterations on the turn-aware model after the pairwise search
 
 
 def _total(routes: list[RouteEval]) -> float:
@@ -264,20 +265,38 @@ def solve_lns(
     time_limit: float | None = None,
     max_remove: int | None = None,
 ) -> list[list[int]]:
-    """The LNS plan for ``problem`` (see the module docstring)."""
+    """The LNS plan for ``problem`` (see the module docstring).
+
+    With a turn model (above :data:`EXACT_MOVES_TASKS` tasks), the turn-aware moves cost
+    several times the pairwise ones, so the search runs in two phases: the whole LNS on the
+    pairwise model, then local search and :data:`TURN_ITERATIONS` LNS iterations on the
+    turn-aware model from its plan.
+    """
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     m = problem.n_tasks
     small = m <= EXACT_MOVES_TASKS
-    starts = [
-        recreate(problem, empty_routes(problem), np.arange(m), regret=regret)
-        for regret in (False, True)
-    ]
-    if m <= LARGE:
-        starts = [local_search(problem, s, rng, exact=small) for s in starts]
-    current = max(starts, key=_total)
-    if m > LARGE:  # one local search, on the better construction, bounds the time
+    if problem.turns is not None and not small:
+        first = solve_lns(
+            problem.pairwise(),
+            seed=seed,
+            iterations=iterations,
+            time_limit=time_limit,
+            max_remove=max_remove,
+        )
+        current = [clean(problem, i, r) for i, r in enumerate(first)]
         current = local_search(problem, current, rng)
+        iterations = TURN_ITERATIONS
+    else:
+        starts = [
+            recreate(problem, empty_routes(problem), np.arange(m), regret=regret)
+            for regret in (False, True)
+        ]
+        if m <= LARGE:
+            starts = [local_search(problem, s, rng, exact=small) for s in starts]
+        current = max(starts, key=_total)
+        if m > LARGE:  # one local search, on the better construction, bounds the time
+            current = local_search(problem, current, rng)
     best, best_value = list(current), _total(current)
     current_value = best_value
     iterations = default_iterations(problem) if iterations is None else iterations

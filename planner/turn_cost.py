@@ -124,21 +124,18 @@ def _signed(arr: np.ndarray, dep: np.ndarray) -> np.ndarray:
 
 
 def _lookup(table: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Linear interpolation of ``table`` (on the uniform grid over [0, pi]) at ``angle``; 0 at
-    NaN (an undefined direction: a zero-length leg, or no leg at all)."""
-    angle = np.asarray(angle, dtype=float)
-    x = np.nan_to_num(angle, nan=0.0) * ((GRID - 1) / math.pi)
-    x = np.clip(x, 0.0, GRID - 1.0)
+    """Linear interpolation of ``table`` (on the uniform grid over [0, pi]) at ``angle``;
+    ``table[0]`` at NaN (an undefined direction: a zero-length leg, or no leg at all)."""
+    x = np.clip(np.fmax(angle, 0.0) * ((GRID - 1) / math.pi), 0.0, GRID - 1.0)  # NaN -> 0
     k = np.minimum(x.astype(np.intp), GRID - 2)
     frac = x - k
-    out = table[k] * (1.0 - frac) + table[k + 1] * frac
-    return np.where(np.isnan(angle), 0.0, out)
+    return table[k] * (1.0 - frac) + table[k + 1] * frac
 
 
 #: Direct legs shorter than this many planned radii (plus the run-in) get the exact
 #: turn-straight-turn length; longer ones eq. (1) at both ends (the two agree there to < 0.1 %
 #: of the turn terms).
-SHORT_LEG_RADII = 8.0
+SHORT_LEG_RADII = 5.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,8 +233,8 @@ class TurnModel:
         post = np.where(free_a, 0.0, c)
         ha = np.where(free_a, dep, h_a)
         hb = np.where(free_b, arr, h_b)
-        theta_out = np.nan_to_num(deflection(ha, dep))
-        theta_in = np.nan_to_num(deflection(arr, hb))
+        theta_out = np.fmax(deflection(ha, dep), 0.0)  # NaN (no direction): no turn
+        theta_in = np.fmax(deflection(arr, hb), 0.0)
         # the run-in, at most half the leg (planner.smooth: half the distance between stops)
         pre = np.where(
             free_b, 0.0, np.maximum(c, np.minimum(_lookup(self.run_in[i], theta_in), d / 2))
