@@ -1,36 +1,39 @@
 """Turn-aware route lengths: what flying a route costs beyond its shortest-path legs.
 
 The path predictor's legs are polylines with corners; a fixed-wing vehicle flies them with
-turns of a planned radius r and a straight through each task (:mod:`planner.smooth`). Where
-the route turns by an angle, the flown track is longer than the polyline. This module models
-that extra length so that the assignment optimises, and "predicted" reports, what is flown.
+turns of a planned radius r, a straight run-in into each task and a short straight out of it
+(:mod:`planner.smooth`, geometry from :mod:`planner.turns`). Where the route turns, the flown
+track is longer than the polyline; where two stops are close, it may have to loop. This
+module models that, so that the assignment optimises, and "predicted" reports, what is flown.
 
-**Model (far-leg Dubins terms).** A vehicle that flies straight along direction a, turns by
+**Headings through the stops.** A vehicle that flies straight along direction a, turns by
 theta on a circle of radius r onto heading h and then flies a straight of length s to a point
 V is longer than the straight line to V, in the limit of a long leg, by
 
     side(theta, s) = r (theta - sin theta) + s (1 - cos theta)                   (1)
 
-(the arc r theta against its chord's projection r sin theta, and the straight s against its
-projection s cos theta). Through a task where the route turns by delta (the angle between
-the arriving leg's last segment and the departing leg's first segment), the track turns by
-theta_in before the task and theta_out = delta - theta_in after it; its extra length is
+(the arc r theta against its chord's projection r sin theta, the straight s against its
+projection s cos theta). Through a task where the route turns by delta (between the arriving
+leg's last segment and the departing leg's first segment), the track turns by theta_in
+before the task and delta - theta_in after it; theta_in minimises
 
-    side(theta_in, s_in) + side(theta_out, s_out), minimised over theta_in,       (2)
+    side(theta_in, s_in(theta_in)) + side(delta - theta_in, s_out)                (2)
 
-the first term flown on the arriving leg, the second on the departing one. At the start the
-vehicle flies its straight along its heading and turns by theta (the heading against the
-first leg): ``side(theta, s_start)``, which holds up to theta = pi. A free end (the last task
-with no leg after it, or home) adds nothing. Terms (1)-(2) are exact for long legs and
-ignore the interaction of turns closer than a few r; the model is validated
-against the smoothed tracks in ``benchmarks/turn_costs.py``.
+and gives the task's heading. The start's heading is the vehicle's (free when it has none);
+a free end (the last task with no leg after it, and home) takes any heading.
 
-**Geometry.** :func:`track_geometry` gives r, s_in(theta), s_out(theta) and s_start for a
-vehicle: the one place that says what the track construction does.
+**Legs.** A straight leg (one segment) between two stops with headings h_a and h_b is flown
+as: the straight out of the first stop, the shortest turn-straight-turn path (Dubins CSC,
+:func:`dubins_csc`; to a free end :func:`dubins_to_point`) to the start of the second stop's
+run-in, and the run-in. That is the tracks' own construction, and it shows the loops close
+stops force. A leg that bends round zones is its shortest path plus eq. (1) at each end. A
+leg's flown length is never below its shortest path.
 
-:class:`TurnModel` holds, for a problem, the direction of every leg's first and last segment
-and the per-vehicle tables of (2); :meth:`TurnModel.leg_extras` adds (1)-(2) to routes, many
-at once. The extra is never negative, so a turn-aware length is never below the shortest path.
+:class:`TurnModel` holds, for a problem, the direction of every leg's first and last segment,
+which legs are straight, and the per-vehicle geometry; :meth:`TurnModel.route_terms` gives the
+flown legs of many routes at once, :meth:`TurnModel.legs` those of any legs given their end
+headings (what the insertion heuristics need for the few legs a move changes). The model is
+measured against the smoothed tracks in ``benchmarks/turn_costs.py``.
 """
 
 from __future__ import annotations
@@ -132,10 +135,11 @@ def _lookup(table: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return table[k] * (1.0 - frac) + table[k + 1] * frac
 
 
-#: Direct legs shorter than this many planned radii (plus the run-in) get the exact
-#: turn-straight-turn length; longer ones eq. (1) at both ends (the two agree there to < 0.1 %
-#: of the turn terms).
-SHORT_LEG_RADII = 5.0
+#: Straight legs shorter than this many planned radii (plus the run-in) get the exact
+#: turn-straight-turn length, longer ones eq. (1) at both ends. Eq. (1) converges slowly (its
+#: error falls like 1 / length: at 5 r it misses up to 2 km on a leg, at 20 r up to 400 m),
+#: so every straight leg gets the exact length.
+SHORT_LEG_RADII = math.inf
 
 
 @dataclass(frozen=True, eq=False)

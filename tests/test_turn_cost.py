@@ -168,20 +168,38 @@ def pre(g, theta: float) -> float:
     return float(g.run_in(np.array(theta)))
 
 
+def csc_leg(g, d: float, dep: float, h_a: float, h_b: float | None, post: float) -> float:
+    """A straight leg by hand: straight ``post`` along h_a, turn-straight-turn, run-in into
+    h_b (None: a free end, any heading)."""
+    r = g.radius
+    x, y = d * math.cos(dep) - post * math.cos(h_a), d * math.sin(dep) - post * math.sin(h_a)
+    if h_b is None:
+        u, v = x * math.cos(h_a) + y * math.sin(h_a), y * math.cos(h_a) - x * math.sin(h_a)
+        return post + float(dubins_to_point(u, v, r))
+    run = pre(g, abs(h_b - dep))
+    x, y = x - run * math.cos(h_b), y - run * math.sin(h_b)
+    return post + run + float(dubins_csc(x, y, h_a, h_b, r))
+
+
 def test_hand_route_a_right_angle_at_one_task() -> None:
     # heading east, task 1 100 km ahead, then 100 km north to task 2 (a free end)
     d = 100_000.0
     sc = scene([(d, 0.0), (d, d)])
     problem = Problem.from_scenario(sc, cost_matrix(sc))
     g = track_geometry(sc.vehicles[0])
+    c = g.start_straight
     theta = split(g, math.pi / 2)  # turned before task 1; the rest after it
     assert 0 < theta < math.pi / 2
     legs = leg_lengths(problem, 0, [0, 1])
-    expected = [
+    expected = [csc_leg(g, d, 0.0, 0.0, theta, c), csc_leg(g, d, math.pi / 2, theta, None, c)]
+    assert legs == pytest.approx(expected, rel=1e-9)
+    # eq. (1) is the limit of long legs: close at 35 turn radii
+    far = [
         d + g.radius * (theta - math.sin(theta)) + pre(g, theta) * (1 - math.cos(theta)),
-        d + side_extra(math.pi / 2 - theta, g.radius, g.start_straight),
+        d + side_extra(math.pi / 2 - theta, g.radius, c),
     ]
-    assert legs == pytest.approx(expected, rel=1e-6)
+    assert legs == pytest.approx(far, rel=3e-3)
+    assert np.all(legs > far)  # and approached from above: the lateral offsets add length
 
 
 def test_short_legs_fly_the_shortest_turn_straight_turn_path() -> None:
@@ -207,19 +225,19 @@ def test_start_without_heading_and_home_leg() -> None:
     d = 100_000.0
     sc = scene([(d, 0.0), (d, d)], heading=None, end="rtl")
     problem = Problem.from_scenario(sc, cost_matrix(sc))
-    legs, base = leg_lengths(problem, 0, [0, 1]), leg_lengths(problem.pairwise(), 0, [0, 1])
+    legs = leg_lengths(problem, 0, [0, 1])
     g = track_geometry(sc.vehicles[0])
-    r, c = g.radius, g.start_straight
+    c = g.start_straight
     t1, t2 = split(g, math.pi / 2), split(g, 3 * math.pi / 4)  # 90 deg, then 135 deg
-    # no start term; home is a free end
-    assert legs - base == pytest.approx(
-        [
-            side_extra(t1, r, pre(g, t1)),
-            side_extra(math.pi / 2 - t1, r, c) + side_extra(t2, r, pre(g, t2)),
-            side_extra(3 * math.pi / 4 - t2, r, c),
-        ],
-        rel=1e-6,
-    )
+    home = -3 * math.pi / 4  # from task 2 south-west home
+    h2 = math.pi / 2 + t2  # task 2's heading: turned left by t2 from north
+    # no start heading: the first leg leaves straight along itself; home is a free end
+    expected = [
+        csc_leg(g, d, 0.0, 0.0, t1, 0.0),
+        csc_leg(g, d, math.pi / 2, t1, h2, c),
+        csc_leg(g, d * math.sqrt(2), home, h2, None, c),
+    ]
+    assert legs == pytest.approx(expected, rel=1e-9)
 
 
 @pytest.fixture(scope="module")
