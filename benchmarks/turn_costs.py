@@ -24,6 +24,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from unittest import mock
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
@@ -31,6 +33,8 @@ from benchmarks._results import table, write_section  # noqa: E402
 from benchmarks.plan import PAPER, random_scenario  # noqa: E402
 from planner import pipeline  # noqa: E402
 from planner.load import load_scenario  # noqa: E402
+from planner.objective import leg_lengths  # noqa: E402
+from planner.paths import cost_matrix  # noqa: E402
 from planner.problem import Problem  # noqa: E402
 
 
@@ -49,7 +53,14 @@ def pairwise():
 def row(label: str, model: str, scenario, repeats: int) -> list:
     results = [pipeline.plan_scenario(scenario, seed=0) for _ in range(repeats)]
     r = results[-1]
-    ratios = [p.track_length / p.predicted_length for p in r.vehicles if p.has_tasks]
+    problem = Problem.from_scenario(scenario, cost_matrix(scenario))
+    if model == "pairwise":
+        problem = problem.pairwise()
+    ratios = [
+        p.track_length / float(np.sum(leg_lengths(problem, i, p.task_indices)))
+        for i, p in enumerate(r.vehicles)
+        if p.has_tasks
+    ]
     return [
         label,
         model,
@@ -78,7 +89,8 @@ def main() -> None:
         [
             "Same scenes, `plan_scenario(seed=0)`, pairwise (shortest-path legs, as before) "
             "against turn-aware costs (`planner/turn_cost.py`, the default). Track/predicted: "
-            "per vehicle, its smoothed track length over its predicted route length. Times in "
+            "per vehicle, its smoothed track length over its route's length in that row's "
+            "model (pairwise: the shortest-path polyline; turn-aware: with the turns). Times in "
             "s (median of 3 for the paper, 1 run otherwise); the smoothing stage (the rest of "
             "`total`) is the same code in both rows.",
             "",

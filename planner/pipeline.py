@@ -123,7 +123,7 @@ def _vehicle_plan(
     if flies_home:
         stops.append(i)
     legs = [matrix.route(a, b) for a, b in itertools.pairwise(stops)]
-    predicted_legs = leg_lengths(problem, i, route).tolist()  # what flying the legs costs
+    predicted_legs = [float(leg.length) for leg in legs]
     route_points = _join([np.asarray(leg.points, dtype=float) for leg in legs])
 
     track, waypoints, on_task, _flown = flyable_track(
@@ -154,7 +154,8 @@ def _vehicle_plan(
         task_ids=tuple(scenario.tasks[j].id for j in route),
         route_points=route_points,
         predicted_length=float(sum(predicted_legs)),
-        predicted_objective=objective_from_legs(problem, i, route, predicted_legs),
+        # with the turns flown on the legs (planner.turn_cost), as the assignment saw them
+        predicted_objective=objective_from_legs(problem, i, route, leg_lengths(problem, i, route)),
         track=track,
         waypoints=waypoints,
         task_waypoint_indices=on_task,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from planner.errors import PlanningError, UnreachableError
-from planner.objective import objective, objective_from_legs
+from planner.objective import leg_lengths, objective, objective_from_legs
 from planner.paths import cost_matrix
 from planner.pipeline import STAGES, plan_scenario
 from planner.problem import Problem
@@ -139,10 +139,14 @@ def test_enclosed_task_is_reported_unreachable(tiny_scenario: Scenario) -> None:
 
 
 def test_track_longer_than_range_is_refused(tiny_scenario: Scenario, tiny_plan) -> None:
-    # Vehicle 1's predicted route fits in this range, its flyable (longer) track does not.
+    # Vehicle 1's predicted route (with its turns, as the assignment's range test sees it)
+    # fits in this range, its flyable (longer) track does not.
     plan = tiny_plan.vehicle("1")
-    assert plan.predicted_length < plan.track_length
-    limit = (plan.predicted_length + plan.track_length) / 2
+    problem = Problem.from_scenario(tiny_scenario, cost_matrix(tiny_scenario))
+    i = tiny_scenario.vehicles.index(plan.vehicle)
+    predicted = float(np.sum(leg_lengths(problem, i, plan.task_indices)))
+    assert plan.predicted_length < predicted < plan.track_length
+    limit = (predicted + plan.track_length) / 2
     short = tuple(replace(v, range=limit) for v in tiny_scenario.vehicles)
     with pytest.raises(PlanningError, match=r"vehicle 1: its flyable track is .* range"):
         plan_scenario(replace(tiny_scenario, vehicles=short))

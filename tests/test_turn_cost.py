@@ -303,6 +303,8 @@ def test_flown_objective_within_one_percent_of_predicted(seed: int) -> None:
     result = plan_scenario(sc, seed=0)
     assert result.flown_objective == pytest.approx(result.predicted_objective, rel=0.01)
     # and the model follows every vehicle's track
-    for p in result.vehicles:
+    problem = Problem.from_scenario(sc, cost_matrix(sc))
+    for i, p in enumerate(result.vehicles):
         if p.has_tasks:
-            assert p.track_length == pytest.approx(p.predicted_length, rel=0.1)
+            model = float(np.sum(leg_lengths(problem, i, p.task_indices)))
+            assert p.track_length == pytest.approx(model, rel=0.1)
