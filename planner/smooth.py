@@ -13,10 +13,15 @@ clearance we control, turn it into control points, and check the spline itself:
 1. **Turns.** The route's turning vertices lie on the zones grown by R_s; consecutive ones
    around the same raw zone point P (the bevels of one grown corner) make one turn, flown on
    the paper's safety circle about P: radius R_s' = R_s plus the spline's inset (see 4). When
-   r_min' (r_min + ``TURN_MARGIN``) exceeds R_s', the circle gets radius r_min' and its centre
-   is pushed into the zone so it still contains the safety circle of P. Each task (and the
-   start, along the vehicle heading) becomes a short straight of half-length c through it,
-   between a turn of radius r_min' *into* it and one *out of* it (left or right each).
+   the planned radius r_p exceeds R_s', the circle gets radius r_p and its centre is pushed
+   into the zone so it still contains the safety circle of P. Each task (and the start, along
+   the vehicle heading) becomes a straight through it, between a turn of radius r_p *into* it
+   and one *out of* it (left or right each). r_p is ``turn_radius`` (the pipeline plans
+   1.5 r_min, :func:`planner.turns.planned_radius`: an autopilot needs turn rate to spare) and
+   at least r_min (1 + ``TURN_MARGIN``). The straight reaches c past the stop (the run-out)
+   and ``run_in(turn)`` before it (the run-in, :func:`planner.turns.run_in_length`: leg-by-leg
+   guidance settles on the line before the task), at least c; a run-in no zone lets fit is
+   halved until it fits (noted), as the last resort after every other heading.
 2. **Tangents** (:mod:`planner.arcs`). Consecutive circles are joined by the tangent line that
    fits both turning directions (Dubins' LSL / RSR / LSR / RSL): "the tangents from A and C to
    the safety circle of B", generalised to chains of circles. A zone circle the taut line would
@@ -28,7 +33,9 @@ clearance we control, turn it into control points, and check the spline itself:
    perpendiculars (a Dubins-style loop around either side); more headings and every side
    combination only when a check rejects these. Tasks closer than 2 r_min get S-bends or
    loops from the same geometry, never a kink. A turn of angle a at a task costs about
-   0.08 r_min (60 deg), 0.23 (90), 0.51 (120), 0.93 (150), 1.5 (180) of extra length.
+   0.08 r_min (60 deg), 0.23 (90), 0.49 (120), 0.91 (150), 1.47 (180) of extra length at
+   r_min without run-ins; with the pipeline's geometry (1.5 r_min, run-in 1.5 L1, L1 =
+   0.5 r_min as at 200 m/s, 6 deg/s): 0.16 (60), 0.51 (90), 1.07 (120), 1.85 (150), 2.86 (180).
 4. **Control points** (:mod:`planner.control_points`). Each stop gives the paper's extension
    triple ``X - c h, X, X + c h``: the spline passes exactly through X with heading h. Between
    stops the lines and arcs are resampled at one even spacing <= c, i.e. at most
@@ -62,7 +69,7 @@ import numpy as np
 import shapely
 
 from planner import bspline
-from planner.arcs import Piece, Turn, chain
+from planner.arcs import Piece, Turn, chain, piece_length
 from planner.control_points import control_points
 from planner.errors import MavplanError, PlanningError
 from planner.track import (
@@ -181,6 +188,7 @@ class _Smoother:
         self.track: Track | None = None  # the result of run()
         self._near: dict[tuple[float, float], np.ndarray | None] = {}
         self._chains: dict[tuple, tuple[float, list[Piece]] | None] = {}
+        self._pres: dict[tuple, float] = {}  # run-in per (stop, option, turn, scale, c)
         self._params_key: tuple = ()
         self.clear_margin = 1e-4 * safety + 0.01
 
@@ -339,6 +347,7 @@ class _Smoother:
             stop.pre = stop.half
         turns_of = [self._leg_turns(m, params) for m in range(len(self.legs))]
         self._params_key = dataclasses.astuple(params)
+        self._cur_params = params
         cost = [
             0.0 if i not in self.stops[0].banned else math.inf
             for i in range(len(self.stops[0].options))
@@ -391,13 +400,36 @@ class _Smoother:
         return self._chains[key]
 
     def _new_leg_chain(self, m, a_stop, oa, t_out, b_stop, ob, t_in, turns):
+        pre = self._pre(m + 1, ob)
+        res = self._build_leg(m, a_stop, oa, t_out, b_stop, ob, t_in, turns, pre)
+        if res is None or t_in is None or b_stop.run_in is None or b_stop.run_in_scale <= 0:
+            return res
+        # The run-in was sized for the route's turn; the turn flown into the stop is what the
+        # arcs before it sweep (within a full run-in's length: earlier turns have died out by
+        # the time the vehicle is there). Where that is wider, size the run-in for it (if the
+        # leg still fits).
+        swept, span, reach = 0.0, 0.0, self._pre(m + 1, ob, math.pi)
+        for p in reversed(res[1]):
+            if span > reach:
+                break
+            if p.kind == "arc":
+                swept += p.angle
+            span += piece_length(p)
+        want = self._pre(m + 1, ob, max(self._turn_in(m + 1, ob), swept))
+        if want <= pre * 1.05:
+            return res
+        t_in2, _ = stop_turns(b_stop, ob, self._cur_params, want)
+        wider = self._build_leg(m, a_stop, oa, t_out, b_stop, ob, t_in2, turns, want)
+        return wider if wider is not None else res
+
+    def _build_leg(self, m, a_stop, oa, t_out, b_stop, ob, t_in, turns, pre):
+        """Lines and arcs of leg m from option oa to ob, with run-in ``pre`` into stop m+1."""
         if t_out is not None:
             first = (t_out, -1)
             start = a_stop.xy + a_stop.half * np.asarray(oa.heading)
         else:
             first = (Turn(float(a_stop.xy[0]), float(a_stop.xy[1]), 0.0, 1, "point"), -1)
             start = a_stop.xy
-        pre = self._pre(m + 1, ob)
         if t_in is not None:
             last = (t_in, 10**9)
             end = b_stop.xy - pre * np.asarray(ob.heading)
@@ -431,21 +463,40 @@ class _Smoother:
             pieces[-1].stop = m + 1  # the free end's last line is its run-in
         return length, pieces
 
-    def _pre(self, k: int, opt: Option) -> float:
-        """Run-in of stop k with option ``opt``: ``run_in(turn)`` for the turn from the route's
-        arrival direction to the option's heading (a free end: a full turn), times the stop's
-        scale, at most half the distance from the previous stop, at least c."""
+    def _turn_in(self, k: int, opt: Option) -> float:
+        """The turn before stop k with option ``opt`` (rad): from the route's arrival
+        direction to the option's heading; a free end: pi (its turn is not known)."""
+        d_in, _ = self._directions(k)
+        if opt.heading is None or d_in is None:
+            return math.pi
+        cos = float(d_in @ np.asarray(opt.heading))
+        return math.acos(max(-1.0, min(1.0, cos)))
+
+    def _pre(self, k: int, opt: Option, turn: float | None = None) -> float:
+        """Run-in of stop k with option ``opt``: ``run_in(turn)`` for ``turn`` (default: from
+        the route's arrival direction to the option's heading; a free end: pi; a stop whose
+        scale the flight check raised above 1: pi), times the stop's scale, at most half the
+        distance from the previous stop (unless the scale is above 1), at least c."""
         stop = self.stops[k]
         if stop.run_in is None or stop.run_in_scale <= 0.0:
             return stop.half
-        d_in, _ = self._directions(k)
-        if opt.heading is None or d_in is None:
+        key = (k, opt, turn, stop.run_in_scale, stop.half)
+        if key not in self._pres:
+            self._pres[key] = self._new_pre(k, opt, turn)
+        return self._pres[key]
+
+    def _new_pre(self, k: int, opt: Option, turn: float | None) -> float:
+        stop = self.stops[k]
+        if turn is None:
+            turn = self._turn_in(k, opt)
+        if stop.run_in_scale > 1.0:  # flown too far off: the run-in of a full turn, and more
             turn = math.pi
-        else:
-            cos = float(d_in @ np.asarray(opt.heading))
-            turn = math.acos(max(-1.0, min(1.0, cos)))
         want = stop.run_in(turn) * stop.run_in_scale
         room = 0.5 * float(np.hypot(*(stop.xy - self.stops[k - 1].xy)))
+        if stop.run_in_scale > 1.0:
+            # Flown too far off with the run-in the previous stop left room for: the whole
+            # run-in, even if the track must loop away from that stop and come back.
+            room = math.inf
         return max(stop.half, min(want, room))
 
     def _assemble(self, choice: list[int], legs_pieces: list[list[Piece]]) -> list[Piece]:
@@ -496,11 +547,7 @@ class _Smoother:
         for stop in stops:
             if stop.run_in is not None and stop.run_in_scale > 0.0:
                 stop.run_in_scale = 0.5 * stop.run_in_scale if stop.run_in_scale > 0.2 else 0.0
-                stop.banned.clear()
-                self.notes.append(
-                    f"run-in to {stop.label} shortened to "
-                    f"{stop.run_in_scale:.0%} (no room between zones and stops)"
-                )
+                stop.banned.clear()  # noted with its length by _note_run_ins
                 return True
         return False
 
@@ -520,13 +567,13 @@ class _Smoother:
                 break
             except _NoChoice as exc:
                 ends = [self.stops[exc.stop], self.stops[exc.stop - 1]]
-                if self._shorten_run_in(ends):
-                    continue
                 stop = next((s for s in ends if self._can_extend(s)), None)
                 if stop is not None:
                     stop.extended = True
                     stop.banned.clear()
                     self.notes.append(f"more headings tried at {stop.label}")
+                    continue
+                if self._shorten_run_in(ends):
                     continue
                 a, b = ends[1], ends[0]
                 raise TrackError(
@@ -551,6 +598,7 @@ class _Smoother:
                 ) from None
             if problem is None:
                 self._note_turns(path)
+                self._note_run_ins(choice)
                 return self._track(pts, u, stop_idx, float(kappa.max()))
             last_problem = problem
         where = last_problem
@@ -612,8 +660,6 @@ class _Smoother:
             # A wrap here did not help (its circle could not be flown from the neighbouring
             # turns): change how the track passes the stops at either end of this leg instead.
             ends = sorted((m, m + 1), key=lambda k: float(np.hypot(*(self.stops[k].xy - x))))
-            if self._shorten_run_in([self.stops[k] for k in ends]):
-                return where
             for k in ends:
                 stop = self.stops[k]
                 if len(stop.options) > 1 and len(stop.banned) + 1 < len(stop.options):
@@ -625,11 +671,29 @@ class _Smoother:
                     stop.banned.clear()
                     self.notes.append(f"more headings tried at {stop.label}")
                     return where
+            if self._shorten_run_in([self.stops[k] for k in ends]):
+                return where
             raise _Stuck(where, m)
         along = self._along(m, x)
         self.wraps[m].append((along, z, away, side))
         self.notes.append(f"track wrapped around a zone point at ({z[0]:.0f}, {z[1]:.0f})")
         return where
+
+    def _note_run_ins(self, choice: list[int]) -> None:
+        """Note every task whose run-in a zone shortened: the autopilot may pass it farther
+        off. (A run-in cut to half the distance from a close previous stop is not noted: the
+        flight check says whether that task is missed.)"""
+        for k, stop in enumerate(self.stops):
+            if stop.run_in is None or stop.run_in_scale >= 1.0:
+                continue
+            opt = stop.options[choice[k]]
+            got = self._pre(k, opt)
+            want = stop.run_in(self._turn_in(k, opt))
+            if got < 0.9 * want:
+                self.notes.append(
+                    f"run-in to {stop.label} shortened to {got:.0f} m of {want:.0f} m "
+                    "(a zone in the way)"
+                )
 
     def _note_turns(self, path: list[Piece]) -> None:
         """Note every stop where the track turns much more than the route (loops, reversals)."""
