@@ -248,11 +248,13 @@ def default_iterations(problem: Problem) -> int:
 
 
 def polish(problem: Problem, routes: list[list[int]], *, seed: int = 0) -> list[list[int]]:
-    """``routes`` (a profitable plan) improved by :func:`local_search`; never worse."""
+    """``routes`` (a profitable plan) improved by :func:`local_search`; never worse.
+
+    Without exact re-solves: they optimise the pairwise model, which the plan to polish
+    (exact's) is already optimal on; at 4x12 they cost 0.05 s and gained nothing."""
     rng = np.random.default_rng(seed)
     start = [evaluate(problem, i, r) for i, r in enumerate(routes)]
-    small = problem.n_tasks <= EXACT_MOVES_TASKS
-    better = local_search(problem, list(start), rng, exact=small)
+    better = local_search(problem, list(start), rng)
     best = better if _total(better) > _total(start) + EPS_GAIN else start
     return [r.tasks.tolist() for r in best]
 
