@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from benchmarks.plan import random_scenario
-from planner.assign import SOLVERS, solve
+from planner.assign import SOLVERS, _profitable, solve
 from planner.exact import solve_exact
 from planner.insertion import evaluate, evaluate_orders, insertion_gains
 from planner.objective import leg_lengths, objective
@@ -308,3 +308,15 @@ def test_flown_objective_within_one_percent_of_predicted(seed: int) -> None:
         if p.has_tasks:
             model = float(np.sum(leg_lengths(problem, i, p.task_indices)))
             assert p.track_length == pytest.approx(model, rel=0.1)
+
+
+def test_two_phase_lns_is_deterministic_and_never_below_its_pairwise_start() -> None:
+    # above 40 tasks the LNS searches the pairwise model first, then the turn-aware one
+    sc = random_scenario(5, 60, 5, seed=7, size=200_000.0)
+    problem = Problem.from_scenario(sc, scenario_planner(sc).cost_matrix(sc.points))
+    a = solve(problem, "auto", seed=4)
+    assert solve(problem, "auto", seed=4).routes == a.routes
+    pairwise = solve(problem.pairwise(), "auto", seed=4)
+    start = objective(problem, _profitable(problem, pairwise.routes))
+    assert a.objective >= start - 1e-9
+    assert a.objective == pytest.approx(objective(problem, a.routes))
