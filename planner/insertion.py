@@ -24,6 +24,7 @@ from functools import lru_cache
 import numpy as np
 
 from planner.problem import Problem
+from planner.turn_cost import RouteTurns
 
 EPS_GAIN = 1e-9  # a move must gain more than this to count (avoids cycling on round-off)
 
@@ -39,6 +40,23 @@ class RouteEval:
     length: float  # total, including the leg home when return_home
     value: float
     feasible: bool  # legs finite, range kept, every value > 0
+    turns: RouteTurns | None = None  # the turn terms (planner.turn_cost), with a turn model
+    base: np.ndarray | None = None  # (L or L + 1,) shortest-path length of each leg
+
+
+def _legs(problem: Problem, i: int, orders: np.ndarray):
+    """Leg lengths (C, L or L + 1 with the leg home) of each row of ``orders`` (C, L >= 1),
+    turns included, the turn terms (None without a turn model) and the shortest-path legs."""
+    base = np.concatenate(
+        (problem.start_dist[i, orders[:, :1]], problem.task_dist[orders[:, :-1], orders[:, 1:]]),
+        axis=1,
+    )
+    if problem.return_home:
+        base = np.concatenate((base, problem.home_dist[orders[:, -1:], i]), axis=1)
+    if problem.turns is None:
+        return base, None, base
+    terms = problem.turns.route_terms(i, orders, base, problem.return_home)
+    return terms.legs, terms, base
 
 
 def evaluate(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEval:
@@ -47,14 +65,16 @@ def evaluate(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEv
     if len(r) == 0:
         e = np.zeros(0)
         return RouteEval(r, e, e, e, 0.0, 0.0, True)
-    legs = np.concatenate((problem.start_dist[i, r[:1]], problem.task_dist[r[:-1], r[1:]]))
-    d = np.cumsum(legs)
+    legs, terms, base = _legs(problem, i, r[None])
+    legs = legs[0]
+    d = np.cumsum(legs[: len(r)])
     svc = np.concatenate(([0.0], np.cumsum(problem.service[r])[:-1]))
     t = d / problem.speed[i] + svc
     vals = problem.value_at(i, r, t)
-    length = float(d[-1] + (problem.home_dist[r[-1], i] if problem.return_home else 0.0))
+    length = float(np.sum(legs))
     feasible = bool(np.isfinite(length) and length <= problem.range[i] and np.all(vals > 0))
-    return RouteEval(r, t, vals, d, length, float(vals.sum()) if feasible else -np.inf, feasible)
+    value = float(vals.sum()) if feasible else -np.inf
+    return RouteEval(r, t, vals, d, length, value, feasible, terms, base[0])
 
 
 def clean(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEval:
@@ -80,6 +100,11 @@ def insertion_gains(
     Position p means "before route.tasks[p]" (p = L: at the end). The gain is
     the change of the route's value; -inf where no position keeps the route
     profitable (range, reachability, every value > 0).
+
+    With a turn model an insertion between prev and next also changes the turns at both:
+    prev's arrival moves by its new turn-in (shift s1), next's by the detour (s2), every
+    later task by the detour plus next's new turn-out (s3); each is O(1) per (task,
+    position) from the cached turn terms of the route.
     """
     cand = np.asarray(cand, dtype=np.intp)
     k_count = len(cand)
@@ -88,39 +113,123 @@ def insertion_gains(
     speed = problem.speed[i]
     if k_count == 0:
         return np.zeros(0), np.zeros(0, dtype=np.intp)
+    home = problem.return_home
     # distances into the candidate from each position's predecessor, and out to its successor
     d_in = np.empty((k_count, n + 1))
     d_in[:, 0] = problem.start_dist[i, cand]
     d_out = np.empty((k_count, n + 1))
-    d_old = np.zeros(n + 1)
     if n:
         d_in[:, 1:] = problem.task_dist[r[None, :], cand[:, None]]
         d_out[:, :n] = problem.task_dist[cand[:, None], r[None, :]]
-        d_old[0] = problem.start_dist[i, r[0]]
-        d_old[1:n] = problem.task_dist[r[:-1], r[1:]]
-    home_tail = problem.home_dist[cand, i] if problem.return_home else np.zeros(k_count)
-    d_out[:, n] = home_tail
-    if problem.return_home and n:
-        d_old[n] = problem.home_dist[r[-1], i]
-    d_prev = np.concatenate(([0.0], route.d))
+    d_out[:, n] = problem.home_dist[cand, i] if home else 0.0
+    d_prev = np.concatenate(([0.0], route.d))  # arrival at each position's predecessor
     svc_prev = np.concatenate(([0.0], np.cumsum(problem.service[r])))
-    detour = d_in + d_out - d_old  # (K, P)
-    t_k = (d_prev + d_in) / speed + svc_prev
+    s1 = np.zeros((k_count, n + 1))  # shift of the predecessor's arrival (m)
+    s3_extra = np.zeros((k_count, n + 1))  # change of the leg after the successor (m)
+    turns = problem.turns
+    if turns is None:
+        at_k = d_prev + d_in  # arrival at the candidate
+        out_k = d_out  # from the candidate's arrival to the successor's
+    else:
+        at_k, out_k = _turned_insertion(problem, i, route, cand, d_in, d_out, s1, s3_extra)
+    # arrival at the successor moves by s2, everything after its departure by s3
+    s2 = np.zeros((k_count, n + 1))
+    if n:
+        s2[:, :n] = at_k[:, :n] + out_k[:, :n] - route.d[None, :]
+    s3 = s2 + s3_extra
+    new_length = np.empty((k_count, n + 1))
+    new_length[:, :n] = route.length + s3[:, :n]
+    new_length[:, n] = at_k[:, n] + out_k[:, n]
+    t_k = at_k / speed + svc_prev
     v_k = problem.value_at(i, cand[:, None], t_k)
-    ok = (v_k > 0) & np.isfinite(detour) & (route.length + detour <= problem.range[i])
+    ok = (v_k > 0) & np.isfinite(new_length) & (new_length <= problem.range[i])
     gain = v_k.copy()
     if n:
-        shift = detour[:, :n] / speed + problem.service[cand][:, None]  # (K, n)
-        later = _upper(n)  # (p, m): m >= p
-        new_t = route.t[None, None, :] + shift[:, :, None]  # (K, p, m)
-        new_v = problem.value_at(i, r[None, None, :], new_t)
-        diff = np.where(later, new_v - route.vals, 0.0).sum(axis=2)
-        still = np.all(np.where(later, new_v > 0, True), axis=2)
-        gain[:, :n] += diff
-        ok[:, :n] &= still
+        svc_k = problem.service[cand][:, None]
+        # the successor (position p's task p)
+        t_q = route.t[None, :] + s2[:, :n] / speed + svc_k
+        v_q = problem.value_at(i, r[None, :], t_q)
+        gain[:, :n] += v_q - route.vals[None, :]
+        ok[:, :n] &= v_q > 0
+        if turns is not None:  # the predecessor (position p's task p - 1)
+            v_p = problem.value_at(i, r[None, :], route.t[None, :] + s1[:, 1:] / speed)
+            gain[:, 1:] += v_p - route.vals[None, :]
+            ok[:, 1:] &= v_p > 0
+        if n > 1:  # every task after the successor
+            later = _upper(n - 1)  # (p, m): task m + 1 > p, for p < n - 1
+            shift = s3[:, : n - 1] / speed + svc_k  # (K, n - 1)
+            new_t = route.t[None, None, 1:] + shift[:, :, None]  # (K, p, m)
+            new_v = problem.value_at(i, r[None, None, 1:], new_t)
+            diff = np.where(later, new_v - route.vals[1:], 0.0).sum(axis=2)
+            still = np.all(np.where(later, new_v > 0, True), axis=2)
+            gain[:, : n - 1] += diff
+            ok[:, : n - 1] &= still
     gain = np.where(ok, gain, -np.inf)
     pos = np.argmax(gain, axis=1)
     return gain[np.arange(k_count), pos], pos
+
+
+def _turned_insertion(problem, i, route, cand, d_in, d_out, s1, s3_extra):
+    """The turn-aware part of :func:`insertion_gains`: inserting k at position p changes the
+    leg into the predecessor (its heading turns towards k: shift ``s1``, written in place),
+    adds the legs predecessor -> k -> successor, and changes the leg after the successor (its
+    heading: ``s3_extra``, in place). Returns (arrival at k, length from k's arrival to the
+    successor's arrival) per (candidate, position)."""
+    turns = problem.turns
+    r, n, k_count = route.tasks, len(route.tasks), len(cand)
+    home = problem.return_home
+    shape = (k_count, n + 1)
+    nan = np.full(shape, np.nan)
+    dep_pk, arr_pk, dir_pk = nan.copy(), nan.copy(), np.zeros(shape, dtype=bool)
+    dep_pk[:, 0], arr_pk[:, 0] = turns.start_dep[i, cand], turns.start_arr[i, cand]
+    dir_pk[:, 0] = turns.start_direct[i, cand]
+    dep_kq, arr_kq, dir_kq = nan.copy(), nan.copy(), np.zeros(shape, dtype=bool)
+    if n:
+        rr, cc = r[None, :], cand[:, None]
+        dep_pk[:, 1:], arr_pk[:, 1:] = turns.task_dep[rr, cc], turns.task_arr[rr, cc]
+        dir_pk[:, 1:] = turns.task_direct[rr, cc]
+        dep_kq[:, :n], arr_kq[:, :n] = turns.task_dep[cc, rr], turns.task_arr[cc, rr]
+        dir_kq[:, :n] = turns.task_direct[cc, rr]
+    if home:
+        dep_kq[:, n], dir_kq[:, n] = turns.home_dep[cand, i], turns.home_direct[cand, i]
+    h0 = turns.heading[i]
+    # headings after the insertion: through the predecessor, k and the successor
+    h_prev = np.full(shape, h0)
+    h_q = np.full(shape, np.nan)
+    groups = []  # (d, direct, dep, arr, h_a, h_b) of every leg whose length is needed
+    if n:
+        rt = route.turns
+        n_legs = len(rt.legs[0])
+        legs, base, dep, arr, direct = (rt.legs[0], route.base, rt.dep[0], rt.arr[0], rt.direct[0])
+        h = rt.heading[0]
+        h_before = np.concatenate(([h0], h))  # heading at the start of each leg
+        h_after = np.concatenate((h, [np.nan]))  # heading at the end of each leg (home: free)
+        h_prev[:, 1:] = turns.task_heading(i, arr[None, :n], dep_pk[:, 1:])
+        dep_next = np.concatenate((dep[1:n_legs], np.full(n + 1 - n_legs, np.nan)))[:n]
+        h_q[:, :n] = turns.task_heading(i, arr_kq[:, :n], dep_next[None, :])
+        # the leg into the predecessor, with its new heading
+        groups.append((base[:n], direct[:n], dep[:n], arr[:n], h_before[:n], h_prev[:, 1:]))
+        # the leg after the successor (if any), with the successor's new heading
+        m = np.arange(1, n + 1)  # index of that leg for positions 0..n-1
+        has = m < n_legs
+        mm = np.minimum(m, n_legs - 1)
+        after = h_after[np.minimum(mm, n)]
+        groups.append((base[mm], direct[mm], dep[mm], arr[mm], h_q[:, :n], after))
+    h_k = turns.task_heading(i, arr_pk, dep_kq)
+    groups.append((d_in, dir_pk, dep_pk, arr_pk, h_prev, h_k))
+    groups.append((d_out, dir_kq, dep_kq, arr_kq, h_k, h_q))
+    # one call for all of them: the per-call overhead dominates at these sizes
+    parts = [np.broadcast_arrays(*g) for g in groups]
+    flat = [np.concatenate([q[f].ravel() for q in parts]) for f in range(6)]
+    lengths = turns.legs(i, *flat)
+    sizes = np.cumsum([q[0].size for q in parts])[:-1]
+    out = [x.reshape(q[0].shape) for x, q in zip(np.split(lengths, sizes), parts, strict=True)]
+    leg_pk, leg_kq = out[-2], out[-1]
+    if n:
+        s1[:, 1:] = out[0] - legs[:n]
+        s3_extra[:, :n] = np.where(has[None, :], out[1] - legs[mm], 0.0)
+    at_k = np.concatenate(([0.0], route.d))[None, :] + s1 + leg_pk
+    return at_k, leg_kq
 
 
 @lru_cache(maxsize=256)
@@ -144,15 +253,12 @@ def evaluate_orders(problem: Problem, i: int, orders: np.ndarray) -> np.ndarray:
     c, n = orders.shape
     if n == 0:
         return np.zeros(c)
-    legs = np.concatenate(
-        (problem.start_dist[i, orders[:, :1]], problem.task_dist[orders[:, :-1], orders[:, 1:]]),
-        axis=1,
-    )
+    legs, _, _ = _legs(problem, i, orders)
     d = np.cumsum(legs, axis=1)
     svc = np.cumsum(problem.service[orders], axis=1) - problem.service[orders]
-    t = d / problem.speed[i] + svc
+    t = d[:, :n] / problem.speed[i] + svc
     vals = problem.value_at(i, orders, t)
-    length = d[:, -1] + (problem.home_dist[orders[:, -1], i] if problem.return_home else 0.0)
+    length = d[:, -1]
     ok = np.isfinite(length) & (length <= problem.range[i]) & np.all(vals > 0, axis=1)
     return np.where(ok, vals.sum(axis=1), -np.inf)
 

@@ -27,7 +27,7 @@ from planner.assign import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
 from planner.flight import WP_RADIUS, Guidance, fly
 from planner.flight_check import check_flight
-from planner.objective import objective_from_legs
+from planner.objective import leg_lengths, objective_from_legs
 from planner.paths import CostMatrix, PathPlanner, scenario_planner, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
 from planner.problem import Problem
@@ -74,7 +74,7 @@ def plan_scenario(
     timings["paths"] = time.perf_counter() - t0
 
     t0 = stage("assign")
-    problem = Problem.from_scenario(scenario, matrix.lengths)
+    problem = Problem.from_scenario(scenario, matrix)  # with the turn model of its routes
     assignment = solve(problem, solver=solver, seed=seed)
     timings["assign"] = time.perf_counter() - t0
 
@@ -164,7 +164,8 @@ def _vehicle_plan(
         task_ids=tuple(scenario.tasks[j].id for j in route),
         route_points=route_points,
         predicted_length=float(sum(predicted_legs)),
-        predicted_objective=objective_from_legs(problem, i, route, predicted_legs),
+        # with the turns flown on the legs (planner.turn_cost), as the assignment saw them
+        predicted_objective=objective_from_legs(problem, i, route, leg_lengths(problem, i, route)),
         track=track,
         waypoints=waypoints,
         task_waypoint_indices=on_task,
