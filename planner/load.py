@@ -53,6 +53,7 @@ MAX_CAPABILITIES = 64  # per vehicle
 MAX_DISTANCE_M = 1.0e6  # safety distance, deviation, acceptance radius
 MAX_RANGE_M = 1.0e8
 MAX_SPEED = 400.0  # m/s
+MIN_SPEED = 0.1  # m/s: below it turn radii vanish and the turn model's numbers overflow
 MIN_TURN_RATE, MAX_TURN_RATE = 0.5, 360.0  # deg/s: a turn radius of at most speed / 0.5 deg/s
 MAX_ALTITUDE_M = 100_000.0
 MAX_SECONDS = 1.0e7  # time windows, service times
@@ -135,7 +136,7 @@ class _Vehicle(_Strict):
     id: Ident
     position: Position
     heading: Annotated[float, Field(ge=-3600, le=3600, allow_inf_nan=False)] | None = None
-    speed: Annotated[float, Field(gt=0, le=MAX_SPEED, allow_inf_nan=False)]
+    speed: Annotated[float, Field(ge=MIN_SPEED, le=MAX_SPEED, allow_inf_nan=False)]
     max_turn_rate: Annotated[float, Field(ge=MIN_TURN_RATE, le=MAX_TURN_RATE, allow_inf_nan=False)]
     range: Annotated[float, Field(gt=0, le=MAX_RANGE_M, allow_inf_nan=False)] | None = None
     cost_weight: Weight = 0.0

@@ -87,7 +87,7 @@ CASES = {
     ),
     "speed zero": (
         _set("vehicles", 0, speed=0),
-        "vehicles[0].speed: input should be greater than 0",
+        "vehicles[0].speed: input should be greater than or equal to 0.1",
     ),
     "turn rate negative": (
         _set("vehicles", 0, max_turn_rate=-2),
