@@ -462,6 +462,19 @@ def test_lost_final_ack_then_error_for_the_resent_last_item_ends_unconfirmed():
     assert up.unconfirmed is not None and "final MISSION_ACK was lost" in up.unconfirmed
 
 
+def test_lost_request_for_the_last_item_then_lost_ack_is_settled_too():
+    """The request for the last item is lost; our timeout sends it ahead with the one
+    before, the vehicle completes, its ACCEPTED is lost; the next resend gets ERROR."""
+    up = upload(3)
+    up.start(0)
+    up.receive(request(0), 0)
+    up.receive(request(1), 0)
+    assert types(up.poll(up.deadline)) == [("MISSION_ITEM_INT", 1), ("MISSION_ITEM_INT", 2)]
+    up.poll(up.deadline)  # nothing heard: items sent again after the last one went out
+    up.receive(ack(MissionResult.ERROR), up.deadline)
+    assert up.outcome() == 3 and up.unconfirmed is not None
+
+
 def test_error_for_the_last_item_sent_once_is_a_rejection():
     up = upload(3)
     up.start(0)

@@ -395,6 +395,7 @@ class Upload(Transfer):
         check_items(self.items, profile, self.mission_type, self._where)
         self.unconfirmed: str | None = None  # why success is not the vehicle's word
         self._send_counts: dict[int, int] = {}
+        self._sent_after_last = 0  # item messages sent after the first send of the last item
         # built when first needed (or asked for by upcoming()), then kept for resends
         self._messages: list[Message | None] = [None] * len(self.items)
         self._sent: set[int] = set()
@@ -438,7 +439,7 @@ class Upload(Transfer):
             )
         msg = self._messages[seq]
         out = [msg if msg is not None else self._message(seq)]
-        self._send_counts[seq] = self._send_counts.get(seq, 0) + 1
+        self._count_send(seq)
         sent = self._sent
         if seq in sent:
             self.stats.resent += 1
@@ -475,11 +476,18 @@ class Upload(Transfer):
         k, n = self._highest_request, len(self.items)
         self._repeated = k >= 0
         if k >= 0:
-            self._send_counts[k] = self._send_counts.get(k, 0) + 1
+            self._count_send(k)
         if not self.send_ahead or k < 0 or k >= n - 1 or self._last != [self._message(k)]:
             return self._last
         self._sent.add(k + 1)
+        self._count_send(k + 1)
         return [self._message(k), self._message(k + 1)]
+
+    def _count_send(self, seq: int) -> None:
+        last = len(self.items) - 1
+        if self._send_counts.get(last, 0):
+            self._sent_after_last += 1
+        self._send_counts[seq] = self._send_counts.get(seq, 0) + 1
 
     def _message(self, seq: int) -> Message:
         msg = self._messages[seq]
@@ -519,16 +527,16 @@ class Upload(Transfer):
         if (
             result == MissionResult.ERROR
             and n > 0
-            and self._highest_request == last
-            and self._send_counts.get(last, 0) > 1
             and len(self._sent) == n
+            and self._sent_after_last > 0
         ):
             # GCS_MAVLINK::handle_mission_item: an item with no upload in progress gets
-            # MAV_MISSION_ERROR. We sent the last item again, so the vehicle had finished
-            # and its ACCEPTED was lost - or it refused the last item. A download decides.
+            # MAV_MISSION_ERROR. Every item had gone out (the last one perhaps sent ahead,
+            # its request lost) and we sent items again after it, so the vehicle may have
+            # finished and its ACCEPTED been lost - or it refused an item. A download decides.
             self.unconfirmed = (
-                f"the final MISSION_ACK was lost: item {last} sent again was answered "
-                "MAV_MISSION_ERROR (no upload in progress on the vehicle)"
+                f"the final MISSION_ACK was lost: items sent again after item {last} were "
+                "answered MAV_MISSION_ERROR (no upload in progress on the vehicle)"
             )
             self._succeed(n)
             return []
