@@ -3,14 +3,15 @@
 Each vehicle runs in its own worker thread (the transfers spend their time
 waiting for the vehicle, so 10 vehicles take about as long as one); vehicles
 behind the same connection string share one :class:`~groundstation.link.Link`.
-Ctrl-C cancels every transfer still running (OPERATION_CANCELLED to each
-vehicle). :func:`raise_for_failures` turns any failure into one MavplanError
-that names the vehicles and why.
+Uploads are transactional (:mod:`groundstation.transaction`): a vehicle
+whose new mission does not end verified gets its previous one back. Ctrl-C
+cancels every transfer still running (OPERATION_CANCELLED to each vehicle)
+and restores; a second Ctrl-C abandons the restores. :func:`raise_for_failures`
+turns any failure into one MavplanError that names the vehicles and why.
 """
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -24,13 +25,13 @@ from rich.table import Table
 from groundstation.link import LinkPool
 from groundstation.protocol.results import LinkError, VehicleNotFound
 from groundstation.protocol.timing import Timeouts
+from groundstation.transaction import Interrupt, TransactionReport, upload_transactionally
 from groundstation.transfer import (
     HOME_DROPPED,
     HOME_KEPT,
     TransferReport,
     check_upload,
     start_mission,
-    upload_mission,
 )
 from mavproto.items import MissionItem, MissionType
 from planner.errors import MavplanError
@@ -69,6 +70,7 @@ class VehicleOutcome:
     start_steps: list[str] = field(default_factory=list)  # what --start did, step by step
     error: str | None = None
     seconds: float = 0.0
+    transaction: TransactionReport | None = None  # what was kept or restored (our backend)
 
     @property
     def ok(self) -> bool:
@@ -82,6 +84,7 @@ class UploadOptions:
     timeouts: Timeouts = field(default_factory=Timeouts)
     start: bool = False
     heartbeat_timeout: float = 10.0
+    restore: bool = True  # read each list first and put it back if the new one fails
     autopilot: str | None = None  # --autopilot: a profile name instead of the HEARTBEAT's
 
 
@@ -103,6 +106,7 @@ def upload_all(
     console = console or Console(stderr=True)
     outcomes = [VehicleOutcome(t) for t in targets]
     pool = LinkPool(options.signing_key)
+    interrupt = Interrupt()
     progress = Progress(
         TextColumn("[bold]{task.fields[vehicle]:>6}[/bold] {task.description:<8}"),
         BarColumn(),
@@ -119,7 +123,7 @@ def upload_all(
         def report(phase: str, done: int, total: int) -> None:
             progress.update(task, description=phase, completed=done, total=total or None)
 
-        _run_one(outcomes[i], pool, options, report)
+        _run_one(outcomes[i], pool, options, report, interrupt)
         progress.update(task, description="ok" if outcomes[i].ok else "FAILED")
 
     with progress, ThreadPoolExecutor(max_workers=max(1, len(targets))) as executor:
@@ -128,16 +132,28 @@ def upload_all(
             while not all(f.done() for f in futures):
                 time.sleep(0.05)
         except KeyboardInterrupt:
-            pool.interrupt("by Ctrl-C")
-            for f in futures:
-                f.result()
+            # cancel the new lists, let each vehicle's previous one be put back
+            interrupt.request("by Ctrl-C")
+            if options.restore and options.backend == "ours":
+                console.print("Ctrl-C: putting back each vehicle's previous mission (again: stop)")
+            try:
+                for f in futures:
+                    f.result()
+            except KeyboardInterrupt:
+                pool.interrupt("by a second Ctrl-C")
+                for f in futures:
+                    f.result()
         finally:
             pool.close()
     return outcomes
 
 
 def _run_one(
-    outcome: VehicleOutcome, pool: LinkPool, options: UploadOptions, report: PhaseProgress
+    outcome: VehicleOutcome,
+    pool: LinkPool,
+    options: UploadOptions,
+    report: PhaseProgress,
+    interrupt: Interrupt | None = None,
 ) -> None:
     target = outcome.target
     t0 = time.perf_counter()
@@ -149,41 +165,44 @@ def _run_one(
             outcome.started = options.start
         else:
             link = pool.get(target.connection)
-            if target.fence is not None:  # refuse the fence before the mission is sent
-                info = link.wait_heartbeat(target.system_id, options.heartbeat_timeout)
-                check_upload(
-                    target.fence,
-                    info,
-                    MissionType.FENCE,
-                    vehicle=target.vehicle,
-                    autopilot=options.autopilot,
-                )
-            outcome.mission = upload_mission(
+            lists = [(MissionType.MISSION, target.items)]
+            if target.fence is not None:
+                lists.append((MissionType.FENCE, target.fence))
+
+            def precheck(info) -> None:  # refuse every list before anything is sent
+                for mission_type, items in lists:
+                    check_upload(
+                        items,
+                        info,
+                        mission_type,
+                        vehicle=target.vehicle,
+                        autopilot=options.autopilot,
+                    )
+
+            done = outcome.transaction = upload_transactionally(
                 link,
-                target.items,
-                MissionType.MISSION,
+                lists,
                 system_id=target.system_id,
                 vehicle=target.vehicle,
                 timeouts=options.timeouts,
-                on_progress=lambda d, n: report("mission", d, n),
-                on_verify=lambda d, n: report("verify", d, n),
+                restore=options.restore,
+                on_phase=report,
                 heartbeat_timeout=options.heartbeat_timeout,
+                interrupt=interrupt,
+                precheck=precheck,
                 autopilot=options.autopilot,
             )
-            sysid = outcome.mission.system_id
-            if target.fence is not None:
-                outcome.fence = upload_mission(
-                    link,
-                    target.fence,
-                    MissionType.FENCE,
-                    system_id=sysid,
-                    vehicle=target.vehicle,
-                    timeouts=options.timeouts,
-                    on_progress=lambda d, n: report("fence", d, n),
-                    on_verify=lambda d, n: report("verify", d, n),
-                    autopilot=options.autopilot,
+            outcome.mission = done.report(MissionType.MISSION)
+            outcome.fence = done.report(MissionType.FENCE)
+            sysid = done.system_id
+            if not done.ok:
+                outcome.error = done.error
+            elif options.start and interrupt is not None and interrupt.reason:
+                outcome.error = (
+                    f"vehicle {target.vehicle}: new mission verified but not started "
+                    f"(cancelled {interrupt.reason})"
                 )
-            if options.start:
+            elif options.start:
                 report("start", 0, 1)
                 outcome.start_steps = start_mission(
                     link,
@@ -219,11 +238,19 @@ def summary_table(outcomes: Sequence[VehicleOutcome]) -> Table:
             str(m.items) if m else str(len(o.target.items)),
             _short_home(m.home_rule) if m else "-",
             "-" if o.target.fence is None else (str(o.fence.items) if o.fence else "failed"),
-            ("yes" + (", started" if o.started else "")) if o.ok else "NO",
+            ("yes" + (", started" if o.started else "")) if o.ok else _not_verified(o),
             f"{o.seconds:.2f}",
             _short_error(o.error),
         )
     return table
+
+
+def _not_verified(o: VehicleOutcome) -> str:
+    """ "NO", and whether the previous lists were put back (the error says it in full)."""
+    restored = [lst.restored for lst in o.transaction.lists] if o.transaction else []
+    if restored and all(r is not False for r in restored) and any(restored):
+        return "NO, old restored"
+    return "NO"
 
 
 def _short_error(error: str | None, width: int = 48) -> str:
@@ -286,15 +313,19 @@ def targets_from_path(
             zones = read_plan(beside).exclusion_polygons if fence and beside.exists() else None
             if fence and zones is None:
                 raise UploadInputError(f"{file}: --fence needs {beside.name} beside it")
+        if len(items) <= 1:  # line 0 is home: without another line there is no mission
+            what = "no items" if not items else "only the home line"
+            raise UploadInputError(
+                f"{file}: the mission is empty ({what}), nothing to upload; "
+                "use `mavplan clear` to clear a vehicle"
+            )
         return items, (tuple(fence_items(zones)) if fence else None)
 
     if path.is_dir():
         plan_json = path / "plan.json"
-        try:
-            doc = json.loads(plan_json.read_text())
-            entries = doc["vehicles"]
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise UploadInputError(f"{plan_json}: not a mavplan plan ({exc})") from None
+        from groundstation.plan_output import read_plan_index
+
+        entries = read_plan_index(plan_json)  # checked: ids, plain file names, system ids
         unknown = sorted(set(to) - {str(e.get("id")) for e in entries})
         if unknown:
             raise UploadInputError(
@@ -339,14 +370,16 @@ def planned_system_id(file: Path) -> int | None:
     else a ``vehicle-<N>`` file name. The upload then talks only to that system,
     so a wrong port fails naming who answered instead of loading the wrong vehicle.
     """
+    from groundstation.plan_output import PlanIndexError, read_plan_index
+
     plan_json = file.parent / "plan.json"
     if plan_json.exists():
         try:
-            entries = json.loads(plan_json.read_text())["vehicles"]
-        except (OSError, ValueError, KeyError, TypeError):
+            entries = read_plan_index(plan_json)
+        except PlanIndexError:
             entries = []
-        for e in entries if isinstance(entries, list) else []:
-            if isinstance(e, dict) and e.get("file") == file.name:
+        for e in entries:
+            if e.get("file") == file.name:
                 if e.get("system_id") is not None:
                     return int(e["system_id"])
                 if str(e.get("id", "")).isdigit():

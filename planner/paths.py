@@ -40,7 +40,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from planner.astar import astar
-from planner.errors import UnreachableError
+from planner.errors import PlanningError, UnreachableError
 from planner.obstacles import DEFAULT_MAX_STEP_DEG, Obstacles, grow
 from planner.route import Route
 from planner.visibility import graph_edges, point_visibility, query_visibility
@@ -49,6 +49,44 @@ if TYPE_CHECKING:
     from planner.scenario import Scenario
 
 FREE, NEAR, INSIDE = 0, 1, 2  # point status against the obstacles
+
+#: Most visibility-graph nodes (convex vertices of the grown zones) planned. Time grows with
+#: the square of the count and the node-to-node distances take up to 12 bytes per node pair:
+#: 8 000 nodes (about 300 zones with a clearance) plan in about 20 s and at most 0.8 GB for
+#: those distances on a small machine (benchmarks/RESULTS.md, "Bounded work").
+MAX_GRAPH_NODES = 8_000
+
+
+def check_graph_size(n_nodes: int, n_zones: int) -> None:
+    """Refuse, before any allocation that grows with its square, a graph beyond the limit."""
+    if n_nodes > MAX_GRAPH_NODES:
+        raise PlanningError(
+            f"the {n_zones} no-fly zones grown by the clearance have {n_nodes} convex vertices, "
+            f"more than the limit of {MAX_GRAPH_NODES} (time and memory grow with its square): "
+            "merge or simplify zones, or plan parts of the area separately"
+        )
+
+
+_DIJKSTRA_CELLS = 1 << 22  # (source, node) cells per Dijkstra call: bounds scipy's int64 pred
+
+
+def _dijkstra_rows(csr: csr_matrix, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shortest distances and int32 predecessors from ``sources``, in batches of sources.
+
+    scipy returns predecessors as int64 (and distances) for the whole call; batching keeps that
+    temporary small, so the peak is the float64 + int32 result itself (12 bytes per cell).
+    """
+    n = csr.shape[0]
+    dist = np.empty((len(sources), n))
+    pred = np.empty((len(sources), n), dtype=np.int32)
+    batch = max(1, _DIJKSTRA_CELLS // max(n, 1))
+    for b0 in range(0, len(sources), batch):
+        d, p = dijkstra(
+            csr, directed=True, indices=sources[b0 : b0 + batch], return_predecessors=True
+        )
+        dist[b0 : b0 + batch] = d
+        pred[b0 : b0 + batch] = p
+    return dist, pred
 
 
 class _Graph:
@@ -85,8 +123,7 @@ class _Graph:
         n = len(self.obs.nodes)
         if not n:
             return np.zeros((0, 0)), np.zeros((0, 0), dtype=np.int32)
-        dist, pred = dijkstra(self.csr, directed=True, return_predecessors=True)
-        return dist, pred.astype(np.int32)
+        return _dijkstra_rows(self.csr, np.arange(n))
 
     def rows(self, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Shortest distances and predecessors from the nodes ``sources`` (sorted, unique).
@@ -103,13 +140,8 @@ class _Graph:
         if self._rows is None or self._rows[0] != key:  # cache the last subset
             row = np.full(n, -1, dtype=np.int64)
             row[sources] = np.arange(len(sources))
-            if len(sources):
-                dist, pred = dijkstra(
-                    self.csr, directed=True, indices=sources, return_predecessors=True
-                )
-            else:
-                dist, pred = np.zeros((0, n)), np.zeros((0, n), dtype=np.int32)
-            self._rows = (key, dist, pred.astype(np.int32), row)
+            dist, pred = _dijkstra_rows(self.csr, sources)
+            self._rows = (key, dist, pred, row)
         return self._rows[1:]
 
     @cached_property
@@ -169,7 +201,9 @@ class PathPlanner:
         self._refined: dict[bytes, _Graph] = {}
 
     def _build(self, keep_free: np.ndarray) -> _Graph:
-        return _Graph(grow(self.zones, self.clearance, self.max_step_deg, keep_free=keep_free))
+        obs = grow(self.zones, self.clearance, self.max_step_deg, keep_free=keep_free)
+        check_graph_size(len(obs.nodes), len(self.zones))
+        return _Graph(obs)
 
     @property
     def obstacles(self) -> Obstacles:
@@ -313,6 +347,46 @@ class CostMatrix:
         chain.reverse()
         poly = np.vstack([self.points[i : i + 1], self._node_xy[chain], self.points[j : j + 1]])
         return Route(poly, length)
+
+    @property
+    def direct(self) -> np.ndarray:
+        """(P, P) bool: the route is one straight segment."""
+        return self._direct
+
+    def end_directions(self) -> tuple[np.ndarray, np.ndarray]:
+        """Headings (rad, atan2(dy, dx)) of the first and of the last segment of every
+        ``route(i, j)``: ``(dep, arr)``, each (P, P); NaN on the diagonal and where no route
+        exists. The same arg-mins as :meth:`route`, for all pairs at once."""
+        p = len(self.points)
+        bounds, node, dist = self._vis
+        first = np.broadcast_to(self.points[None, :, :], (p, p, 2)).copy()  # direct: b itself
+        last = np.broadcast_to(self.points[:, None, :], (p, p, 2)).copy()  # direct: a itself
+        routed = np.isfinite(self.lengths) & ~self._direct & ~self._flip
+        np.fill_diagonal(routed, False)
+        if routed.any():
+            v_of = np.zeros((p, p), dtype=np.intp)
+            for j in np.flatnonzero(routed.any(axis=0)).tolist():
+                vj, dj = node[bounds[j] : bounds[j + 1]], dist[bounds[j] : bounds[j + 1]]
+                v_of[:, j] = vj[np.argmin(self._m1[:, vj] + dj[None, :], axis=1)]
+            for i in np.flatnonzero(routed.any(axis=1)).tolist():
+                ui, di = node[bounds[i] : bounds[i + 1]], dist[bounds[i] : bounds[i + 1]]
+                cols = np.flatnonzero(routed[i])
+                v = v_of[i, cols]
+                u = ui[np.argmin(di[:, None] + self._dist[self._row[ui]][:, v], axis=0)]
+                first[i, cols] = self._node_xy[u]
+                last[i, cols] = self._node_xy[v]
+        # a flipped pair's route is the reverse of its transpose's
+        flip = self._flip
+        first[flip], last[flip] = last.transpose(1, 0, 2)[flip], first.transpose(1, 0, 2)[flip]
+        out_vec = first - self.points[:, None, :]
+        in_vec = self.points[None, :, :] - last
+        dep = np.arctan2(out_vec[..., 1], out_vec[..., 0])
+        arr = np.arctan2(in_vec[..., 1], in_vec[..., 0])
+        none = ~np.isfinite(self.lengths) | (np.hypot(*np.moveaxis(out_vec, -1, 0)) == 0)
+        none |= np.hypot(*np.moveaxis(in_vec, -1, 0)) == 0
+        dep[none] = np.nan
+        arr[none] = np.nan
+        return dep, arr
 
 
 def _min_plus(

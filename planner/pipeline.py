@@ -3,7 +3,9 @@
 1. path prediction: the cost matrix of safe shortest paths (paper section 2);
 2. task assignment: who does which task in which order (section 3);
 3. track smoothing and sampling: a flyable B-spline per vehicle (section 4),
-   sampled into as few waypoints as keep within ``mission.max_deviation``.
+   sampled into as few waypoints as keep within ``mission.max_deviation``;
+4. the flight check: each vehicle's waypoints flown by its autopilot's guidance
+   (:mod:`planner.flight_check`), per task the miss distance and arrival time.
 
 Pure computation: no files, no MAVLink. :func:`plan_scenario` returns a
 :class:`planner.plan_result.PlanResult`; the ground station writes it out.
@@ -14,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+import math
 import time
 from collections.abc import Callable
 
@@ -22,7 +25,9 @@ import shapely
 
 from planner.assign import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
-from planner.objective import objective_from_legs
+from planner.flight import WP_RADIUS, Guidance, fly
+from planner.flight_check import check_flight
+from planner.objective import leg_lengths, objective_from_legs
 from planner.paths import CostMatrix, PathPlanner, scenario_planner, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
 from planner.problem import Problem
@@ -30,8 +35,9 @@ from planner.sample import sample_waypoints
 from planner.scenario import Scenario, Vehicle
 from planner.smooth import smooth_route
 from planner.track import Track
+from planner.turns import planned_radius, run_in_length
 
-STAGES = ("paths", "assign", "smooth")
+STAGES = ("paths", "assign", "smooth", "fly")
 
 
 def plan_scenario(
@@ -68,7 +74,7 @@ def plan_scenario(
     timings["paths"] = time.perf_counter() - t0
 
     t0 = stage("assign")
-    problem = Problem.from_scenario(scenario, matrix.lengths)
+    problem = Problem.from_scenario(scenario, matrix)  # with the turn model of its routes
     assignment = solve(problem, solver=solver, seed=seed)
     timings["assign"] = time.perf_counter() - t0
 
@@ -78,6 +84,13 @@ def plan_scenario(
         for i in range(len(scenario.vehicles))
     )
     timings["smooth"] = time.perf_counter() - t0
+
+    t0 = stage("fly")
+    plans = tuple(
+        dataclasses.replace(p, flight=check_flight(scenario, problem, i, p)) if p.has_tasks else p
+        for i, p in enumerate(plans)
+    )
+    timings["fly"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
 
     unassigned = sorted(assignment.unassigned)
@@ -123,8 +136,9 @@ def _vehicle_plan(
     predicted_legs = [float(leg.length) for leg in legs]
     route_points = _join([np.asarray(leg.points, dtype=float) for leg in legs])
 
-    track = _smooth(scenario, vehicle, legs, planner, flies_home, route)
-    waypoints, on_task = sample_waypoints(track, scenario.mission.max_deviation)
+    track, waypoints, on_task, _misses = flyable_track(
+        scenario, vehicle, legs, planner, flies_home, route
+    )
     waypoints = np.asarray(waypoints, dtype=float)
     on_task = tuple(int(k) for k in on_task)
     if len(on_task) != len(route):
@@ -150,7 +164,8 @@ def _vehicle_plan(
         task_ids=tuple(scenario.tasks[j].id for j in route),
         route_points=route_points,
         predicted_length=float(sum(predicted_legs)),
-        predicted_objective=objective_from_legs(problem, i, route, predicted_legs),
+        # with the turns flown on the legs (planner.turn_cost), as the assignment saw them
+        predicted_objective=objective_from_legs(problem, i, route, leg_lengths(problem, i, route)),
         track=track,
         waypoints=waypoints,
         task_waypoint_indices=on_task,
@@ -161,6 +176,93 @@ def _vehicle_plan(
     )
 
 
+#: A task flown farther off than this fraction of its acceptance radius gets a longer run-in.
+RETRY_MISS_FRACTION = 0.8
+#: Factor on a task's run-in per retry, and the retries (a closed loop: fly, lengthen, re-smooth).
+RETRY_RUN_IN_FACTOR = 1.6
+MAX_RETRIES = 2
+#: Time step of the closed loop's flights, s: twice the flight check's 0.1 s, measured within
+#: 8 m of it on the paper and 20x200 scenarios (hence the retry margin), at a third the cost.
+LOOP_DT = 0.2
+
+
+def flyable_track(
+    scenario: Scenario,
+    vehicle: Vehicle,
+    legs: list,
+    planner: PathPlanner,
+    flies_home: bool,
+    route: tuple[int, ...],
+) -> tuple[Track, np.ndarray, tuple[int, ...], np.ndarray]:
+    """The vehicle's track, its waypoints, the waypoint index on each task, and each task's
+    closest approach when the vehicle's guidance flies them (:func:`planner.flight.fly` at
+    ``LOOP_DT``, up to the item after the last task; task items with param2 =
+    ``mission.acceptance_radius``).
+
+    Closed loop: where a task is flown farther off than ``RETRY_MISS_FRACTION`` of the
+    acceptance radius, its run-in is lengthened by ``RETRY_RUN_IN_FACTOR`` and the track
+    re-smoothed (at most ``MAX_RETRIES`` times; the best flight is kept: fewest tasks
+    outside the radius, then the smallest worst miss). A task still passed outside its
+    radius is named in the track's notes with its predicted miss.
+    """
+    mission = scenario.mission
+    scale = [1.0] * len(route)
+    best = None
+    for attempt in range(MAX_RETRIES + 1):
+        track = _smooth(scenario, vehicle, legs, planner, flies_home, route, scale)
+        waypoints, on_task = sample_waypoints(track, mission.max_deviation)
+        miss = _task_misses(vehicle, waypoints, on_task, mission.acceptance_radius)
+        score = (int((miss > mission.acceptance_radius).sum()), float(miss.max(initial=0.0)))
+        if best is None or score < best[0]:
+            best = (score, track, waypoints, on_task, miss)
+        late = miss > RETRY_MISS_FRACTION * mission.acceptance_radius
+        if not late.any() or attempt == MAX_RETRIES:
+            break
+        scale = [s * RETRY_RUN_IN_FACTOR if bad else s for s, bad in zip(scale, late, strict=True)]
+    _, track, waypoints, on_task, miss = best
+    off = [
+        f"task {scenario.tasks[j].id} is flown {m:.0f} m off (acceptance radius "
+        f"{mission.acceptance_radius:g} m): no room for a run-in the guidance settles on"
+        for j, m in zip(route, miss, strict=True)
+        if m > mission.acceptance_radius
+    ]
+    if off:
+        track = dataclasses.replace(track, notes=(*track.notes, *off))
+    return track, np.asarray(waypoints, dtype=float), tuple(int(k) for k in on_task), miss
+
+
+def _task_misses(
+    vehicle: Vehicle, waypoints: np.ndarray, on_task: tuple[int, ...], acceptance: float
+) -> np.ndarray:
+    """Closest approach (m, inf if never reached) to each task when the vehicle's guidance
+    flies the mission items ``waypoints[1:]`` from its start (up to the item after the last
+    task: what comes later cannot change how the tasks are passed)."""
+    if not on_task:
+        return np.zeros(0)
+    end = min(len(waypoints), on_task[-1] + 2)
+    wp = np.asarray(waypoints, dtype=float)[:end]
+    acc = np.zeros(len(wp))
+    acc[list(on_task)] = acceptance
+    if vehicle.heading is not None:
+        heading = float(vehicle.heading)
+    else:  # no heading given: it sets off towards the first item
+        heading = math.degrees(math.atan2(wp[1, 0] - wp[0, 0], wp[1, 1] - wp[0, 1]))
+    guidance = getattr(vehicle, "guidance", None) or Guidance()
+    flown = fly(
+        wp[1:],
+        (float(wp[0, 0]), float(wp[0, 1])),
+        heading,
+        vehicle.speed,
+        vehicle.max_turn_rate,
+        guidance,
+        acceptance=acc[1:],
+        wp_radius=getattr(guidance, "wp_radius", WP_RADIUS),
+        dt=LOOP_DT,
+    )
+    miss = np.array([flown.miss_m[k - 1] for k in on_task], dtype=float)
+    return np.where(np.isfinite(miss), miss, np.inf)
+
+
 def _smooth(
     scenario: Scenario,
     vehicle: Vehicle,
@@ -168,6 +270,7 @@ def _smooth(
     planner: PathPlanner,
     flies_home: bool,
     route: tuple[int, ...],
+    run_in_scale: list[float] | None = None,
 ) -> Track:
     """Smooth one vehicle's legs, keeping room for the waypoint chords.
 
@@ -187,6 +290,9 @@ def _smooth(
         planner=planner,
         return_home=flies_home,
         task_ids=[scenario.tasks[j].id for j in route],
+        turn_radius=planned_radius(vehicle),
+        run_in=functools.partial(run_in_length, vehicle),
+        run_in_scale=run_in_scale,
     )
     margin = scenario.mission.max_deviation
     if scenario.zones and margin > 0:

@@ -47,6 +47,7 @@ DENIED = int(MissionResult.DENIED)
 OPERATION_CANCELLED = int(MissionResult.OPERATION_CANCELLED)
 
 STORED_TYPES = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
+_DO_JUMP = 177  # MAV_CMD_DO_JUMP
 
 _FENCE_AND_RALLY = frozenset(
     {
@@ -359,18 +360,26 @@ class _ArduPilotProtocols(_Rules):
         result = self.s.item_result(item, mission_type)
         if result != ACCEPTED:
             return result
+        if mission_type == MissionType.MISSION and item.command == _DO_JUMP:
+            # MissionItemProtocol_Waypoints::append_item/replace_item: "sanity check for
+            # DO_JUMP command": a target beyond the upload, or 0 (home), is an ERROR
+            target = int(item.param1)
+            store_len = len(self.s.stores[mission_type])
+            if (target >= store_len and target > up.request_last) or target == 0:
+                return ERROR
         stored = self.s.stored(item, mission_type)
         if mission_type == MissionType.FENCE:
             up.new_items[item.seq] = stored
             return ACCEPTED
-        store = list(self.s.stores[mission_type])
+        store = self.s.stores[mission_type]  # changed in place: no copy per item
         if item.seq < len(store):
             store[item.seq] = stored  # replace_cmd
         elif item.seq == len(store):
             store.append(stored)  # add_cmd
         else:
             return ERROR  # "beyond the end of the command list"
-        self.s.set_store(mission_type, store)
+        if self.s.on_stored is not None:
+            self.s.on_stored(mission_type)
         return ACCEPTED
 
     def _complete(self, mission_type: int, sender: Sender, fence: list | None) -> list:

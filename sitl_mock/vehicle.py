@@ -24,7 +24,6 @@ sees of the vehicle:
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from collections.abc import Callable
@@ -36,6 +35,7 @@ from mavproto import wire as mavlink_wire
 from mavproto.items import Command, MissionItem, MissionType
 from mavproto.profiles import AutopilotProfile, get_profile
 from planner.errors import MavplanError
+from planner.flight import NAV_DT, Guidance
 from planner.frame import LocalFrame
 from sitl_mock.faults import Faults, FaultyLink
 from sitl_mock.flight import Flight, Reached, Target, Track, Zone
@@ -97,14 +97,13 @@ class VehicleConfig:
     max_turn_rate: float = 6.0  # deg/s
     home: tuple[float, float, float] = (-35.363261, 149.165230, 584.0)  # lat, lon, alt AMSL
     heading: float | None = None  # deg compass at start; None: toward the first item
-    guidance: object | None = None  # planner.flight.Guidance (law, period, damping), or None
     acceptance_radius: float = 90.0  # m, for items whose param2 is 0 (ArduPlane WP_RADIUS)
     capacity: int | None = None  # items per mission type; None: the profile's
     legacy_requests: bool = False  # request items with MISSION_REQUEST whatever the profile
     speedup: float = 1.0  # simulated seconds per wall-clock second
-    sim_dt: float = 0.1  # s of simulated time per integration step
+    sim_dt: float = NAV_DT  # s of simulated time per step (the planner's flight check too)
     position_rate: float = 4.0  # Hz (wall clock) of the position/attitude streams
-    lookahead: float | None = None  # m, guidance look-ahead of the old flight model
+    guidance: Guidance = field(default_factory=Guidance)  # NAVL1_PERIOD, NAVL1_DAMPING
     faults: Faults = field(default_factory=Faults)
 
     def __post_init__(self) -> None:
@@ -146,8 +145,7 @@ class _Param:
 def _parameters(config: VehicleConfig, sysid: int) -> dict[str, _Param]:
     """The parameter set a ground station can read and set, named as the autopilot names them."""
     real, i16 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT16
-    period = float(getattr(config.guidance, "period", 20.0))
-    damping = float(getattr(config.guidance, "damping", 0.75))
+    period, damping = float(config.guidance.period), float(config.guidance.damping)
     if config.autopilot == "px4":
         return {
             "MAV_SYS_ID": _Param(sysid, mavlink.MAV_PARAM_TYPE_INT32, read_only=True),
@@ -467,9 +465,8 @@ class SimVehicle:
         return next((n for n, v in self._mode_numbers().items() if v == custom_mode), None)
 
     def _arming_problem(self) -> str | None:
-        """AP_Arming::pre_arm_checks, simplified: the simulated sensors are always healthy."""
-        if self.server.uploading(MissionType.MISSION):
-            return "mission upload in progress"
+        """AP_Arming::pre_arm_checks, simplified: the simulated sensors are always healthy
+        and the mission checks (ARMING_MIS_ITEMS) are off by default."""
         return None
 
     def _mission_running(self) -> bool:
@@ -712,17 +709,13 @@ class SimVehicle:
             "default_radius": self._param("WP_RADIUS", "NAV_ACC_RAD", default=90.0),
             "zones": self._zones(),
             "end_action": "loiter" if self.is_px4 else "rtl",
-            "lookahead": self.config.lookahead,
         }
-        accepted = inspect.signature(Flight).parameters
-        if "guidance" in accepted and self.config.guidance is not None:
-            guidance = self.config.guidance
-            period = self._param("NAVL1_PERIOD", "FW_L1_PERIOD", default=guidance.period)
-            damping = self._param("NAVL1_DAMPING", "FW_L1_DAMPING", default=guidance.damping)
-            if hasattr(guidance, "period"):
-                guidance = replace(guidance, period=period, damping=damping)
-            kwargs["guidance"] = guidance
-        self.flight = Flight(targets, **{k: v for k, v in kwargs.items() if k in accepted})
+        # NAVL1_PERIOD / NAVL1_DAMPING (PX4: FW_L1_*) as the parameters now say
+        guidance = self.config.guidance
+        period = self._param("NAVL1_PERIOD", "FW_L1_PERIOD", default=guidance.period)
+        damping = self._param("NAVL1_DAMPING", "FW_L1_DAMPING", default=guidance.damping)
+        kwargs["guidance"] = replace(guidance, period=period, damping=damping)
+        self.flight = Flight(targets, **kwargs)
         if first_seq is not None and first_seq != targets[0].seq:
             self.flight.set_current(first_seq)
         self._sim_wall = now
@@ -781,10 +774,14 @@ class SimVehicle:
                 now,
             )
         elif event.kind == "finished":
-            self._send(
-                mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, b"Mission complete"),
-                now,
-            )
+            text = b"Mission complete"
+            if self.profile.name == "ardupilot-plane" and self._mode == "auto":
+                # Plane::exit_mission_callback: "Mission complete, changing mode to RTL"
+                self._mode = "rtl"
+                text = b"Mission complete, changing mode to RTL"
+            elif self.is_px4 and self._mode == "auto":
+                self._mode = "loiter"  # PX4: loiter at the last item (NAV_LOITER)
+            self._send(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, text), now)
             flight = self.flight
             self._emit(
                 "finished",
@@ -812,11 +809,8 @@ class SimVehicle:
         targets = []
         for it in items:
             xy = local.get(id(it))
-            radius = (
-                it.param2
-                if it.command == Command.NAV_WAYPOINT and it.param2 > 0
-                else self._param("WP_RADIUS", "NAV_ACC_RAD", default=self.config.acceptance_radius)
-            )
+            # param2 of a NAV_WAYPOINT; 0: the flight uses turn_distance(WP_RADIUS, next turn).
+            radius = it.param2 if it.command == Command.NAV_WAYPOINT and it.param2 > 0 else 0.0
             targets.append(
                 Target(
                     seq=it.seq,
@@ -881,9 +875,15 @@ class SimVehicle:
             | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
             | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
             | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+            | mavlink.MAV_SYS_STATUS_PREARM_CHECK  # healthy: the pre-arm checks pass
         )
+        fence = mavlink.MAV_SYS_STATUS_GEOFENCE
+        # the fence "sensor": present, enabled once a fence is stored, unhealthy in a breach
+        enabled = sensors | (fence if self.server.stores[MissionType.FENCE] else 0)
+        breached = self.flight is not None and bool(getattr(self.flight, "breaches", None))
+        health = sensors | (0 if breached else fence)
         return mavlink.MAVLink_sys_status_message(
-            sensors, sensors, sensors, 150, 12600, 500, 100, 0, 0, 0, 0, 0, 0, 0, 0, 0
+            sensors | fence, enabled, health, 150, 12600, 500, 100, 0, 0, 0, 0, 0, 0, 0, 0, 0
         )
 
     def _autopilot_version(self):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from groundstation.atomic_file import check_output_file
 from groundstation.commands._options import autopilot_option, heartbeat_wait, link_options
 from groundstation.link import Link
 from groundstation.protocol.timing import Timeouts
@@ -40,6 +41,7 @@ def command(
     unless --autopilot names its profile. Fence and rally lists are
     written as they are, without a home line.
     """
+    check_output_file(output)  # before the transfer, not after it
     timeouts = Timeouts.for_link(timeout, retries)
     with Link(connection, signing_key=load_signing_key(signing_key)) as link:
         items, info = download_mission(
