@@ -20,7 +20,7 @@ from planner.errors import PlanningError
 from planner.flight import fly
 from planner.frame import LocalFrame
 from planner.objective import values_from_legs
-from planner.plan_result import TaskFlight, VehicleFlight, VehiclePlan
+from planner.plan_result import PlanResult, TaskFlight, VehicleFlight, VehiclePlan
 from planner.problem import Problem
 from planner.scenario import Scenario
 
@@ -66,7 +66,7 @@ def check_flight(scenario: Scenario, problem: Problem, i: int, plan: VehiclePlan
         )
         for tid, r in zip(plan.task_ids, rows, strict=True)
     )
-    zone_clearance = _zone_clearance(scenario, path.positions)
+    clearance = zone_clearance(scenario.zones, path.positions)
     times = np.array([t.time_s for t in tasks])
     if np.all(np.isfinite(times)):
         legs = np.diff(np.concatenate([[0.0], times])) * vehicle.speed
@@ -78,8 +78,8 @@ def check_flight(scenario: Scenario, problem: Problem, i: int, plan: VehiclePlan
         tasks=tasks,
         length_m=path.length,
         duration_s=path.duration,
-        clearance_m=min(zone_clearance.values(), default=math.inf),
-        zone_clearance_m=zone_clearance,
+        clearance_m=min(clearance.values(), default=math.inf),
+        zone_clearance_m=clearance,
         objective=objective,
         completed=path.completed,
         path=path,
@@ -111,22 +111,77 @@ def _finite_or_inf(value: float) -> float:
     return float(value) if np.isfinite(value) else math.inf
 
 
-def _zone_clearance(scenario: Scenario, positions: np.ndarray) -> dict[str, float]:
-    """Min distance of the flown polyline to each zone, m (0 where it enters one)."""
-    if not scenario.zones or len(positions) == 0:
+def zone_clearance(zones: Sequence, positions: np.ndarray) -> dict[str, float]:
+    """Min distance of the flown polyline ``positions`` to each zone (scenario zones, by
+    id), m (0 where it enters one)."""
+    if not zones or len(positions) == 0:
         return {}
     line = shapely.LineString(positions) if len(positions) > 1 else shapely.Point(positions[0])
-    polys = [shapely.Polygon(z.polygon) for z in scenario.zones]
-    return {
-        z.id: float(d) for z, d in zip(scenario.zones, shapely.distance(line, polys), strict=True)
-    }
+    polys = [shapely.Polygon(z.polygon) for z in zones]
+    return {z.id: float(d) for z, d in zip(zones, shapely.distance(line, polys), strict=True)}
+
+
+def clearance_floor(scenario: Scenario) -> float:
+    """The least distance (m) the flown path must keep from every zone (issue 11):
+    ``safety_distance - max_deviation`` (the waypoint chords may lie ``max_deviation``
+    inside the track, and the autopilot flies about the chords)."""
+    return scenario.safety_distance - scenario.mission.max_deviation
+
+
+@dataclasses.dataclass(frozen=True)
+class ClearanceCut:
+    """A zone a vehicle's flown path passes closer than the clearance floor."""
+
+    vehicle_id: str
+    zone_id: str
+    clearance_m: float  # flown, m
+    floor_m: float
+
+
+def clearance_cuts(result: PlanResult, scenario: Scenario) -> tuple[ClearanceCut, ...]:
+    """Every (vehicle, zone) whose flown clearance (``vehicles[].flight``) is below
+    :func:`clearance_floor`, in vehicle then zone order."""
+    floor = clearance_floor(scenario)
+    return tuple(
+        ClearanceCut(p.vehicle.id, zid, c, floor)
+        for p in result.vehicles
+        if p.flight is not None
+        for zid, c in p.flight.zone_clearance_m.items()
+        if c < floor
+    )
 
 
 class FlightCheckError(PlanningError):
-    """The flight check found tasks passed outside their acceptance radius."""
+    """The flight check found tasks passed outside their acceptance radius, or a flown
+    path inside a zone's clearance floor."""
 
 
-def misses_message(misses: Sequence[tuple[str, TaskFlight]]) -> str:
+def flight_check_error(result: PlanResult, scenario: Scenario) -> str | None:
+    """The one-line refusal of a plan the flight check fails (None when it passes): missed
+    tasks first (:func:`misses_message`), then zones flown inside the floor
+    (:func:`cuts_message`)."""
+    if result.misses:
+        cuts = clearance_cuts(result, scenario)
+        more = f"; {len(cuts)} zones flown inside the clearance floor too" if cuts else ""
+        return misses_message(result.misses, more)
+    cuts = clearance_cuts(result, scenario)
+    return cuts_message(cuts) if cuts else None
+
+
+def cuts_message(cuts: Sequence[ClearanceCut]) -> str:
+    """One line naming the closest cut (vehicle, zone, flown clearance vs the floor) and how
+    many there are."""
+    worst = min(cuts, key=lambda c: c.clearance_m)
+    more = f"; {len(cuts)} zones cut in all" if len(cuts) > 1 else ""
+    return (
+        f"vehicle {worst.vehicle_id}: flown {worst.clearance_m:.0f} m from zone {worst.zone_id}, "
+        f"inside the clearance floor of {worst.floor_m:g} m (safety distance - max_deviation) "
+        f"when its waypoints are flown by its guidance{more}; "
+        "use --allow-misses to write the plan anyway"
+    )
+
+
+def misses_message(misses: Sequence[tuple[str, TaskFlight]], also: str = "") -> str:
     """One line naming the worst missed task (vehicle, task, miss) and how many there are."""
     vid, worst = max(misses, key=lambda m: m[1].miss_m)
     how = (
@@ -135,6 +190,6 @@ def misses_message(misses: Sequence[tuple[str, TaskFlight]]) -> str:
     more = f"; {len(misses)} tasks missed in all" if len(misses) > 1 else ""
     return (
         f"vehicle {vid}: task {worst.task_id} {how} (acceptance radius "
-        f"{worst.radius_m:g} m) when its waypoints are flown by its guidance{more}; "
+        f"{worst.radius_m:g} m) when its waypoints are flown by its guidance{more}{also}; "
         "use --allow-misses to write the plan anyway"
     )

@@ -25,8 +25,8 @@ import shapely
 
 from planner.assign import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
-from planner.flight import WP_RADIUS, Guidance, fly
-from planner.flight_check import check_flight
+from planner.flight import WP_RADIUS, FlownPath, Guidance, fly
+from planner.flight_check import check_flight, clearance_floor, zone_clearance
 from planner.objective import leg_lengths, objective_from_legs
 from planner.paths import CostMatrix, PathPlanner, scenario_planner, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
@@ -180,10 +180,29 @@ def _vehicle_plan(
 RETRY_MISS_FRACTION = 0.8
 #: Factor on a task's run-in per retry, and the retries (a closed loop: fly, lengthen, re-smooth).
 RETRY_RUN_IN_FACTOR = 1.6
-MAX_RETRIES = 2
+MAX_RETRIES = 3
 #: Time step of the closed loop's flights, s: twice the flight check's 0.1 s, measured within
-#: 8 m of it on the paper and 20x200 scenarios (hence the retry margin), at a third the cost.
+#: 8 m of it on the paper and 20x200 scenarios (hence the retry margins), at a third the cost.
 LOOP_DT = 0.2
+#: A zone the loop's flight passes closer than the clearance floor plus this (m) gets more
+#: clearance: the loop's coarser flight and the check's differ by a few metres.
+LOOP_CLEARANCE_MARGIN = 10.0
+#: Where the flown path cuts the floor, the track is rebuilt keeping its clearance at the cut
+#: plus this factor times the shortfall (the flown path moves out by less than the track),
+#: and at least LOOP_CLEARANCE_MARGIN more than the round before.
+RETRY_CLEARANCE_FACTOR = 1.5
+
+
+@dataclasses.dataclass(frozen=True)
+class _Attempt:
+    """One round of the closed loop: the track, its waypoints and how they were flown."""
+
+    track: Track
+    waypoints: np.ndarray
+    on_task: tuple[int, ...]
+    miss: np.ndarray  # closest approach per task, m
+    clearance: dict[str, float]  # zone id -> flown clearance, m
+    score: tuple[int, float, float]  # failures, shortfall below the floors (m), worst miss
 
 
 def flyable_track(
@@ -196,51 +215,114 @@ def flyable_track(
 ) -> tuple[Track, np.ndarray, tuple[int, ...], np.ndarray]:
     """The vehicle's track, its waypoints, the waypoint index on each task, and each task's
     closest approach when the vehicle's guidance flies them (:func:`planner.flight.fly` at
-    ``LOOP_DT``, up to the item after the last task; task items with param2 =
-    ``mission.acceptance_radius``).
+    ``LOOP_DT``, the whole mission, home included when it flies home; task items with
+    param2 = ``mission.acceptance_radius``).
 
-    Closed loop: where a task is flown farther off than ``RETRY_MISS_FRACTION`` of the
-    acceptance radius, its run-in is lengthened by ``RETRY_RUN_IN_FACTOR`` and the track
-    re-smoothed (at most ``MAX_RETRIES`` times; the best flight is kept: fewest tasks
-    outside the radius, then the smallest worst miss). A task still passed outside its
-    radius is named in the track's notes with its predicted miss.
+    Closed loop (at most ``MAX_RETRIES`` re-smoothings; the best flight is kept: fewest
+    tasks outside the radius plus zones flown inside the clearance floor
+    (:func:`planner.flight_check.clearance_floor` + ``LOOP_CLEARANCE_MARGIN``), then the
+    smallest shortfall below the floor, then the smallest worst miss):
+
+    - where a task is flown farther off than ``RETRY_MISS_FRACTION`` of the acceptance
+      radius, its run-in is lengthened by ``RETRY_RUN_IN_FACTOR``;
+    - where the flown path comes closer to a zone than the floor (the autopilot cuts the
+      corners of the waypoint polyline around a zone, or overshoots a turn near one, and
+      the chords already lie up to ``max_deviation`` inside the curve), the track is
+      rebuilt keeping more clearance from the zones: the track's clearance at the cut plus
+      ``RETRY_CLEARANCE_FACTOR`` times the shortfall, at least ``LOOP_CLEARANCE_MARGIN``
+      more each round, as far as the stops leave room.
+
+    A task still passed outside its radius, or a zone still flown inside the floor, is named
+    in the track's notes with the flown numbers (the flight check then refuses the plan).
     """
     mission = scenario.mission
+    floor = clearance_floor(scenario) + LOOP_CLEARANCE_MARGIN
+    room = _clearance_room(scenario, vehicle, route)
     scale = [1.0] * len(route)
-    best = None
+    extra = 0.0
+    best: _Attempt | None = None
     for attempt in range(MAX_RETRIES + 1):
-        track = _smooth(scenario, vehicle, legs, planner, flies_home, route, scale)
+        try:
+            track = _smooth(scenario, vehicle, legs, planner, flies_home, route, scale, extra)
+        except PlanningError:
+            if best is None:
+                raise
+            break  # a retry asked for more than the geometry allows: keep the best so far
         waypoints, on_task = sample_waypoints(track, mission.max_deviation)
-        miss = _task_misses(vehicle, waypoints, on_task, mission.acceptance_radius)
-        score = (int((miss > mission.acceptance_radius).sum()), float(miss.max(initial=0.0)))
-        if best is None or score < best[0]:
-            best = (score, track, waypoints, on_task, miss)
+        miss, flown = _loop_flight(vehicle, waypoints, on_task, mission.acceptance_radius)
+        clearance = zone_clearance(scenario.zones, flown.positions)
+        cut = {z: c for z, c in clearance.items() if c < floor}
+        score = (
+            int((miss > mission.acceptance_radius).sum()) + len(cut),
+            float(sum(floor - c for c in cut.values())),
+            float(miss.max(initial=0.0)),
+        )
+        if best is None or score < best.score:
+            best = _Attempt(track, waypoints, on_task, miss, clearance, score)
         late = miss > RETRY_MISS_FRACTION * mission.acceptance_radius
-        if not late.any() or attempt == MAX_RETRIES:
+        wider = extra
+        if cut:
+            # The track's own clearance where the flown path cuts, plus the shortfall: the
+            # cut may be an overshoot on a turn that passes the zone with room to spare.
+            want = max(
+                _track_clearance_at(scenario, z, flown.positions, track.points)
+                + RETRY_CLEARANCE_FACTOR * (floor - c)
+                for z, c in cut.items()
+            )
+            base = scenario.safety_distance + mission.max_deviation
+            wider = min(room, max(extra + LOOP_CLEARANCE_MARGIN, want - base))
+        if (not late.any() and wider <= extra) or attempt == MAX_RETRIES:
             break
         scale = [s * RETRY_RUN_IN_FACTOR if bad else s for s, bad in zip(scale, late, strict=True)]
-    _, track, waypoints, on_task, miss = best
+        extra = max(extra, wider)
+    track, miss = best.track, best.miss
     off = [
         f"task {scenario.tasks[j].id} is flown {m:.0f} m off (acceptance radius "
         f"{mission.acceptance_radius:g} m): no room for a run-in the guidance settles on"
         for j, m in zip(route, miss, strict=True)
         if m > mission.acceptance_radius
     ]
+    off += [
+        f"zone {z} is flown {c:.0f} m from (floor {clearance_floor(scenario):g} m): the "
+        "autopilot cuts the waypoints' corners and no wider track fits"
+        for z, c in best.clearance.items()
+        if c < clearance_floor(scenario)
+    ]
     if off:
         track = dataclasses.replace(track, notes=(*track.notes, *off))
-    return track, np.asarray(waypoints, dtype=float), tuple(int(k) for k in on_task), miss
+    return track, np.asarray(best.waypoints, dtype=float), tuple(int(k) for k in best.on_task), miss
 
 
-def _task_misses(
+def _clearance_room(scenario: Scenario, vehicle: Vehicle, route: tuple[int, ...]) -> float:
+    """How much clearance (m) the track may keep beyond ``safety_distance + max_deviation``:
+    the track passes exactly through the start and the tasks, so no more than the stop
+    nearest a zone leaves (inf without zones)."""
+    if not scenario.zones:
+        return math.inf
+    stops = [vehicle.position, *(scenario.tasks[j].position for j in route)]
+    zones = shapely.union_all([shapely.Polygon(z.polygon) for z in scenario.zones])
+    closest = float(min(shapely.distance(zones, shapely.points(stops))))
+    return max(0.0, closest - scenario.safety_distance - scenario.mission.max_deviation)
+
+
+def _track_clearance_at(
+    scenario: Scenario, zone_id: str, flown: np.ndarray, track_points: np.ndarray
+) -> float:
+    """The track's distance (m) to zone ``zone_id`` where the flown path comes closest to it:
+    at the track sample nearest that flown point."""
+    zone = shapely.Polygon(next(z.polygon for z in scenario.zones if z.id == zone_id))
+    x = flown[int(np.argmin(shapely.distance(shapely.points(flown), zone)))]
+    q = track_points[int(np.argmin(np.hypot(*(track_points - x).T)))]
+    return float(shapely.distance(shapely.Point(q), zone))
+
+
+def _loop_flight(
     vehicle: Vehicle, waypoints: np.ndarray, on_task: tuple[int, ...], acceptance: float
-) -> np.ndarray:
+) -> tuple[np.ndarray, FlownPath]:
     """Closest approach (m, inf if never reached) to each task when the vehicle's guidance
-    flies the mission items ``waypoints[1:]`` from its start (up to the item after the last
-    task: what comes later cannot change how the tasks are passed)."""
-    if not on_task:
-        return np.zeros(0)
-    end = min(len(waypoints), on_task[-1] + 2)
-    wp = np.asarray(waypoints, dtype=float)[:end]
+    flies the mission items ``waypoints[1:]`` from its start, and the flown path (the whole
+    mission: the way home too, where the flown path must keep its clearance as well)."""
+    wp = np.asarray(waypoints, dtype=float)
     acc = np.zeros(len(wp))
     acc[list(on_task)] = acceptance
     if vehicle.heading is not None:
@@ -260,7 +342,7 @@ def _task_misses(
         dt=LOOP_DT,
     )
     miss = np.array([flown.miss_m[k - 1] for k in on_task], dtype=float)
-    return np.where(np.isfinite(miss), miss, np.inf)
+    return np.where(np.isfinite(miss), miss, np.inf), flown
 
 
 def _smooth(
@@ -271,14 +353,17 @@ def _smooth(
     flies_home: bool,
     route: tuple[int, ...],
     run_in_scale: list[float] | None = None,
+    extra: float = 0.0,
 ) -> Track:
-    """Smooth one vehicle's legs, keeping room for the waypoint chords.
+    """Smooth one vehicle's legs, keeping room for the waypoint chords (and ``extra`` m more,
+    where the closed loop found the flown path cutting the clearance floor).
 
     The sampled waypoints may lie up to ``max_deviation`` inside the curve, so the
-    curve is first built ``max_deviation`` further from the zones than the safety
-    distance: then what the autopilot flies keeps the safety distance too. Where a
+    curve is first built ``max_deviation`` (+ ``extra``) further from the zones than the
+    safety distance: then the waypoint line keeps the safety distance too. Where a
     stop lies closer than that to a zone, or no such curve exists, the curve keeps
-    exactly the safety distance and a note says so.
+    exactly the safety distance and a note says so; with ``extra`` > 0 it raises
+    :class:`PlanningError` instead (the loop keeps its earlier attempt).
     """
     smooth = functools.partial(
         smooth_route,
@@ -295,15 +380,19 @@ def _smooth(
         run_in_scale=run_in_scale,
     )
     margin = scenario.mission.max_deviation
-    if scenario.zones and margin > 0:
+    if scenario.zones and margin + extra > 0:
         stops = [vehicle.position, *(scenario.tasks[j].position for j in route)]
         zones = shapely.union_all([shapely.Polygon(z.polygon) for z in scenario.zones])
         closest = float(min(shapely.distance(zones, shapely.points(stops))))
-        if closest >= scenario.safety_distance + margin:
+        wide = scenario.safety_distance + margin + extra
+        if closest >= wide:
             try:
-                return smooth(safety_distance=scenario.safety_distance + margin)
+                return smooth(safety_distance=wide)
             except PlanningError:
-                pass
+                if extra > 0:  # the loop's retry: no worse fallback, it keeps its best
+                    raise
+        elif extra > 0:
+            raise PlanningError(f"vehicle {vehicle.id}: no room for {wide:g} m clearance")
         track = smooth(safety_distance=scenario.safety_distance)
         note = (
             f"track keeps {scenario.safety_distance:g} m from the zones but not the extra "

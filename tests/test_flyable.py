@@ -205,13 +205,14 @@ def test_closed_loop_lengthens_the_run_in_of_a_task_flown_too_far_off(paper_scen
 
     monkeypatch.setattr(pipeline, "run_in_length", lambda v, a: run_in_length(v, a) / 3.0)
     rounds: list[np.ndarray] = []
-    task_misses = pipeline._task_misses
+    loop_flight = pipeline._loop_flight
 
     def spy(*args):
-        rounds.append(task_misses(*args))
-        return rounds[-1]
+        miss, flown = loop_flight(*args)
+        rounds.append(miss)
+        return miss, flown
 
-    monkeypatch.setattr(pipeline, "_task_misses", spy)
+    monkeypatch.setattr(pipeline, "_loop_flight", spy)
     result = plan_scenario(paper_scenario)
     first = np.concatenate(rounds[:1])
     limit = pipeline.RETRY_MISS_FRACTION * paper_scenario.mission.acceptance_radius

@@ -42,14 +42,18 @@ STAGE_TEXT = {
 @click.option(
     "--allow-misses",
     is_flag=True,
-    help="Write the plan even if the flight check passes a task outside its acceptance radius.",
+    help=(
+        "Write the plan even if the flight check passes a task outside its acceptance radius "
+        "or flies closer to a zone than safety_distance - max_deviation."
+    ),
 )
 def command(scenario: str, out_dir: str, solver: str, seed: int, allow_misses: bool) -> None:
     """Plan SCENARIO and write one mission per vehicle with tasks into DIR.
 
     Before writing, every vehicle's waypoints are flown by its guidance model
-    (ArduPlane's L1); a task passed outside its acceptance radius is an error
-    (nothing is written) unless --allow-misses.
+    (ArduPlane's L1); a task passed outside its acceptance radius, or a flown path
+    closer to a zone than safety_distance - max_deviation, is an error (nothing is
+    written) unless --allow-misses.
     """
     from groundstation.plan_output import OutputError, check_out_dir
 
@@ -66,10 +70,12 @@ def command(scenario: str, out_dir: str, solver: str, seed: int, allow_misses: b
 
         loaded = load_scenario(scenario)
         result = plan_scenario(loaded, solver=solver, seed=seed, progress=progress)
-        if result.misses and not allow_misses:
-            from planner.flight_check import FlightCheckError, misses_message
+        if not allow_misses:
+            from planner.flight_check import FlightCheckError, flight_check_error
 
-            raise FlightCheckError(misses_message(result.misses))
+            refusal = flight_check_error(result, loaded)
+            if refusal is not None:
+                raise FlightCheckError(refusal)
         progress("write")
         paths = write_plan_outputs(result, loaded, out_dir)
         progress.done()
