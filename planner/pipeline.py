@@ -191,6 +191,10 @@ LOOP_CLEARANCE_MARGIN = 10.0
 #: plus this factor times the shortfall (the flown path moves out by less than the track),
 #: and at least LOOP_CLEARANCE_MARGIN more than the round before.
 RETRY_CLEARANCE_FACTOR = 1.5
+#: The way home is flown by the loop where its waypoint line comes within this many L1
+#: distances of a zone's clearance floor (measured: the flown path keeps within 0.25 L1 of
+#: the waypoint line on the paper and random scenarios).
+HOME_FLY_L1 = 1.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -215,8 +219,8 @@ def flyable_track(
 ) -> tuple[Track, np.ndarray, tuple[int, ...], np.ndarray]:
     """The vehicle's track, its waypoints, the waypoint index on each task, and each task's
     closest approach when the vehicle's guidance flies them (:func:`planner.flight.fly` at
-    ``LOOP_DT``, the whole mission, home included when it flies home; task items with
-    param2 = ``mission.acceptance_radius``).
+    ``LOOP_DT``, up to the item after the last task, and the way home too where it passes
+    near a zone (:func:`_flight_end`); task items with param2 = ``mission.acceptance_radius``).
 
     Closed loop (at most ``MAX_RETRIES`` re-smoothings; the best flight is kept: fewest
     tasks outside the radius plus zones flown inside the clearance floor
@@ -237,7 +241,11 @@ def flyable_track(
     """
     mission = scenario.mission
     floor = clearance_floor(scenario) + LOOP_CLEARANCE_MARGIN
-    room = _clearance_room(scenario, vehicle, route)
+    polys = [shapely.Polygon(z.polygon) for z in scenario.zones]
+    union = shapely.union_all(polys) if polys else None
+    guidance = getattr(vehicle, "guidance", None) or Guidance()
+    reach = HOME_FLY_L1 * guidance.l1_distance(vehicle.speed)  # how far the flight may stray
+    room = _clearance_room(scenario, vehicle, route, union)
     scale = [1.0] * len(route)
     extra = 0.0
     best: _Attempt | None = None
@@ -249,8 +257,14 @@ def flyable_track(
                 raise
             break  # a retry asked for more than the geometry allows: keep the best so far
         waypoints, on_task = sample_waypoints(track, mission.max_deviation)
-        miss, flown = _loop_flight(vehicle, waypoints, on_task, mission.acceptance_radius)
-        clearance = zone_clearance(scenario.zones, flown.positions)
+        upto = _flight_end(waypoints, on_task, union, floor + reach)
+        miss, flown = _loop_flight(vehicle, waypoints[:upto], on_task, mission.acceptance_radius)
+        # Only zones near the waypoint line can be flown inside the floor (cheaper than all).
+        line = shapely.LineString(np.asarray(waypoints, dtype=float)[:upto])
+        near = shapely.distance(line, polys) < floor + reach if polys else []
+        clearance = zone_clearance(
+            [z for z, close in zip(scenario.zones, near, strict=True) if close], flown.positions
+        )
         cut = {z: c for z, c in clearance.items() if c < floor}
         score = (
             int((miss > mission.acceptance_radius).sum()) + len(cut),
@@ -293,16 +307,35 @@ def flyable_track(
     return track, np.asarray(best.waypoints, dtype=float), tuple(int(k) for k in best.on_task), miss
 
 
-def _clearance_room(scenario: Scenario, vehicle: Vehicle, route: tuple[int, ...]) -> float:
+def _clearance_room(
+    scenario: Scenario, vehicle: Vehicle, route: tuple[int, ...], union: shapely.Geometry | None
+) -> float:
     """How much clearance (m) the track may keep beyond ``safety_distance + max_deviation``:
     the track passes exactly through the start and the tasks, so no more than the stop
     nearest a zone leaves (inf without zones)."""
-    if not scenario.zones:
+    if union is None:
         return math.inf
     stops = [vehicle.position, *(scenario.tasks[j].position for j in route)]
-    zones = shapely.union_all([shapely.Polygon(z.polygon) for z in scenario.zones])
-    closest = float(min(shapely.distance(zones, shapely.points(stops))))
+    closest = float(min(shapely.distance(union, shapely.points(stops))))
     return max(0.0, closest - scenario.safety_distance - scenario.mission.max_deviation)
+
+
+def _flight_end(
+    waypoints: np.ndarray,
+    on_task: tuple[int, ...],
+    union: shapely.Geometry | None,
+    near: float,
+) -> int:
+    """How many waypoint rows the loop flies: up to the item after the last task (what comes
+    later cannot change how the tasks are passed), or all of them (the way home) where the
+    rest of the waypoint line comes within ``near`` m of the zones ``union`` (the floor plus
+    ``HOME_FLY_L1`` L1 distances: the flown path keeps within about 0.25 L1 of its waypoint
+    line)."""
+    end = min(len(waypoints), on_task[-1] + 2) if on_task else len(waypoints)
+    if end >= len(waypoints) or union is None:
+        return end
+    rest = shapely.LineString(np.asarray(waypoints, dtype=float)[end - 1 :])
+    return len(waypoints) if float(shapely.distance(rest, union)) < near else end
 
 
 def _track_clearance_at(
@@ -320,8 +353,7 @@ def _loop_flight(
     vehicle: Vehicle, waypoints: np.ndarray, on_task: tuple[int, ...], acceptance: float
 ) -> tuple[np.ndarray, FlownPath]:
     """Closest approach (m, inf if never reached) to each task when the vehicle's guidance
-    flies the mission items ``waypoints[1:]`` from its start, and the flown path (the whole
-    mission: the way home too, where the flown path must keep its clearance as well)."""
+    flies the mission items ``waypoints[1:]`` from its start, and the flown path."""
     wp = np.asarray(waypoints, dtype=float)
     acc = np.zeros(len(wp))
     acc[list(on_task)] = acceptance
