@@ -14,10 +14,17 @@ import planner.pipeline
 from groundstation.cli import main
 from planner.errors import ScenarioError
 from planner.flight import Guidance
-from planner.flight_check import check_flight, misses_message
+from planner.flight_check import (
+    check_flight,
+    clearance_cuts,
+    clearance_floor,
+    cuts_message,
+    flight_check_error,
+    misses_message,
+)
 from planner.load import parse_scenario
 from planner.paths import cost_matrix
-from planner.plan_result import VehiclePlan
+from planner.plan_result import PlanResult, VehiclePlan
 from planner.problem import Problem
 
 V, RATE = 200.0, 6.0
@@ -40,11 +47,9 @@ def _scenario(task_xy, **guidance):
     )
 
 
-def _check(scenario, waypoints: np.ndarray, task_row: int):
-    problem = Problem.from_scenario(scenario, cost_matrix(scenario).lengths)
-    vehicle = scenario.vehicles[0]
-    plan = VehiclePlan(
-        vehicle=vehicle,
+def _plan(scenario, waypoints: np.ndarray, task_row: int) -> VehiclePlan:
+    return VehiclePlan(
+        vehicle=scenario.vehicles[0],
         task_indices=(0,),
         task_ids=("t",),
         route_points=waypoints,
@@ -53,7 +58,11 @@ def _check(scenario, waypoints: np.ndarray, task_row: int):
         waypoints=waypoints,
         task_waypoint_indices=(task_row,),
     )
-    return check_flight(scenario, problem, 0, plan)
+
+
+def _check(scenario, waypoints: np.ndarray, task_row: int):
+    problem = Problem.from_scenario(scenario, cost_matrix(scenario).lengths)
+    return check_flight(scenario, problem, 0, _plan(scenario, waypoints, task_row))
 
 
 def _arc(radius: float, step_deg: float, total_deg: float) -> np.ndarray:
@@ -171,3 +180,96 @@ def test_a_missed_task_fails_the_plan_unless_allowed(tmp_path, monkeypatch):
     v2 = next(v for v in doc["vehicles"] if v["id"] == "2")
     assert v2["flight"]["tasks"][0]["miss_m"] == 1234.0
     assert v2["flight"]["tasks"][0]["within"] is False
+
+
+def _corner_scenario(zone_gap: float):
+    """North 10 km, then a right-angle turn east to the task; a zone north of the corner,
+    ``zone_gap`` m beyond it (safety distance 3000 m, max_deviation 50 m: floor 2950 m)."""
+    return parse_scenario(
+        {
+            "name": "corner",
+            "origin": {"lat": 45.0, "lon": 10.0},
+            "safety_distance": 3000,
+            "mission": {"acceptance_radius": 100, "max_deviation": 50},
+            "vehicles": [
+                {"id": 1, "position": [0, 0], "heading": 0, "speed": V, "max_turn_rate": RATE}
+            ],
+            "tasks": [{"id": "t", "position": [20000, 10000], "score": 10}],
+            "no_fly_zones": [
+                {
+                    "id": "N",
+                    "polygon": [
+                        [-3000, 10000 + zone_gap],
+                        [3000, 10000 + zone_gap],
+                        [0, 16000 + zone_gap],
+                    ],
+                }
+            ],
+        }
+    )
+
+
+def test_a_flown_path_inside_the_clearance_floor_is_refused():
+    # The waypoint line keeps 3150 m from the zone (more than the safety distance), but the
+    # guidance overshoots the corner towards it: the flown path comes far inside the 2950 m
+    # floor.
+    scenario = _corner_scenario(3150.0)
+    waypoints = np.array([[0.0, 0.0], [0.0, 10000.0], [20000.0, 10000.0]])
+    flight = _check(scenario, waypoints, 2)
+    assert clearance_floor(scenario) == 2950.0
+    assert flight.tasks[0].within  # the task is done: only the clearance fails
+    assert flight.zone_clearance_m["N"] < 2950.0
+    result = PlanResult(
+        scenario_name="corner",
+        assignment=None,
+        vehicles=(dataclasses.replace(_plan(scenario, waypoints, 2), flight=flight),),
+        predicted_objective=0.0,
+        flown_objective=0.0,
+        unassigned=(),
+        unassigned_reasons={},
+        timings_s={},
+    )
+    (cut,) = clearance_cuts(result, scenario)
+    assert (cut.vehicle_id, cut.zone_id, cut.floor_m) == ("1", "N", 2950.0)
+    message = flight_check_error(result, scenario)
+    assert message == cuts_message([cut])
+    assert message.startswith(f"vehicle 1: flown {cut.clearance_m:.0f} m from zone N, inside ")
+    assert "2950 m" in message and "--allow-misses" in message and "\n" not in message
+    # Far enough from the corner (the overshoot of a right angle at r_min is about 2 km),
+    # the same waypoints pass.
+    far = _corner_scenario(5500.0)
+    clear = dataclasses.replace(
+        result,
+        vehicles=(dataclasses.replace(result.vehicles[0], flight=_check(far, waypoints, 2)),),
+    )
+    assert clearance_cuts(clear, far) == () and flight_check_error(clear, far) is None
+
+
+def test_a_flown_path_cutting_a_zone_fails_the_plan_unless_allowed(tmp_path, monkeypatch):
+    # Inject a flown clearance of 123 m from the lake for vehicle 2 (floor 300 - 10 m).
+    real = planner.pipeline.check_flight
+
+    def cut(scenario, problem, i, plan):
+        flight = real(scenario, problem, i, plan)
+        if i != 1:
+            return flight
+        zones = {**flight.zone_clearance_m, "lake": 123.0}
+        return dataclasses.replace(flight, zone_clearance_m=zones, clearance_m=123.0)
+
+    monkeypatch.setattr(planner.pipeline, "check_flight", cut)
+    out = tmp_path / "out"
+    result = CliRunner().invoke(main, ["plan", "missions/tiny-2x4.yaml", "--out", str(out)])
+    assert result.exit_code == 1
+    line = result.output.strip().splitlines()[-1]
+    assert line.startswith("Error: vehicle 2: flown 123 m from zone lake, inside the clearance ")
+    assert "290 m" in line and "--allow-misses" in line
+    assert "Traceback" not in result.output
+    assert not out.exists()  # nothing written
+    result = CliRunner().invoke(
+        main, ["plan", "missions/tiny-2x4.yaml", "--out", str(out), "--allow-misses"]
+    )
+    assert result.exit_code == 0, result.output
+    doc = json.loads((out / "plan.json").read_text())
+    v2 = next(v for v in doc["vehicles"] if v["id"] == "2")
+    assert v2["flight"]["zone_clearance_m"]["lake"] == 123.0
+    assert v2["flight"]["clearance_m"] == 123.0

@@ -13,7 +13,9 @@ import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import planner.pipeline as pipeline
 from planner.flight import Guidance, fly
+from planner.flight_check import clearance_floor, flight_check_error
 from planner.pipeline import plan_scenario
 from planner.plan_result import PlanResult
 from planner.scenario import Scenario, Vehicle
@@ -54,7 +56,7 @@ def _assert_flyable(scenario: Scenario, result: PlanResult) -> None:
             assert m <= radius, f"{who}: task {task_id} passed {m:.0f} m off (> {radius:g})"
         if union is not None:
             clearance = float(shapely.distance(shapely.LineString(flown.positions), union))
-            floor = scenario.safety_distance - scenario.mission.max_deviation
+            floor = clearance_floor(scenario)
             assert clearance >= floor, f"{who}: flown {clearance:.0f} m from a zone (< {floor})"
         # The track leaves the start along the vehicle's heading, and so does the flight.
         assert (
@@ -201,8 +203,6 @@ def test_no_room_for_a_run_in_is_said_and_the_track_still_meets_every_bound():
 def test_closed_loop_lengthens_the_run_in_of_a_task_flown_too_far_off(paper_scenario, monkeypatch):
     # Run-ins a third as long as designed: some tasks are flown > 0.8 acceptance radius off;
     # the loop lengthens their run-ins and re-smooths until every task is within the radius.
-    import planner.pipeline as pipeline
-
     monkeypatch.setattr(pipeline, "run_in_length", lambda v, a: run_in_length(v, a) / 3.0)
     rounds: list[np.ndarray] = []
     loop_flight = pipeline._loop_flight
@@ -219,3 +219,84 @@ def test_closed_loop_lengthens_the_run_in_of_a_task_flown_too_far_off(paper_scen
     assert len(rounds) > len(paper_scenario.vehicles)  # some vehicle was re-smoothed
     assert any((r > limit).any() for r in rounds), first
     _assert_flyable(paper_scenario, result)
+
+
+def _no_clearance_retries(monkeypatch) -> None:
+    """The closed loop without its clearance retries (no room to widen any track)."""
+    monkeypatch.setattr(pipeline, "_clearance_room", lambda *args: 0.0)
+
+
+def _min_flown_clearance(result: PlanResult) -> float:
+    return min(p.flight.clearance_m for p in result.vehicles if p.flight is not None)
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_zone_dense_scenes_are_flown_outside_the_clearance_floor(seed):
+    # 3 vehicles, 20 tasks, 8 zones in a 100 km square (the benchmark's generator): turns
+    # next to zones, where the guidance cuts or overshoots towards them.
+    from benchmarks.plan import random_scenario
+
+    scenario = random_scenario(3, 20, n_zones=8, seed=seed, size=100_000.0)
+    result = plan_scenario(scenario)
+    _assert_flyable(scenario, result)
+    assert _min_flown_clearance(result) >= clearance_floor(scenario)
+    assert flight_check_error(result, scenario) is None
+
+
+@pytest.mark.timeout(300)
+def test_the_loop_widens_a_track_whose_flown_path_cuts_the_floor(monkeypatch):
+    # Seed 0 of the scenes above: vehicle 2 turns next to zone Z1 with its track 3119 m off,
+    # and overshoots to 2954 m (floor 2950: inside the loop's 10 m margin). Without the
+    # clearance retries it stays there; with them the track is rebuilt wider.
+    from benchmarks.plan import random_scenario
+
+    scenario = random_scenario(3, 20, n_zones=8, seed=0, size=100_000.0)
+    floor = clearance_floor(scenario)
+    widened = plan_scenario(scenario)
+    _no_clearance_retries(monkeypatch)
+    plain = plan_scenario(scenario)
+    margin = pipeline.LOOP_CLEARANCE_MARGIN
+    assert _min_flown_clearance(plain) < floor + margin
+    assert _min_flown_clearance(widened) >= floor + margin
+    assert any("heading at task" in n for n in widened.vehicle("2").notes)
+
+
+@pytest.mark.timeout(300)
+def test_the_20x200_vehicle_that_cut_the_floor_is_flown_outside_it(monkeypatch):
+    # The benchmark's random-300km 20x200 (seed 0): vehicle 8's route (tasks 55 37 192 131
+    # 125 99 195) was flown 2938 m from zone Z5 (floor 2950 m), the L1 guidance cutting the
+    # corner of a waypoint on the arc around it. Plan that vehicle alone on that route.
+    from benchmarks.plan import random_scenario
+    from planner.flight_check import check_flight
+    from planner.paths import scenario_planner
+    from planner.problem import Problem
+
+    scenario = random_scenario(20, 200, seed=0, size=300_000.0)
+    planner = scenario_planner(scenario)
+    matrix = planner.cost_matrix(scenario.points)
+    problem = Problem.from_scenario(scenario, matrix)
+    route = tuple(int(t) - 1 for t in ("55", "37", "192", "131", "125", "99", "195"))
+
+    def flown(i: int = 7):
+        plan = pipeline._vehicle_plan(scenario, problem, matrix, planner, i, route)
+        return plan, check_flight(scenario, problem, i, plan)
+
+    floor = clearance_floor(scenario)
+    plan, flight = flown()
+    assert flight.clearance_m >= floor, flight.zone_clearance_m
+    assert all(t.within for t in flight.tasks)
+    assert plan.track.min_clearance >= scenario.safety_distance
+    _no_clearance_retries(monkeypatch)
+    _, before = flown()
+    assert before.zone_clearance_m["Z5"] < floor  # what the loop now repairs
+
+
+@pytest.mark.timeout(600)
+def test_the_20x200_benchmark_plan_is_flyable():
+    from benchmarks.plan import random_scenario
+
+    scenario = random_scenario(20, 200, seed=0, size=300_000.0)
+    result = plan_scenario(scenario)
+    _assert_flyable(scenario, result)
+    assert flight_check_error(result, scenario) is None
