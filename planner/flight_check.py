@@ -162,7 +162,8 @@ def flight_check_error(result: PlanResult, scenario: Scenario) -> str | None:
     (:func:`cuts_message`)."""
     if result.misses:
         cuts = clearance_cuts(result, scenario)
-        more = f"; {len(cuts)} zones flown inside the clearance floor too" if cuts else ""
+        n = len(cuts)
+        more = f"; {n} zone{'s' if n > 1 else ''} flown inside the clearance floor too" if n else ""
         return misses_message(result.misses, more)
     cuts = clearance_cuts(result, scenario)
     return cuts_message(cuts) if cuts else None

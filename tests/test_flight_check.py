@@ -235,6 +235,19 @@ def test_a_flown_path_inside_the_clearance_floor_is_refused():
     assert message == cuts_message([cut])
     assert message.startswith(f"vehicle 1: flown {cut.clearance_m:.0f} m from zone N, inside ")
     assert "2950 m" in message and "--allow-misses" in message and "\n" not in message
+    # A missed task as well: the task is named first, the cut counted.
+    missed = dataclasses.replace(flight.tasks[0], miss_m=500.0)
+    both = dataclasses.replace(
+        result,
+        vehicles=(
+            dataclasses.replace(
+                result.vehicles[0], flight=dataclasses.replace(flight, tasks=(missed,))
+            ),
+        ),
+    )
+    text = flight_check_error(both, scenario)
+    assert text.startswith("vehicle 1: task t passed 500 m from it")
+    assert "1 zone flown inside the clearance floor too" in text
     # Far enough from the corner (the overshoot of a right angle at r_min is about 2 km),
     # the same waypoints pass.
     far = _corner_scenario(5500.0)
