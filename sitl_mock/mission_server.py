@@ -421,14 +421,14 @@ class _ArduPilotProtocols(_Rules):
             return [_ack(sender, DENIED, mission_type)]
         store = self.s.stores[mission_type]
         item: MissionItem | None = None
-        if 0 <= msg.seq < len(store):
-            item = replace(store[msg.seq], seq=msg.seq)
-        elif mission_type == MissionType.MISSION and msg.seq == 0 and self.s.home is not None:
-            # MissionItemProtocol_Waypoints::get_item "always allow HOME to be read":
-            # read_cmd_from_storage(0) is the AHRS home.
+        if mission_type == MissionType.MISSION and msg.seq == 0 and self.s.home is not None:
+            # MissionItemProtocol_Waypoints::get_item "always allow HOME to be read", and
+            # AP_Mission::read_cmd_from_storage(0) is the AHRS home whatever seq 0 was sent.
             lat, lon, alt = self.s.home()
             item = MissionItem(seq=0, command=Command.NAV_WAYPOINT, frame=Frame.GLOBAL)
             item = replace(item, x=lat, y=lon, z=round(alt * 100) / 100)
+        elif 0 <= msg.seq < len(store):
+            item = replace(store[msg.seq], seq=msg.seq)
         if item is None:
             if mission_type == MissionType.MISSION:
                 # "try to educate the GCS on the actual size of the mission"

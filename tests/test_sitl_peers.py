@@ -82,10 +82,13 @@ def test_mavsdk_mission_raw_upload_and_download_round_trip(fleet):
         )
         for r in sent
     ]
-    assert [(r.seq, r.frame, r.command, r.x, r.y, r.z, r.param2, r.param4) for r in got] == [
-        (k.seq, k.frame, k.command, k.wire_x, k.wire_y, k.z, k.param2, k.param4) for k in kept
+    assert [(r.seq, r.frame, r.command, r.x, r.y, r.z, r.param2, r.param4) for r in got[1:]] == [
+        (k.seq, k.frame, k.command, k.wire_x, k.wire_y, k.z, k.param2, k.param4) for k in kept[1:]
     ]
-    assert got[1].param2 == 20.0 and got[0].frame == 0
+    # seq 0 reads back as the vehicle's own home (AP_Mission::read_cmd_from_storage(0))
+    lat, lon, _alt = fleet.vehicle(2).config.home
+    assert (got[0].x, got[0].y, got[0].frame) == (round(lat * 1e7), round(lon * 1e7), 0)
+    assert got[1].param2 == 20.0
     assert fleet.vehicle(1).items() == []  # the other vehicle was not touched
 
 

@@ -104,7 +104,9 @@ def test_upload_then_download_gives_what_the_profile_keeps():
     assert (ack.type, ack.mission_type, ack.target_system) == (ACCEPTED, MISSION, GCS[0])
     got = download(server)
     expected = [ARDUPILOT_PLANE.stored(it, MISSION) for it in items]
-    assert all(a.same_on_wire(b) for a, b in zip(got, expected, strict=True))
+    assert all(a.same_on_wire(b) for a, b in zip(got[1:], expected[1:], strict=True))
+    # AP_Mission::read_cmd_from_storage(0): seq 0 reads back as the AHRS home, not what was sent
+    assert (got[0].x, got[0].y, got[0].frame) == (HOME[0], HOME[1], 0)
     assert got[1].param2 == 255.0 and got[1].param1 == 0.0  # clamped, dropped (ArduPlane)
     assert (got[4].frame, got[4].x, got[4].z) == (0, 0.0, 0.0)  # RTL: no location
     assert [e.kind for e in server.drain_events()] == ["received"]
@@ -303,11 +305,11 @@ def test_unknown_type_unsupported_and_unrelated_messages_ignored():
 
 def test_legacy_request_answered_with_a_float_item():
     server = ardupilot()
-    upload(server, [item(0)])
+    upload(server, [item(0), item(1)])
     got = only(
-        server.handle(mavlink.MAVLink_mission_request_message(1, 1, 0, 0), GCS, 0.0), "MISSION_ITEM"
+        server.handle(mavlink.MAVLink_mission_request_message(1, 1, 1, 0), GCS, 0.0), "MISSION_ITEM"
     )
-    assert abs(got.x - item(0).x) < 1e-6
+    assert abs(got.x - item(1).x) < 1e-6
 
 
 def test_injected_nack_at_item_k():

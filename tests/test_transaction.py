@@ -325,4 +325,6 @@ def test_ctrl_c_during_a_parallel_upload_restores_every_vehicle():
     for o in outcomes:
         assert not o.ok and "cancelled by Ctrl-C" in o.error, o.error
         assert o.error.endswith("previous mission (13 items) restored and verified"), o.error
-    assert all(same(s, old_mission(12)) for s in stored)
+    # seq 0 was read back as the vehicle's home (AP_Mission::read_cmd_from_storage(0)) and
+    # restored as that; every real item is the old one
+    assert all(same(s[1:], old_mission(12)[1:]) for s in stored)
