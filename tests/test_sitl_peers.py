@@ -92,6 +92,45 @@ def test_mavsdk_mission_raw_upload_and_download_round_trip(fleet):
     assert fleet.vehicle(1).items() == []  # the other vehicle was not touched
 
 
+class _MavProxy:
+    """Headless MAVProxy on a vehicle's port, its output collected line by line; killed on exit."""
+
+    def __init__(self, port: int, cwd: Path, commands: str) -> None:
+        self.cmd = [
+            sys.executable,
+            str(MAVPROXY),
+            f"--master=udpout:127.0.0.1:{port}",
+            "--daemon",
+            "--no-state",
+            "--target-system=1",
+            "--target-component=1",
+            f"--cmd={commands}",
+        ]
+        self.cwd = cwd
+        self.lines: list[str] = []
+
+    def __enter__(self) -> _MavProxy:
+        self.proc = subprocess.Popen(
+            self.cmd, cwd=self.cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
+        threading.Thread(target=lambda: self.lines.extend(self.proc.stdout), daemon=True).start()
+        return self
+
+    def wait_for(self, text: str, timeout: float = 30.0) -> None:
+        """Until a line contains ``text`` (or ``timeout`` s pass: the asserts then say what)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not any(text in ln for ln in self.lines):
+            time.sleep(0.05)
+
+    def __exit__(self, *exc: object) -> None:
+        self.proc.kill()
+        self.proc.wait(timeout=10)
+
+    @property
+    def output(self) -> str:
+        return "".join(self.lines)
+
+
 def _write_waypoints(path: Path, items: list[MissionItem]) -> None:
     lines = ["QGC WPL 110"]
     for it in items:
@@ -106,30 +145,9 @@ def test_mavproxy_wp_load_then_read_back_with_pymavlink(fleet, tmp_path):
     items = waypoints(25)
     path = tmp_path / "mission.waypoints"
     _write_waypoints(path, items)
-    cmd = [
-        sys.executable,
-        str(MAVPROXY),
-        f"--master=udpout:127.0.0.1:{fleet.port(1)}",
-        "--daemon",
-        "--no-state",
-        "--target-system=1",
-        "--target-component=1",
-        f"--cmd=wp load {path}",
-    ]
-    proc = subprocess.Popen(
-        cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
-    reader.start()
-    try:
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and not any("MISSION_ACK" in ln for ln in lines):
-            time.sleep(0.05)
-    finally:
-        proc.kill()
-        proc.wait(timeout=10)
-    output = "".join(lines)
+    with _MavProxy(fleet.port(1), tmp_path, f"wp load {path}") as mavproxy:
+        mavproxy.wait_for("MISSION_ACK")
+    output = mavproxy.output
     assert "Sent all 25 waypoints" in output, output
     assert "ACCEPTED" in output, output
     with Gcs(fleet.connection(1)) as gcs:
@@ -151,38 +169,16 @@ def test_mavproxy_shows_position_mode_and_mission_progress(tmp_path):
     _write_waypoints(path, items)
     config = VehicleConfig(speed=50.0, max_turn_rate=20.0, speedup=4.0)
     with Fleet(1, base_port=None, config=config) as fleet:
-        cmd = [
-            sys.executable,
-            str(MAVPROXY),
-            f"--master=udpout:127.0.0.1:{fleet.port(1)}",
-            "--daemon",
-            "--no-state",
-            "--target-system=1",
-            "--target-component=1",
-            f"--cmd=wp load {path}; repeat add 1 status GLOBAL_POSITION_INT",
-        ]
-        proc = subprocess.Popen(
-            cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-        )
-        lines: list[str] = []
-        reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
-        reader.start()
-        try:
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline and not any("MISSION_ACK" in ln for ln in lines):
-                time.sleep(0.05)
+        commands = f"wp load {path}; repeat add 1 status GLOBAL_POSITION_INT"
+        with _MavProxy(fleet.port(1), tmp_path, commands) as mavproxy:
+            mavproxy.wait_for("MISSION_ACK")
             with Gcs(fleet.connection(1)) as gcs:
                 assert gcs.hello() is not None
                 assert gcs.command(400, 1).result == 0  # arm
                 assert gcs.command(176, 1, 10).result == 0  # DO_SET_MODE AUTO (ArduPlane 10)
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline and not any("Mission complete" in ln for ln in lines):
-                time.sleep(0.05)
+            mavproxy.wait_for("Mission complete")
             time.sleep(1.5)  # one more position report
-        finally:
-            proc.kill()
-            proc.wait(timeout=10)
-    output = "".join(lines)
+    output = mavproxy.output
     assert "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in output, output
     assert "ARMED" in output and "Mode AUTO" in output, output
     assert all(f"waypoint {k}" in output for k in range(1, 5)), output
