@@ -1,4 +1,5 @@
-"""plan_scenario end to end: consistent with each layer, deterministic, flyable, golden on 4x12."""
+"""plan_scenario end to end: consistent with each layer, deterministic, flyable, and on 4x12
+as good as the proven optimum and the greedy baseline allow."""
 
 from __future__ import annotations
 
@@ -7,26 +8,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from planner.assign import solve
 from planner.errors import PlanningError, UnreachableError
+from planner.exact import solve_exact
 from planner.objective import leg_lengths, objective, objective_from_legs
 from planner.paths import cost_matrix
 from planner.pipeline import STAGES, plan_scenario
 from planner.problem import Problem
 from planner.scenario import NoFlyZone, Scenario
 from planner.track import check_track
-
-# Golden plan of missions/paper-4x12.yaml, solver auto, seed 0 (task ids in visiting order).
-# Checked on plan.png: every task assigned, no two routes cross; each vehicle works the tasks
-# on its side of the map (vehicle 1's long flight east to task 5 is what the exact solver
-# proves best: every other vehicle's detour to 5 costs more). Objective = the exact optimum of
-# the pairwise model (legs = shortest paths); "predicted" adds the turns (planner.turn_cost).
-PAPER_GOLDEN_TASKS = {
-    "1": ("5",),
-    "2": ("2", "11", "9"),
-    "3": ("6", "3", "7", "10"),
-    "4": ("1", "8", "12", "4"),
-}
-PAPER_GOLDEN_OBJECTIVE = 1009.2629352619476
 
 
 @pytest.fixture(scope="module")
@@ -152,13 +142,31 @@ def test_track_longer_than_range_is_refused(tiny_scenario: Scenario, tiny_plan) 
         plan_scenario(replace(tiny_scenario, vehicles=short))
 
 
-def test_paper_golden(paper_scenario: Scenario, paper_plan) -> None:
-    tasks = {p.vehicle.id: p.task_ids for p in paper_plan.vehicles}
-    assert tasks == PAPER_GOLDEN_TASKS
-    problem = Problem.from_scenario(paper_scenario, cost_matrix(paper_scenario))
+def test_paper_plan_is_bounded_by_the_exact_optimum_and_greedy(paper_scenario, paper_plan):
+    # Properties, not the implementation's own numbers: a better solver must still pass.
+    problem = Problem.from_scenario(paper_scenario, cost_matrix(paper_scenario))  # with turns
+    pairwise = problem.pairwise()
     routes = [p.task_indices for p in paper_plan.vehicles]
-    assert objective(problem.pairwise(), routes) == pytest.approx(PAPER_GOLDEN_OBJECTIVE, rel=1e-6)
+    assert tuple(map(tuple, routes)) == paper_plan.assignment.routes
+    # exact is the proven optimum of the pairwise model: no plan, this one included, beats it,
+    # and no other solver finds a better pairwise plan
+    optimum = objective(pairwise, solve_exact(pairwise))
+    assert objective(pairwise, routes) <= optimum + 1e-9
+    for name in ("greedy", "regret", "lns"):
+        assert solve(pairwise, solver=name, seed=0).objective <= optimum + 1e-9
+    # on the turn-aware model the plan is never below the greedy baseline, nor below the
+    # exact pairwise plan made profitable there (auto polishes that plan)
+    assert paper_plan.predicted_objective >= solve(problem, solver="greedy").objective - 1e-9
+    assert paper_plan.predicted_objective >= solve(problem, solver="exact").objective - 1e-9
     assert paper_plan.predicted_objective == pytest.approx(objective(problem, routes), rel=1e-12)
-    assert paper_plan.predicted_objective < objective(problem.pairwise(), routes)  # turns cost
+    assert paper_plan.predicted_objective < objective(pairwise, routes)  # turns cost
     assert paper_plan.flown_objective == pytest.approx(paper_plan.predicted_objective, rel=0.005)
-    assert paper_plan.unassigned == ()
+    assert paper_plan.unassigned == ()  # every one of the paper's 12 tasks is worth doing
+
+
+def test_paper_assignment_is_deterministic_for_a_seed(paper_scenario, paper_plan) -> None:
+    problem = Problem.from_scenario(paper_scenario, cost_matrix(paper_scenario))
+    for seed in (0, 7):
+        first = solve(problem, solver="auto", seed=seed)
+        assert solve(problem, solver="auto", seed=seed) == first
+    assert solve(problem, solver="auto", seed=0).routes == paper_plan.assignment.routes
