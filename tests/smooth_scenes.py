@@ -142,3 +142,42 @@ def random_mission(seed: int) -> Scenario:
             for k, z in enumerate(zones)
         ),
     )
+
+
+def measure_track(points: np.ndarray, zones, windows: tuple[int, ...] = (1, 8, 64)) -> dict:
+    """Measured on the samples, independently of planner.track's check: the largest turning
+    rate (1/m, total heading change over a run of segments / the arc length between their
+    midpoints, for several run lengths), the least distance (m) of the polyline to each raw
+    zone taken alone, and the first direction (unit vector)."""
+    pts = np.asarray(points, dtype=float)
+    seg = np.diff(pts, axis=0)
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    seg, length = seg[length > 0], length[length > 0]
+    heading = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
+    turn = np.abs(np.diff(heading))  # at each interior sample
+    between = (length[:-1] + length[1:]) / 2  # arc from one segment's midpoint to the next
+    rate = 0.0
+    for w in windows:
+        if len(turn) < w:
+            continue
+        c_turn = np.concatenate([[0.0], np.cumsum(turn)])
+        c_arc = np.concatenate([[0.0], np.cumsum(between)])
+        rate = max(rate, float(np.max((c_turn[w:] - c_turn[:-w]) / (c_arc[w:] - c_arc[:-w]))))
+    line = shapely.LineString(pts)
+    clearance = min(
+        (float(line.distance(shapely.Polygon(getattr(z, "polygon", z)))) for z in zones),
+        default=float("inf"),
+    )
+    return {"rate": rate, "clearance": clearance, "first": seg[0] / length[0]}
+
+
+def assert_measured_flyable(points, r_min, safety, zones, tasks, heading=None) -> None:
+    """The guarantees re-measured by :func:`measure_track` (slack: chord vs arc rounding)."""
+    m = measure_track(points, zones)
+    assert m["rate"] <= 1.001 / r_min, f"turn radius {1 / m['rate']:.1f} m < r_min {r_min}"
+    assert m["clearance"] >= safety - 1e-6, f"{m['clearance']:.2f} m from a zone < {safety}"
+    for task in np.asarray(tasks, dtype=float).reshape(-1, 2):
+        assert float(np.min(np.hypot(*(np.asarray(points) - task).T))) < 1.0
+    if heading is not None:
+        h = np.asarray(heading, dtype=float)
+        assert float(m["first"] @ h / np.linalg.norm(h)) > np.cos(1e-3)

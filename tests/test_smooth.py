@@ -19,6 +19,7 @@ from planner.load import load_scenario
 from planner.paths import PathPlanner, cost_matrix
 from planner.smooth import smooth_route
 from planner.track import Track, check_track
+from tests.smooth_scenes import assert_measured_flyable
 
 # The paper scenario's assignment (stable input for the smoothing tests; the assignment
 # layer is tested elsewhere).
@@ -53,17 +54,8 @@ def _paper_tracks(scenario):
 
 
 def _assert_flyable(track: Track, r_min, safety, zones, tasks, heading=None) -> None:
-    assert (
-        check_track(
-            track,
-            r_min=r_min,
-            safety_distance=safety,
-            zones=zones,
-            task_points=tasks,
-            start_heading=heading,
-        )
-        == []
-    )
+    # re-measured here, not by check_track (which smooth_route has already passed)
+    assert_measured_flyable(track.points, r_min, safety, zones, tasks, heading)
     assert track.max_curvature <= 1.0 / r_min
     assert track.min_clearance >= safety - 1e-6
     # Exactly through every task, and the legs add up to the whole track.
@@ -294,3 +286,16 @@ def test_tangent_touches_both_circles_in_their_turning_directions(ca, ra, sa, cb
         if turn.radius > 1e-3 and np.hypot(*u) > 1e-3:
             # Flying along u on a CCW circle keeps the centre on the left.
             assert np.sign(radial[0] * u[1] - radial[1] * u[0]) == turn.side
+
+
+def test_the_independent_measure_catches_a_tight_turn_and_a_cut_zone():
+    # The measure the tests above rely on fails a track that breaks a guarantee.
+    t = np.linspace(0.0, 2.0, 400)
+    arc = np.c_[900.0 * np.cos(t), 900.0 * np.sin(t)]
+    assert_measured_flyable(arc, 900.0, 0.0, [], [])
+    with pytest.raises(AssertionError, match="turn radius"):
+        assert_measured_flyable(arc, 1000.0, 0.0, [], [])
+    zone = shapely.Polygon([(-100, 950), (100, 950), (100, 1100), (-100, 1100)])
+    assert_measured_flyable(arc, 900.0, 49.0, [zone], [])
+    with pytest.raises(AssertionError, match="from a zone"):
+        assert_measured_flyable(arc, 900.0, 51.0, [zone], [])

@@ -11,8 +11,7 @@ from hypothesis import strategies as st
 
 from planner.errors import PlanningError
 from planner.smooth import smooth_route
-from planner.track import check_track
-from tests.smooth_scenes import Scene, random_scene
+from tests.smooth_scenes import Scene, assert_measured_flyable, random_scene
 
 
 def _smooth(scene: Scene, vehicle_id: str, designed: bool = False):
@@ -49,16 +48,9 @@ def _outcome(scene: Scene, vehicle_id: str, designed: bool = False) -> bool:
         assert str(exc).startswith(f"vehicle {vehicle_id}: "), str(exc)
         return False
     tasks = _tasks(scene)
-    assert (
-        check_track(
-            track,
-            r_min=scene.r_min,
-            safety_distance=scene.safety,
-            zones=scene.zones,
-            task_points=tasks,
-            start_heading=scene.heading,
-        )
-        == []
+    # re-measured here, not by check_track (which smooth_route has already passed)
+    assert_measured_flyable(
+        track.points, scene.r_min, scene.safety, scene.zones, tasks, scene.heading
     )
     assert np.allclose(track.points[0], scene.stops[0])
     assert np.allclose(track.points[-1], scene.stops[-1])
