@@ -19,7 +19,11 @@ class TransferTimeout(AssertionError):
 
 
 class Gcs:
-    """A pymavlink connection to one simulated vehicle, as system 255/190."""
+    """A pymavlink connection to one simulated vehicle, as system 255/190.
+
+    Time bounds are generous (a busy machine is slow, never wrong): each call returns as soon
+    as its answer comes, the bound only ends a test that would otherwise hang.
+    """
 
     def __init__(self, connection: str, signing_key: bytes | None = None, target: int = 1):
         self.m = mavutil.mavlink_connection(connection, source_system=255, source_component=190)
@@ -39,7 +43,7 @@ class Gcs:
     def heartbeat(self) -> None:
         self.m.mav.heartbeat_send(6, 8, 0, 0, 0)
 
-    def hello(self, timeout: float = 3.0):
+    def hello(self, timeout: float = 20.0):
         """Heartbeat until the vehicle's HEARTBEAT arrives; return it (None on timeout)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -64,7 +68,7 @@ class Gcs:
     def send_item(self, it: MissionItem) -> None:
         self.m.mav.send(item_to_message(it, self.target, 1))
 
-    def upload(self, items: list[MissionItem], mission_type: int = 0, timeout: float = 10.0):
+    def upload(self, items: list[MissionItem], mission_type: int = 0, timeout: float = 30.0):
         """Upload robustly (resend MISSION_COUNT while unanswered); return the final ACK."""
         deadline = time.monotonic() + timeout
         self.m.mav.mission_count_send(self.target, 1, len(items), mission_type)
@@ -85,7 +89,7 @@ class Gcs:
             self.send_item(last_sent)
         raise TransferTimeout(f"upload of {len(items)} items timed out")
 
-    def download(self, mission_type: int = 0, timeout: float = 10.0) -> list[MissionItem]:
+    def download(self, mission_type: int = 0, timeout: float = 30.0) -> list[MissionItem]:
         """Download robustly (re-request what does not come) and ACK."""
         deadline = time.monotonic() + timeout
         count = None
@@ -107,7 +111,7 @@ class Gcs:
         self.m.mav.mission_ack_send(self.target, 1, 0, mission_type)
         return items
 
-    def command(self, command: int, *params: float, timeout: float = 3.0):
+    def command(self, command: int, *params: float, timeout: float = 20.0):
         p = [*params, 0, 0, 0, 0, 0, 0, 0][:7]
         self.m.mav.command_long_send(self.target, 1, command, 0, *p)
         deadline = time.monotonic() + timeout

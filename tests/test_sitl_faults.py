@@ -36,15 +36,16 @@ def test_delay_holds_every_answer():
         gcs.collect(["MISSION_REQUEST"], 0.4)  # drain
         t0 = time.monotonic()
         gcs.m.mav.mission_count_send(1, 1, 2, 0)
-        req = gcs.recv("MISSION_REQUEST", 2.0)  # ArduPilot asks with MISSION_REQUEST
-        assert req is not None and time.monotonic() - t0 >= 0.28
+        req = gcs.recv("MISSION_REQUEST", 30.0)  # ArduPilot asks with MISSION_REQUEST
+        assert req is not None and time.monotonic() - t0 >= 0.28  # never sooner than the delay
 
 
 def test_duplicate_sends_twice():
     with fleet_with(duplicate=1.0) as fleet, Gcs(fleet.connection(1)) as gcs:
         assert gcs.hello() is not None
         gcs.m.mav.mission_count_send(1, 1, 3, 0)
-        requests = gcs.collect(["MISSION_REQUEST"], 0.5)
+        requests = [gcs.recv("MISSION_REQUEST", 30.0) for _ in range(2)]
+        assert None not in requests
         assert [r.seq for r in requests] == [0, 0]
         assert requests[0].get_seq() == requests[1].get_seq()  # the same packet twice
 
@@ -61,7 +62,13 @@ def test_reorder_swaps_packets_and_upload_still_works():
             "ATTITUDE",
             "VFR_HUD",
         ]
-        seqs = [m.get_seq() for m in gcs.collect(streams, 1.3)]
+        # read the streams until two arrive out of order (bounded: a busy machine is slow)
+        seqs: list[int] = []
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and not any(b < a for a, b in itertools.pairwise(seqs)):
+            msg = gcs.recv(streams, 1.0)
+            if msg is not None:
+                seqs.append(msg.get_seq())
         assert any(b < a for a, b in itertools.pairwise(seqs)), seqs
         assert gcs.upload(items, timeout=30).type == 0
     assert len(fleet.vehicle(1).items()) == 40
@@ -88,9 +95,9 @@ def test_silent_after_n_messages():
     with fleet_with(silent_after=3) as fleet, Gcs(fleet.connection(1)) as gcs:
         for _ in range(3):
             gcs.heartbeat()
-        time.sleep(0.3)
-        assert fleet.vehicle(1).silent
-        gcs.collect(["HEARTBEAT"], 0.2)
+        assert fleet.wait_for(lambda f: f.vehicle(1).silent, 30.0)
+        while gcs.recv("HEARTBEAT", 0.5) is not None:  # drain what was sent before
+            pass
         assert gcs.collect(["HEARTBEAT"], 1.3) == []
 
 
@@ -100,8 +107,7 @@ def test_reboot_forgets_the_mission():
         assert gcs.upload(waypoints(5)).type == 0
         fleet.call(lambda v, now: v.reboot(now), 1)
         assert fleet.vehicle(1).items() == []
-        time.sleep(1.1)  # the reboot downtime
-        assert gcs.download() == []
+        assert gcs.download() == []  # re-requested until the reboot downtime is over
 
 
 def test_reboot_after_t_seconds():
@@ -111,9 +117,8 @@ def test_reboot_after_t_seconds():
     ):
         assert gcs.hello() is not None
         assert gcs.upload(waypoints(5)).type == 0
-        assert fleet.wait_for(lambda f: any(e.kind == "rebooted" for e in f.events()), 3.0)
-        time.sleep(0.3)
-        assert gcs.download() == []
+        assert fleet.wait_for(lambda f: any(e.kind == "rebooted" for e in f.events()), 30.0)
+        assert gcs.download() == []  # re-requested until the reboot downtime is over
 
 
 KEY = hashlib.sha256(b"mavplan test key").digest()
@@ -125,10 +130,11 @@ def test_signing_rejects_unsigned_and_wrong_key_and_signs_replies():
             assert unsigned.hello(timeout=1.0) is None
         with Gcs(fleet.connection(1), signing_key=bytes(32)) as wrong:
             assert wrong.hello(timeout=1.0) is None
-        assert fleet.vehicle(1).items() == [] and fleet.vehicle(1).rejected_unsigned > 0
         with Gcs(fleet.connection(1), signing_key=KEY) as signed:
             hb = signed.hello()
             assert hb is not None and hb._signed
+            # the unsigned heartbeats were read (and refused) before the signed ones
+            assert fleet.vehicle(1).items() == [] and fleet.vehicle(1).rejected_unsigned > 0
             assert signed.upload(waypoints(5)).type == 0
     assert len(fleet.vehicle(1).items()) == 5
 
