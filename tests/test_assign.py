@@ -113,12 +113,13 @@ def test_exact_refuses_large_problems() -> None:
 
 
 def test_exact_paper_size_is_fast_enough() -> None:
-    import time
+    # exact's own size test admits the paper's 4 x 12 and solves it without giving up (its
+    # speed, 2 s target, is measured in benchmarks/assign.py, not asserted on a busy machine)
+    from planner.exact import fast_enough
 
     p = random_problem(np.random.default_rng(7), 4, 12)
-    t0 = time.perf_counter()
-    solve(p, "exact")
-    assert time.perf_counter() - t0 < 10.0  # 2 s target, measured in benchmarks/assign.py
+    assert fast_enough(p)
+    assert solve(p, "exact").objective >= solve(p, "greedy").objective - 1e-9
 
 
 @settings(max_examples=25, deadline=None)

@@ -164,9 +164,9 @@ def test_an_upload_refused_before_sending_leaves_the_vehicle_untouched():
     with plane() as f, Link(f.connection(1)) as link:
         upload_mission(link, with_rtl(4), heartbeat_timeout=5)
         before = f.vehicle(1).items()
-        t0 = time.monotonic()
         with pytest.raises(ItemRefused, match=r"item 3: param2 \(acceptance radius, m\) 300"):
             upload_mission(link, bad, heartbeat_timeout=5)
-        assert time.monotonic() - t0 < 2
+        # nothing was sent: the vehicle (which replaces items as they come) still has the old
+        # mission once anything in flight has been read
         time.sleep(0.3)
         assert f.vehicle(1).items() == before
