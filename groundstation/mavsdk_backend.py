@@ -31,6 +31,7 @@ from groundstation.transfer import (
     resolve_profile,
 )
 from mavproto.items import MissionItem, MissionType
+from mavproto.results import MissionResult
 
 if TYPE_CHECKING:
     from groundstation.upload import UploadOptions, UploadTarget
@@ -227,5 +228,12 @@ def _error(exc, *, operation: str, **where) -> TransferError:
         )
     if name in ("TRANSFER_CANCELLED",):
         return TransferCancelled(detail, operation=operation, **where)
-    codes = {"NO_SYSTEM": 1, "DENIED": 14, "UNSUPPORTED": 3, "INVALID_ARGUMENT": 5, "BUSY": 14}
-    return TransferRejected(detail, result=codes.get(name, 1), operation=operation, **where)
+    codes = {
+        "NO_SYSTEM": MissionResult.ERROR,
+        "DENIED": MissionResult.DENIED,
+        "UNSUPPORTED": MissionResult.UNSUPPORTED,
+        "INVALID_ARGUMENT": MissionResult.INVALID,
+        "BUSY": MissionResult.DENIED,
+    }
+    result = codes.get(name, MissionResult.ERROR)
+    return TransferRejected(detail, result=result, operation=operation, **where)

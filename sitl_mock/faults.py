@@ -18,8 +18,7 @@ import heapq
 import random
 from dataclasses import dataclass
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
+from mavproto.results import MissionResult
 from planner.errors import MavplanError
 
 
@@ -65,14 +64,11 @@ def parse_nack(spec: str) -> tuple[int, int]:
         raise FaultSpecError(f"--nack item must be an integer, got {item_text!r}") from None
     if item < 0:
         raise FaultSpecError(f"--nack item must be >= 0, got {item}")
-    names = {e.name: code for code, e in mavlink.enums["MAV_MISSION_RESULT"].items()}
-    text = code_text.strip().upper()
+    text = code_text.strip().upper().removeprefix("MAV_MISSION_")
     if text.isdigit():
         code = int(text)
-    elif text in names:
-        code = names[text]
-    elif "MAV_MISSION_" + text in names:
-        code = names["MAV_MISSION_" + text]
+    elif text in MissionResult.__members__:
+        code = int(MissionResult[text])
     else:
         raise FaultSpecError(f"--nack code {code_text!r} is not a MAV_MISSION_RESULT")
     if not 1 <= code <= 255:

@@ -37,15 +37,6 @@ from mavproto.results import MissionResult
 Sender = tuple[int, int]  # (system id, component id) of the peer
 Home = Callable[[], tuple[float, float, float]]  # the vehicle's home: lat, lon, alt AMSL
 
-ACCEPTED = int(MissionResult.ACCEPTED)
-ERROR = int(MissionResult.ERROR)
-UNSUPPORTED = int(MissionResult.UNSUPPORTED)
-NO_SPACE = int(MissionResult.NO_SPACE)
-INVALID = int(MissionResult.INVALID)
-INVALID_SEQUENCE = int(MissionResult.INVALID_SEQUENCE)
-DENIED = int(MissionResult.DENIED)
-OPERATION_CANCELLED = int(MissionResult.OPERATION_CANCELLED)
-
 STORED_TYPES = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
 _DO_JUMP = 177  # MAV_CMD_DO_JUMP
 
@@ -253,7 +244,7 @@ class _ArduPilotProtocols(_Rules):
             if now - up.timelast_receive > self.s.profile.upload_timeout_s:
                 # timeout(): "Mission upload timeout", OPERATION_CANCELLED to dest.
                 del self.receiving[mission_type]
-                out.append(_ack(up.dest, OPERATION_CANCELLED, mission_type))
+                out.append(_ack(up.dest, MissionResult.OPERATION_CANCELLED, mission_type))
                 self.s.event(
                     "timeout",
                     mission_type,
@@ -271,7 +262,9 @@ class _ArduPilotProtocols(_Rules):
         """GCS_MAVLINK::handle_mission_count -> MissionItemProtocol::handle_mission_count."""
         mission_type = msg.mission_type
         if mission_type not in STORED_TYPES:
-            return [_ack(sender, UNSUPPORTED, mission_type)]  # get_prot_for_mission_type null
+            return [
+                _ack(sender, MissionResult.UNSUPPORTED, mission_type)
+            ]  # get_prot_for_mission_type null
         up = self.receiving.get(mission_type)
         if up is not None:
             if up.dest != sender:
@@ -281,7 +274,7 @@ class _ArduPilotProtocols(_Rules):
                     f"{_name(mission_type)} upload from {sender[0]}/{sender[1]} denied: "
                     f"{up.dest[0]}/{up.dest[1]} is uploading",
                 )
-                return [_ack(sender, DENIED, mission_type)]
+                return [_ack(sender, MissionResult.DENIED, mission_type)]
             # the same uploader may restart: free_upload_resources() (the fence buffer)
             up.new_items = None
         if msg.count > self.s.capacity(mission_type):
@@ -293,7 +286,7 @@ class _ArduPilotProtocols(_Rules):
                 f"{_name(mission_type)} upload of {msg.count} items refused: only "
                 f"{self.s.capacity(mission_type)} supported (MAV_MISSION_NO_SPACE)",
             )
-            return [_ack(sender, NO_SPACE, mission_type)]
+            return [_ack(sender, MissionResult.NO_SPACE, mission_type)]
         if mission_type != MissionType.FENCE:
             # MissionItemProtocol_Waypoints::truncate (and Rally): the stored list is cut
             # to the new length at once; items are then replaced one by one.
@@ -321,20 +314,26 @@ class _ArduPilotProtocols(_Rules):
         if mission_type == MissionType.MISSION and item.current in (2, 3):
             # guided (2) / change-alt (3) requests: not in GUIDED, handle_guided_request
             # fails; a change of altitude is accepted.
-            return [_ack(sender, ERROR if item.current == 2 else ACCEPTED, mission_type)]
+            return [
+                _ack(
+                    sender,
+                    MissionResult.ERROR if item.current == 2 else MissionResult.ACCEPTED,
+                    mission_type,
+                )
+            ]
         if mission_type not in STORED_TYPES:
-            return [_ack(sender, UNSUPPORTED, mission_type)]
+            return [_ack(sender, MissionResult.UNSUPPORTED, mission_type)]
         up = self.receiving.get(mission_type)
         if up is None:
             # "if (!prot->receiving)": also the last item resent after its ACK was lost
-            return [_ack(sender, ERROR, mission_type)]
+            return [_ack(sender, MissionResult.ERROR, mission_type)]
         if item.seq != up.request_i:
             # "check if this is the requested waypoint": INVALID_SEQUENCE, upload goes on
-            return [_ack(sender, INVALID_SEQUENCE, mission_type)]
+            return [_ack(sender, MissionResult.INVALID_SEQUENCE, mission_type)]
         if sender != up.dest:
-            return [_ack(sender, DENIED, mission_type)]
+            return [_ack(sender, MissionResult.DENIED, mission_type)]
         result = self._store_item(up, item)
-        if result != ACCEPTED:
+        if result != MissionResult.ACCEPTED:
             del self.receiving[mission_type]
             self.s.event(
                 "nack",
@@ -356,9 +355,11 @@ class _ArduPilotProtocols(_Rules):
         """replace_item / append_item of the type's MissionItemProtocol."""
         mission_type = up.mission_type
         if mission_type == MissionType.FENCE and up.new_items is None:
-            return ERROR  # MissionItemProtocol_Fence::replace_item: _new_items == nullptr
+            return (
+                MissionResult.ERROR
+            )  # MissionItemProtocol_Fence::replace_item: _new_items == nullptr
         result = self.s.item_result(item, mission_type)
-        if result != ACCEPTED:
+        if result != MissionResult.ACCEPTED:
             return result
         if mission_type == MissionType.MISSION and item.command == _DO_JUMP:
             # MissionItemProtocol_Waypoints::append_item/replace_item: "sanity check for
@@ -366,21 +367,21 @@ class _ArduPilotProtocols(_Rules):
             target = int(item.param1)
             store_len = len(self.s.stores[mission_type])
             if (target >= store_len and target > up.request_last) or target == 0:
-                return ERROR
+                return MissionResult.ERROR
         stored = self.s.stored(item, mission_type)
         if mission_type == MissionType.FENCE:
             up.new_items[item.seq] = stored
-            return ACCEPTED
+            return MissionResult.ACCEPTED
         store = self.s.stores[mission_type]  # changed in place: no copy per item
         if item.seq < len(store):
             store[item.seq] = stored  # replace_cmd
         elif item.seq == len(store):
             store.append(stored)  # add_cmd
         else:
-            return ERROR  # "beyond the end of the command list"
+            return MissionResult.ERROR  # "beyond the end of the command list"
         if self.s.on_stored is not None:
             self.s.on_stored(mission_type)
-        return ACCEPTED
+        return MissionResult.ACCEPTED
 
     def _complete(self, mission_type: int, sender: Sender, fence: list | None) -> list:
         """transfer_is_complete(): complete() answers the final ACK."""
@@ -391,7 +392,7 @@ class _ArduPilotProtocols(_Rules):
             problem = self.s.profile.sequence_refusal(items, MissionType.FENCE)
             if problem is not None:
                 self.s.event("nack", mission_type, f"fence not written: {problem}")
-                return [_ack(sender, ERROR, mission_type)]
+                return [_ack(sender, MissionResult.ERROR, mission_type)]
             self.s.set_store(mission_type, items)
         count = len(self.s.stores[mission_type])
         if count == 0:
@@ -400,15 +401,17 @@ class _ArduPilotProtocols(_Rules):
             self.s.event(
                 "received", mission_type, f"{_name(mission_type)} received: {count} items", count
             )
-        return [_ack(sender, ACCEPTED, mission_type)]
+        return [_ack(sender, MissionResult.ACCEPTED, mission_type)]
 
     def _request_list(self, msg, sender: Sender) -> list:
         """MissionItemProtocol::handle_mission_request_list."""
         mission_type = msg.mission_type
         if mission_type not in STORED_TYPES:
-            return [_ack(sender, UNSUPPORTED, mission_type)]
+            return [_ack(sender, MissionResult.UNSUPPORTED, mission_type)]
         if mission_type in self.receiving:
-            return [_ack(sender, DENIED, mission_type)]  # "someone is uploading a mission"
+            return [
+                _ack(sender, MissionResult.DENIED, mission_type)
+            ]  # "someone is uploading a mission"
         count = len(self.s.stores[mission_type])
         return [mavlink.MAVLink_mission_count_message(sender[0], sender[1], count, mission_type)]
 
@@ -418,7 +421,7 @@ class _ArduPilotProtocols(_Rules):
         if mission_type not in STORED_TYPES:
             return []  # GCS_MAVLINK::handle_mission_request_int: no protocol, no answer
         if mission_type in self.receiving:
-            return [_ack(sender, DENIED, mission_type)]
+            return [_ack(sender, MissionResult.DENIED, mission_type)]
         store = self.s.stores[mission_type]
         item: MissionItem | None = None
         if mission_type == MissionType.MISSION and msg.seq == 0 and self.s.home is not None:
@@ -435,8 +438,10 @@ class _ArduPilotProtocols(_Rules):
                 count = mavlink.MAVLink_mission_count_message(
                     sender[0], sender[1], len(store), mission_type
                 )
-                return [count, _ack(sender, ERROR, mission_type)]
-            return [_ack(sender, INVALID_SEQUENCE, mission_type)]  # Fence/Rally get_item
+                return [count, _ack(sender, MissionResult.ERROR, mission_type)]
+            return [
+                _ack(sender, MissionResult.INVALID_SEQUENCE, mission_type)
+            ]  # Fence/Rally get_item
         return [_item_message(item, sender, as_int=msg.get_type() == "MISSION_REQUEST_INT")]
 
     def _clear_all(self, msg, sender: Sender) -> list:
@@ -444,15 +449,15 @@ class _ArduPilotProtocols(_Rules):
         mission_type = msg.mission_type
         if mission_type not in STORED_TYPES:
             # get_prot_for_mission_type: MAV_MISSION_TYPE_ALL has no protocol either
-            return [_ack(sender, UNSUPPORTED, mission_type)]
+            return [_ack(sender, MissionResult.UNSUPPORTED, mission_type)]
         if mission_type in self.receiving:
-            return [_ack(sender, ERROR, mission_type)]  # "success && !receiving"
+            return [_ack(sender, MissionResult.ERROR, mission_type)]  # "success && !receiving"
         if mission_type == MissionType.MISSION and self.s.mission_running():
             # AP_Mission::clear: "do not allow clearing the mission while it is running"
-            return [_ack(sender, ERROR, mission_type)]
+            return [_ack(sender, MissionResult.ERROR, mission_type)]
         self.s.set_store(mission_type, [])
         self.s.event("cleared", mission_type, f"{_name(mission_type)} cleared")
-        return [_ack(sender, ACCEPTED, mission_type)]
+        return [_ack(sender, MissionResult.ACCEPTED, mission_type)]
 
 
 # -- PX4 --------------------------------------------------------------------------------
@@ -538,21 +543,21 @@ class _Px4Manager(_Rules):
         if self.state == _IDLE:
             self.time_last_recv = now
             if self.in_progress:
-                return [_ack(sender, ERROR, msg.mission_type)]
+                return [_ack(sender, MissionResult.ERROR, msg.mission_type)]
             self.in_progress = True
             self.partner = sender
             self.mission_type = msg.mission_type
             if msg.mission_type not in STORED_TYPES:
                 self.in_progress = False
-                return [_ack(sender, INVALID, msg.mission_type)]
+                return [_ack(sender, MissionResult.INVALID, msg.mission_type)]
             if msg.count > self.s.capacity(msg.mission_type):
                 self.in_progress = False
-                return [_ack(sender, NO_SPACE, msg.mission_type)]
+                return [_ack(sender, MissionResult.NO_SPACE, msg.mission_type)]
             if msg.count == 0:
                 self.s.set_store(msg.mission_type, [])
                 self.s.event("cleared", msg.mission_type, f"{_name(msg.mission_type)} cleared")
                 self.in_progress = False
-                return [_ack(sender, ACCEPTED, msg.mission_type)]
+                return [_ack(sender, MissionResult.ACCEPTED, msg.mission_type)]
             self.state = _GETLIST
             self.transfer_seq = 0
             self.transfer_count = msg.count
@@ -560,13 +565,15 @@ class _Px4Manager(_Rules):
         elif self.state == _GETLIST:
             self.time_last_recv = now
             if sender != self.partner:
-                return [_ack(sender, ERROR, msg.mission_type)]  # "another partner"
+                return [_ack(sender, MissionResult.ERROR, msg.mission_type)]  # "another partner"
             if self.transfer_seq != 0:
                 # "busy, already receiving seq": ERROR, and the upload stays open
-                return [_ack(self.partner, ERROR, self.mission_type)]
+                return [_ack(self.partner, MissionResult.ERROR, self.mission_type)]
             # "looks like our MISSION_REQUEST was lost, try again"
         else:
-            return [_ack(sender, ERROR, msg.mission_type)]  # "IGN MISSION_COUNT: Busy"
+            return [
+                _ack(sender, MissionResult.ERROR, msg.mission_type)
+            ]  # "IGN MISSION_COUNT: Busy"
         return [self._send_request(now)]
 
     def _item(self, msg, sender: Sender, now: float) -> list:
@@ -575,22 +582,24 @@ class _Px4Manager(_Rules):
             return []  # "REJ. MIS ITEM: partner id mismatch" (statustext only)
         item = MissionItem.from_message(msg)
         if item.mission_type != self.mission_type:
-            return [_ack(self.partner, ERROR, self.mission_type)]
+            return [_ack(self.partner, MissionResult.ERROR, self.mission_type)]
         if self.state == _IDLE:
             if self.transfer_seq == item.seq + 1:
                 # "Assume this is a duplicate ... the GCS did not receive the last ack"
-                return [_ack(self.partner, ACCEPTED, self.mission_type)]
-            return [_ack(self.partner, ERROR, self.mission_type)]  # "No transfer"
+                return [_ack(self.partner, MissionResult.ACCEPTED, self.mission_type)]
+            return [_ack(self.partner, MissionResult.ERROR, self.mission_type)]  # "No transfer"
         if self.state != _GETLIST:
-            return [_ack(self.partner, ERROR, self.mission_type)]  # "IGN MISSION_ITEM: Busy"
+            return [
+                _ack(self.partner, MissionResult.ERROR, self.mission_type)
+            ]  # "IGN MISSION_ITEM: Busy"
         self.time_last_recv = now
         if item.seq != self.transfer_seq:
             return []  # "Item sequence not expected, ignore item"
         mission_type = self.mission_type
         result = self.s.item_result(item, mission_type)
-        if result == ACCEPTED:
+        if result == MissionResult.ACCEPTED:
             if mission_type == MissionType.MISSION and item.command in _FENCE_AND_RALLY:
-                result = ERROR  # "check that we don't get a wrong item"
+                result = MissionResult.ERROR  # "check that we don't get a wrong item"
             elif (
                 mission_type == MissionType.FENCE
                 and item.command
@@ -600,8 +609,8 @@ class _Px4Manager(_Rules):
                 )
                 and int(item.param1) < 3
             ):
-                result = ERROR  # "Fence: too few vertices"
-        if result != ACCEPTED:
+                result = MissionResult.ERROR  # "Fence: too few vertices"
+        if result != MissionResult.ACCEPTED:
             self._idle()
             self.in_progress = False
             self.s.event(
@@ -625,7 +634,7 @@ class _Px4Manager(_Rules):
             f"{_name(mission_type)} received: {self.transfer_count} items",
             self.transfer_count,
         )
-        return [_ack(self.partner, ACCEPTED, mission_type)]
+        return [_ack(self.partner, MissionResult.ACCEPTED, mission_type)]
 
     def _ack(self, msg, sender: Sender, now: float) -> list:
         """handle_mission_ack."""
@@ -633,16 +642,16 @@ class _Px4Manager(_Rules):
             return []
         if self.state == _SENDLIST and msg.mission_type == self.mission_type:
             self.time_last_recv = now
-            if msg.type == ACCEPTED:
+            if msg.type == MissionResult.ACCEPTED:
                 count = len(self.s.stores[self.mission_type])
                 self.s.event(
                     "downloaded", self.mission_type, f"{_name(self.mission_type)} downloaded", count
                 )
             self._idle()
         elif self.state == _GETLIST:
-            if msg.type == UNSUPPORTED:
+            if msg.type == MissionResult.UNSUPPORTED:
                 return [self._send_request(now)]  # int/float mode toggled, asked again
-            if msg.type == OPERATION_CANCELLED:
+            if msg.type == MissionResult.OPERATION_CANCELLED:
                 self._idle()
                 self.in_progress = False
                 self.s.event(
@@ -688,11 +697,11 @@ class _Px4Manager(_Rules):
             self.transfer_seq += 1
         elif msg.seq != self.transfer_seq - 1:
             self._idle()  # "Req. WP was unexpected"
-            return [_ack(self.partner, ERROR, self.mission_type)]
+            return [_ack(self.partner, MissionResult.ERROR, self.mission_type)]
         store = self.s.stores[self.mission_type]
         if msg.seq >= len(store):
             self._idle()
-            return [_ack(self.partner, ERROR, self.mission_type)]
+            return [_ack(self.partner, MissionResult.ERROR, self.mission_type)]
         item = replace(store[msg.seq], seq=msg.seq)
         return [_item_message(item, sender, as_int=msg.get_type() == "MISSION_REQUEST_INT")]
 
@@ -704,11 +713,11 @@ class _Px4Manager(_Rules):
         mission_type = msg.mission_type
         types = STORED_TYPES if mission_type == MissionType.ALL else (mission_type,)
         if any(t not in STORED_TYPES for t in types):
-            return [_ack(sender, ERROR, mission_type)]
+            return [_ack(sender, MissionResult.ERROR, mission_type)]
         for t in types:
             self.s.set_store(int(t), [])
         self.s.event("cleared", mission_type, f"{_name(mission_type)} cleared")
-        return [_ack(sender, ACCEPTED, mission_type)]
+        return [_ack(sender, MissionResult.ACCEPTED, mission_type)]
 
 
 # -- helpers -------------------------------------------------------------------------------
@@ -750,14 +759,7 @@ def _name(mission_type: int) -> str:
 
 
 __all__ = [
-    "ACCEPTED",
-    "DENIED",
-    "ERROR",
-    "INVALID_SEQUENCE",
-    "NO_SPACE",
-    "OPERATION_CANCELLED",
     "STORED_TYPES",
-    "UNSUPPORTED",
     "MissionServer",
     "ServerConfig",
     "ServerEvent",

@@ -11,17 +11,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from groundstation.protocol.engine import item_to_message
 from mavproto.items import Command, MissionItem, MissionType
 from mavproto.profiles import ARDUPILOT_COPTER, ARDUPILOT_PLANE, PX4
-from sitl_mock.mission_server import (
-    ACCEPTED,
-    DENIED,
-    ERROR,
-    INVALID_SEQUENCE,
-    NO_SPACE,
-    OPERATION_CANCELLED,
-    UNSUPPORTED,
-    MissionServer,
-    ServerConfig,
-)
+from mavproto.results import MissionResult
+from sitl_mock.mission_server import MissionServer, ServerConfig
 
 GCS = (255, 190)
 OTHER = (254, 190)
@@ -101,7 +92,11 @@ def test_upload_then_download_gives_what_the_profile_keeps():
     items = [item(0)] + [item(i, param1=5.0, param2=300.0) for i in range(1, 4)]
     items.append(item(4, command=Command.NAV_RETURN_TO_LAUNCH))
     ack = upload(server, items)
-    assert (ack.type, ack.mission_type, ack.target_system) == (ACCEPTED, MISSION, GCS[0])
+    assert (ack.type, ack.mission_type, ack.target_system) == (
+        MissionResult.ACCEPTED,
+        MISSION,
+        GCS[0],
+    )
     got = download(server)
     expected = [ARDUPILOT_PLANE.stored(it, MISSION) for it in items]
     assert all(a.same_on_wire(b) for a, b in zip(got[1:], expected[1:], strict=True))
@@ -128,7 +123,7 @@ def test_re_request_after_a_second_then_cancel_after_eight():
     seen = [m for t in range(3, 9) for m in server.tick(t + 0.05)]
     assert {m.get_type() for m in seen} == {"MISSION_REQUEST"}
     ack = only(server.tick(8.15), "MISSION_ACK")
-    assert (ack.type, ack.target_system) == (OPERATION_CANCELLED, GCS[0])
+    assert (ack.type, ack.target_system) == (MissionResult.OPERATION_CANCELLED, GCS[0])
     assert not server.uploading() and server.tick(20.0) == []
     assert server.drain_events()[-1].kind == "timeout"
 
@@ -138,31 +133,48 @@ def test_item_out_of_sequence_gets_invalid_sequence_and_the_upload_goes_on():
     items = [item(i) for i in range(4)]
     server.handle(count_msg(4), GCS, 0.0)
     server.handle(item_msg(items[0]), GCS, 0.0)
-    assert only(server.handle(item_msg(items[0]), GCS, 0.1), "MISSION_ACK").type == INVALID_SEQUENCE
-    assert only(server.handle(item_msg(items[2]), GCS, 0.1), "MISSION_ACK").type == INVALID_SEQUENCE
+    assert (
+        only(server.handle(item_msg(items[0]), GCS, 0.1), "MISSION_ACK").type
+        == MissionResult.INVALID_SEQUENCE
+    )
+    assert (
+        only(server.handle(item_msg(items[2]), GCS, 0.1), "MISSION_ACK").type
+        == MissionResult.INVALID_SEQUENCE
+    )
     assert server.upload_progress() == (1, 4)
     for it in items[1:3]:
         assert only(server.handle(item_msg(it), GCS, 0.2), "MISSION_REQUEST").seq == it.seq + 1
-    assert only(server.handle(item_msg(items[3]), GCS, 0.3), "MISSION_ACK").type == ACCEPTED
+    assert (
+        only(server.handle(item_msg(items[3]), GCS, 0.3), "MISSION_ACK").type
+        == MissionResult.ACCEPTED
+    )
     assert len(server.items()) == 4
 
 
 def test_item_from_another_sender_is_denied_and_the_upload_goes_on():
     server = ardupilot()
     server.handle(count_msg(2), GCS, 0.0)
-    assert only(server.handle(item_msg(item(0)), OTHER, 0.1), "MISSION_ACK").type == DENIED
+    assert (
+        only(server.handle(item_msg(item(0)), OTHER, 0.1), "MISSION_ACK").type
+        == MissionResult.DENIED
+    )
     server.handle(item_msg(item(0)), GCS, 0.2)
-    assert only(server.handle(item_msg(item(1)), GCS, 0.3), "MISSION_ACK").type == ACCEPTED
+    assert (
+        only(server.handle(item_msg(item(1)), GCS, 0.3), "MISSION_ACK").type
+        == MissionResult.ACCEPTED
+    )
 
 
 def test_item_with_no_upload_is_an_error_even_the_last_one_resent():
     server = ardupilot()
     items = [item(i) for i in range(3)]
-    assert only(server.handle(item_msg(items[0]), GCS, 0.0), "MISSION_ACK").type == ERROR
+    assert (
+        only(server.handle(item_msg(items[0]), GCS, 0.0), "MISSION_ACK").type == MissionResult.ERROR
+    )
     upload(server, items)
     # the final ACK was lost and the ground station sends the last item again
     ack = only(server.handle(item_msg(items[2]), GCS, 1.0), "MISSION_ACK")
-    assert ack.type == ERROR
+    assert ack.type == MissionResult.ERROR
     assert len(server.items()) == 3  # the mission is stored all the same
 
 
@@ -170,8 +182,8 @@ def test_count_from_another_sender_denied_same_sender_restarts():
     server = ardupilot()
     server.handle(count_msg(5), GCS, 0.0)
     server.handle(item_msg(item(0)), GCS, 0.0)
-    assert only(server.handle(count_msg(5), OTHER, 0.1), "MISSION_ACK").type == DENIED
-    assert upload(server, [item(0), item(1)], t=0.5).type == ACCEPTED
+    assert only(server.handle(count_msg(5), OTHER, 0.1), "MISSION_ACK").type == MissionResult.DENIED
+    assert upload(server, [item(0), item(1)], t=0.5).type == MissionResult.ACCEPTED
     assert len(server.items()) == 2
 
 
@@ -179,9 +191,9 @@ def test_download_of_the_type_being_uploaded_is_denied_other_types_are_not():
     server = ardupilot()
     server.handle(count_msg(3), GCS, 0.0)
     req = mavlink.MAVLink_mission_request_list_message(1, 1, MISSION)
-    assert only(server.handle(req, GCS, 0.1), "MISSION_ACK").type == DENIED
+    assert only(server.handle(req, GCS, 0.1), "MISSION_ACK").type == MissionResult.DENIED
     req_item = mavlink.MAVLink_mission_request_int_message(1, 1, 0, MISSION)
-    assert only(server.handle(req_item, OTHER, 0.1), "MISSION_ACK").type == DENIED
+    assert only(server.handle(req_item, OTHER, 0.1), "MISSION_ACK").type == MissionResult.DENIED
     fence_list = mavlink.MAVLink_mission_request_list_message(1, 1, FENCE)
     assert only(server.handle(fence_list, OTHER, 0.1), "MISSION_COUNT").count == 0
 
@@ -191,12 +203,12 @@ def test_clear_all_during_an_upload_is_an_error_and_type_all_unsupported():
     upload(server, [item(i) for i in range(3)])
     server.handle(count_msg(3, FENCE), GCS, 0.0)
     clear_fence = mavlink.MAVLink_mission_clear_all_message(1, 1, FENCE)
-    assert only(server.handle(clear_fence, GCS, 0.1), "MISSION_ACK").type == ERROR
+    assert only(server.handle(clear_fence, GCS, 0.1), "MISSION_ACK").type == MissionResult.ERROR
     assert server.uploading(FENCE)
     clear_all = mavlink.MAVLink_mission_clear_all_message(1, 1, MissionType.ALL)
-    assert only(server.handle(clear_all, GCS, 0.1), "MISSION_ACK").type == UNSUPPORTED
+    assert only(server.handle(clear_all, GCS, 0.1), "MISSION_ACK").type == MissionResult.UNSUPPORTED
     clear = mavlink.MAVLink_mission_clear_all_message(1, 1, MISSION)
-    assert only(server.handle(clear, GCS, 0.1), "MISSION_ACK").type == ACCEPTED
+    assert only(server.handle(clear, GCS, 0.1), "MISSION_ACK").type == MissionResult.ACCEPTED
     assert server.items() == []
 
 
@@ -205,17 +217,20 @@ def test_clear_refused_while_the_mission_runs():
     server = MissionServer(ARDUPILOT_PLANE, mission_running=lambda: running[0])
     upload(server, [item(i) for i in range(3)])
     clear = mavlink.MAVLink_mission_clear_all_message(1, 1, MISSION)
-    assert only(server.handle(clear, GCS, 0.0), "MISSION_ACK").type == ERROR
+    assert only(server.handle(clear, GCS, 0.0), "MISSION_ACK").type == MissionResult.ERROR
     running[0] = False
-    assert only(server.handle(clear, GCS, 0.0), "MISSION_ACK").type == ACCEPTED
+    assert only(server.handle(clear, GCS, 0.0), "MISSION_ACK").type == MissionResult.ACCEPTED
 
 
 def test_no_space_over_the_profile_capacity():
     server = ardupilot()
     limit = ARDUPILOT_PLANE.capacity[MISSION]
-    assert only(server.handle(count_msg(limit + 1), GCS, 0.0), "MISSION_ACK").type == NO_SPACE
+    assert (
+        only(server.handle(count_msg(limit + 1), GCS, 0.0), "MISSION_ACK").type
+        == MissionResult.NO_SPACE
+    )
     assert not server.uploading()
-    assert upload(server, [item(i) for i in range(limit)]).type == ACCEPTED
+    assert upload(server, [item(i) for i in range(limit)]).type == MissionResult.ACCEPTED
 
 
 def test_mission_count_truncates_and_items_replace_in_place():
@@ -224,7 +239,7 @@ def test_mission_count_truncates_and_items_replace_in_place():
     server.handle(count_msg(3), GCS, 1.0)
     assert len(server.items()) == 3  # truncate() at MISSION_COUNT, not atomic
     server.handle(item_msg(item(0, z=250.0)), GCS, 1.1)
-    assert server.tick(9.2)[0].type == OPERATION_CANCELLED
+    assert server.tick(9.2)[0].type == MissionResult.OPERATION_CANCELLED
     # the new item 0 with the old items 1 and 2: what a cancelled ArduPilot upload leaves
     assert [it.z for it in server.items()] == [250.0, 100.0, 100.0]
 
@@ -237,9 +252,9 @@ def test_fence_is_written_only_when_complete():
     server.handle(count_msg(4, FENCE), GCS, 1.0)
     server.handle(item_msg(new[0]), GCS, 1.1)
     assert len(server.items(FENCE)) == 3  # still the old fence
-    assert only(server.tick(9.2), "MISSION_ACK").type == OPERATION_CANCELLED
+    assert only(server.tick(9.2), "MISSION_ACK").type == MissionResult.OPERATION_CANCELLED
     assert len(server.items(FENCE)) == 3
-    assert upload(server, new, t=10.0).type == ACCEPTED
+    assert upload(server, new, t=10.0).type == MissionResult.ACCEPTED
     assert len(server.items(FENCE)) == 4
 
 
@@ -247,7 +262,7 @@ def test_incomplete_fence_polygon_is_an_error_and_the_old_fence_stays():
     server = ardupilot()
     upload(server, fence_items(3))
     broken = fence_items(4)[:3]  # says 4 vertices, has 3
-    assert upload(server, broken).type == ERROR
+    assert upload(server, broken).type == MissionResult.ERROR
     assert len(server.items(FENCE)) == 3 and all(it.param1 == 3 for it in server.items(FENCE))
 
 
@@ -255,9 +270,9 @@ def test_ground_station_ack_does_not_end_an_upload():
     server = ardupilot()
     server.handle(count_msg(4), GCS, 0.0)
     # GCS_MAVLINK::handle_common_mission_message: MISSION_ACK "not used"
-    assert server.handle(ack_msg(OPERATION_CANCELLED), GCS, 0.5) == []
+    assert server.handle(ack_msg(MissionResult.OPERATION_CANCELLED), GCS, 0.5) == []
     assert server.uploading()
-    assert only(server.tick(8.1), "MISSION_ACK").type == OPERATION_CANCELLED
+    assert only(server.tick(8.1), "MISSION_ACK").type == MissionResult.OPERATION_CANCELLED
 
 
 def test_download_past_the_end_and_home_of_an_empty_mission():
@@ -268,9 +283,12 @@ def test_download_past_the_end_and_home_of_an_empty_mission():
     upload(server, [item(i) for i in range(2)])
     out = server.handle(mavlink.MAVLink_mission_request_int_message(1, 1, 5, MISSION), GCS, 0.0)
     assert [m.get_type() for m in out] == ["MISSION_COUNT", "MISSION_ACK"]
-    assert (out[0].count, out[1].type) == (2, ERROR)
+    assert (out[0].count, out[1].type) == (2, MissionResult.ERROR)
     fence_req = mavlink.MAVLink_mission_request_int_message(1, 1, 0, FENCE)
-    assert only(server.handle(fence_req, GCS, 0.0), "MISSION_ACK").type == INVALID_SEQUENCE
+    assert (
+        only(server.handle(fence_req, GCS, 0.0), "MISSION_ACK").type
+        == MissionResult.INVALID_SEQUENCE
+    )
 
 
 def test_item_the_autopilot_cannot_store_ends_the_upload_with_its_code():
@@ -279,7 +297,7 @@ def test_item_the_autopilot_cannot_store_ends_the_upload_with_its_code():
     server.handle(item_msg(item(0)), GCS, 0.0)
     fence_in_mission = item(1, MISSION, Command.NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
     ack = only(server.handle(item_msg(fence_in_mission), GCS, 0.1), "MISSION_ACK")
-    assert ack.type == UNSUPPORTED and not server.uploading()
+    assert ack.type == MissionResult.UNSUPPORTED and not server.uploading()
 
 
 def test_types_upload_independently_and_a_stray_item_type_is_an_error():
@@ -289,16 +307,22 @@ def test_types_upload_independently_and_a_stray_item_type_is_an_error():
     assert upload(server, fence_items(3)).mission_type == FENCE  # while the mission is open
     stray = item(0, RALLY, Command.NAV_RALLY_POINT)
     ack = only(server.handle(item_msg(stray), GCS, 0.1), "MISSION_ACK")
-    assert (ack.type, ack.mission_type) == (ERROR, RALLY)
+    assert (ack.type, ack.mission_type) == (MissionResult.ERROR, RALLY)
     server.handle(item_msg(mission[0]), GCS, 0.1)
-    assert only(server.handle(item_msg(mission[1]), GCS, 0.1), "MISSION_ACK").type == ACCEPTED
+    assert (
+        only(server.handle(item_msg(mission[1]), GCS, 0.1), "MISSION_ACK").type
+        == MissionResult.ACCEPTED
+    )
     assert len(server.items(MISSION)) == 2 and len(server.items(FENCE)) == 3
 
 
 def test_unknown_type_unsupported_and_unrelated_messages_ignored():
     server = ardupilot()
     assert server.handle(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3), GCS, 0.0) == []
-    assert only(server.handle(count_msg(2, 7), GCS, 0.0), "MISSION_ACK").type == UNSUPPORTED
+    assert (
+        only(server.handle(count_msg(2, 7), GCS, 0.0), "MISSION_ACK").type
+        == MissionResult.UNSUPPORTED
+    )
     req = mavlink.MAVLink_mission_request_int_message(1, 1, 0, 7)
     assert server.handle(req, GCS, 0.0) == []  # no protocol for the type: no answer
 
@@ -313,16 +337,16 @@ def test_legacy_request_answered_with_a_float_item():
 
 
 def test_injected_nack_at_item_k():
-    server = ardupilot(nack=(NO_SPACE, 2))
+    server = ardupilot(nack=(MissionResult.NO_SPACE, 2))
     ack = upload(server, [item(i) for i in range(5)])
-    assert ack.type == NO_SPACE and not server.uploading()
+    assert ack.type == MissionResult.NO_SPACE and not server.uploading()
     assert "item 2" in server.drain_events()[-1].text
 
 
 def test_ten_thousand_items_with_a_larger_capacity():
     server = ardupilot(capacity=10_000)
     items = [item(i) for i in range(10_000)]
-    assert upload(server, items).type == ACCEPTED
+    assert upload(server, items).type == MissionResult.ACCEPTED
     assert len(server.items()) == 10_000
 
 
@@ -364,7 +388,10 @@ def test_px4_keeps_the_old_mission_until_the_new_one_is_complete():
     server.handle(count_msg(2), GCS, 1.0)
     server.handle(item_msg(px4_item(0, z=50.0)), GCS, 1.1)
     assert len(server.items()) == 3  # inactive storage used for the transfer
-    assert only(server.handle(item_msg(px4_item(1)), GCS, 1.2), "MISSION_ACK").type == ACCEPTED
+    assert (
+        only(server.handle(item_msg(px4_item(1)), GCS, 1.2), "MISSION_ACK").type
+        == MissionResult.ACCEPTED
+    )
     assert [it.z for it in server.items()] == [50.0, 100.0]
 
 
@@ -374,15 +401,23 @@ def test_px4_ignores_an_item_out_of_sequence_and_re_acks_a_resent_last_item():
     server.handle(count_msg(2), GCS, 0.0)
     assert server.handle(item_msg(items[1]), GCS, 0.1) == []  # "ignore item"
     server.handle(item_msg(items[0]), GCS, 0.2)
-    assert only(server.handle(item_msg(items[1]), GCS, 0.3), "MISSION_ACK").type == ACCEPTED
-    assert only(server.handle(item_msg(items[1]), GCS, 0.4), "MISSION_ACK").type == ACCEPTED
-    assert only(server.handle(item_msg(items[0]), GCS, 0.5), "MISSION_ACK").type == ERROR
+    assert (
+        only(server.handle(item_msg(items[1]), GCS, 0.3), "MISSION_ACK").type
+        == MissionResult.ACCEPTED
+    )
+    assert (
+        only(server.handle(item_msg(items[1]), GCS, 0.4), "MISSION_ACK").type
+        == MissionResult.ACCEPTED
+    )
+    assert (
+        only(server.handle(item_msg(items[0]), GCS, 0.5), "MISSION_ACK").type == MissionResult.ERROR
+    )
 
 
 def test_px4_ground_station_cancel_ends_the_upload():
     server = px4()
     server.handle(count_msg(4), GCS, 0.0)
-    assert server.handle(ack_msg(OPERATION_CANCELLED), GCS, 0.1) == []
+    assert server.handle(ack_msg(MissionResult.OPERATION_CANCELLED), GCS, 0.1) == []
     assert not server.uploading()
 
 
@@ -390,8 +425,11 @@ def test_px4_one_transfer_at_a_time():
     server = px4()
     upload(server, [px4_item(i) for i in range(2)])
     server.handle(count_msg(3), GCS, 0.0)
-    assert only(server.handle(count_msg(3), OTHER, 0.1), "MISSION_ACK").type == ERROR
-    assert only(server.handle(count_msg(3, FENCE), OTHER, 0.1), "MISSION_ACK").type == ERROR
+    assert only(server.handle(count_msg(3), OTHER, 0.1), "MISSION_ACK").type == MissionResult.ERROR
+    assert (
+        only(server.handle(count_msg(3, FENCE), OTHER, 0.1), "MISSION_ACK").type
+        == MissionResult.ERROR
+    )
     req = mavlink.MAVLink_mission_request_list_message(1, 1, FENCE)
     assert server.handle(req, OTHER, 0.1) == []  # "download request ignored, already active"
     clear = mavlink.MAVLink_mission_clear_all_message(1, 1, MISSION)
@@ -410,7 +448,7 @@ def test_px4_download_needs_request_list_first():
 def test_copter_keeps_what_copter_keeps():
     server = MissionServer(ARDUPILOT_COPTER)
     items = [item(0), item(1, param1=5.0, param2=30.0)]
-    assert upload(server, items).type == ACCEPTED
+    assert upload(server, items).type == MissionResult.ACCEPTED
     got = download(server)[1]
     expected = ARDUPILOT_COPTER.stored(items[1], MISSION)
     assert got.same_on_wire(expected) and got.param1 == 5.0  # the delay is kept
@@ -423,6 +461,6 @@ def test_do_jump_beyond_the_upload_or_to_home_is_an_error():
     server.handle(count_msg(3), GCS, 0.0)
     server.handle(item_msg(item(0)), GCS, 0.0)
     server.handle(item_msg(item(1)), GCS, 0.0)
-    assert only(server.handle(item_msg(jump), GCS, 0.0), "MISSION_ACK").type == ERROR
+    assert only(server.handle(item_msg(jump), GCS, 0.0), "MISSION_ACK").type == MissionResult.ERROR
     ok = MissionItem(seq=2, command=177, frame=2, param1=1, param2=1)
-    assert upload(server, [item(0), item(1), ok]).type == ACCEPTED
+    assert upload(server, [item(0), item(1), ok]).type == MissionResult.ACCEPTED
