@@ -33,6 +33,7 @@ from functools import lru_cache
 import numpy as np
 
 from planner.errors import MavplanError
+from planner.objective import task_value, value_at
 from planner.problem import Problem
 
 MAX_TASKS = 14  # candidate tasks (3^14 = 4.8M subset pairs in the split DP)
@@ -68,11 +69,7 @@ def candidates(problem: Problem) -> list[np.ndarray]:
         )
         t_lb = reach / problem.speed[i]
         t_first = np.maximum(t_lb, problem.window[:, 0])
-        with np.errstate(invalid="ignore", over="ignore"):
-            ub = (
-                problem.score * np.exp(-problem.discount * t_first)
-                - problem.cost_weight[i] * t_first
-            )
+        ub = task_value(problem.score, problem.discount, problem.cost_weight[i], t_first)
         if np.any(problem.discount < 0) or problem.cost_weight[i] < 0:
             ub = np.full(problem.n_tasks, np.inf)  # value not monotone in t: no bound
         ok = (
@@ -157,7 +154,7 @@ def _vehicle_routes(
     monotone = np.all(problem.discount[tasks] >= 0) and problem.cost_weight[i] >= 0
 
     def values(last: np.ndarray, t: np.ndarray) -> np.ndarray:
-        return problem.value_at(i, tasks[last], t)
+        return value_at(problem, i, tasks[last], t)
 
     # layer 1
     d = problem.start_dist[i, tasks]
@@ -277,9 +274,7 @@ def single_task_bounds(problem: Problem) -> np.ndarray:
     """
     t = problem.start_dist / problem.speed[:, None]
     t = np.maximum(t, problem.window[:, 0][None, :])
-    with np.errstate(invalid="ignore", over="ignore"):
-        v = problem.score * np.exp(-problem.discount * t) - problem.cost_weight[:, None] * t
-    v = np.where(problem.capable & (t <= problem.window[:, 1]), v, 0.0)
+    v = value_at(problem, np.arange(problem.n_vehicles)[:, None], np.arange(problem.n_tasks), t)
     ub = np.clip(np.max(v, axis=0, initial=0.0), 0.0, None)
     if np.any(problem.discount < 0) or np.any(problem.cost_weight < 0):
         ub = np.full(problem.n_tasks, np.inf)

@@ -23,6 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from planner.objective import value_at
 from planner.problem import Problem
 from planner.turn_cost import RouteTurns
 
@@ -70,7 +71,7 @@ def evaluate(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEv
     d = np.cumsum(legs[: len(r)])
     svc = np.concatenate(([0.0], np.cumsum(problem.service[r])[:-1]))
     t = d / problem.speed[i] + svc
-    vals = problem.value_at(i, r, t)
+    vals = value_at(problem, i, r, t)
     length = float(np.sum(legs))
     feasible = bool(np.isfinite(length) and length <= problem.range[i] and np.all(vals > 0))
     value = float(vals.sum()) if feasible else -np.inf
@@ -141,25 +142,25 @@ def insertion_gains(
     new_length[:, :n] = route.length + s3[:, :n]
     new_length[:, n] = at_k[:, n] + out_k[:, n]
     t_k = at_k / speed + svc_prev
-    v_k = problem.value_at(i, cand[:, None], t_k)
+    v_k = value_at(problem, i, cand[:, None], t_k)
     ok = (v_k > 0) & np.isfinite(new_length) & (new_length <= problem.range[i])
     gain = v_k.copy()
     if n:
         svc_k = problem.service[cand][:, None]
         # the successor (position p's task p)
         t_q = route.t[None, :] + s2[:, :n] / speed + svc_k
-        v_q = problem.value_at(i, r[None, :], t_q)
+        v_q = value_at(problem, i, r[None, :], t_q)
         gain[:, :n] += v_q - route.vals[None, :]
         ok[:, :n] &= v_q > 0
         if turns is not None:  # the predecessor (position p's task p - 1)
-            v_p = problem.value_at(i, r[None, :], route.t[None, :] + s1[:, 1:] / speed)
+            v_p = value_at(problem, i, r[None, :], route.t[None, :] + s1[:, 1:] / speed)
             gain[:, 1:] += v_p - route.vals[None, :]
             ok[:, 1:] &= v_p > 0
         if n > 1:  # every task after the successor
             later = _upper(n - 1)  # (p, m): task m + 1 > p, for p < n - 1
             shift = s3[:, : n - 1] / speed + svc_k  # (K, n - 1)
             new_t = route.t[None, None, 1:] + shift[:, :, None]  # (K, p, m)
-            new_v = problem.value_at(i, r[None, None, 1:], new_t)
+            new_v = value_at(problem, i, r[None, None, 1:], new_t)
             diff = np.where(later, new_v - route.vals[1:], 0.0).sum(axis=2)
             still = np.all(np.where(later, new_v > 0, True), axis=2)
             gain[:, : n - 1] += diff
@@ -257,7 +258,7 @@ def evaluate_orders(problem: Problem, i: int, orders: np.ndarray) -> np.ndarray:
     d = np.cumsum(legs, axis=1)
     svc = np.cumsum(problem.service[orders], axis=1) - problem.service[orders]
     t = d[:, :n] / problem.speed[i] + svc
-    vals = problem.value_at(i, orders, t)
+    vals = value_at(problem, i, orders, t)
     length = d[:, -1]
     ok = np.isfinite(length) & (length <= problem.range[i]) & np.all(vals > 0, axis=1)
     return np.where(ok, vals.sum(axis=1), -np.inf)

@@ -35,6 +35,31 @@ class InvalidPlanError(MavplanError):
     """A plan breaks a hard constraint (a task twice, range exceeded, an unreachable leg)."""
 
 
+def task_value(score, discount, cost_weight, t):
+    """``G exp(-eps t) - mu t`` (paper section 3.1), broadcast: a task's value at time ``t``
+    before Theta. The one place the formula is written; every solver derives from it."""
+    # an unreachable task arrives at t = inf: clip so the arithmetic stays finite (the value is
+    # then <= 0 or outside the window, so no solver takes it)
+    t = np.minimum(np.asarray(t, dtype=float), 1e18)
+    with np.errstate(invalid="ignore", over="ignore"):
+        return score * np.exp(-discount * t) - cost_weight * t
+
+
+def value_at(problem: Problem, vehicle, tasks, t) -> np.ndarray:
+    """SPEC value of ``vehicle`` doing ``tasks`` at times ``t``, ignoring the route:
+    ``Theta * task_value`` with Theta from capability and window (both ends included).
+
+    ``vehicle`` is an index or an index array; ``vehicle``, ``tasks`` and ``t`` broadcast
+    (e.g. ``vehicle = arange(N)[None, :]`` with (Q, N) tasks and times).
+    """
+    tasks = np.asarray(tasks)
+    t = np.asarray(t, dtype=float)
+    win = problem.window[tasks]
+    theta = problem.capable[vehicle, tasks] & (t >= win[..., 0]) & (t <= win[..., 1])
+    raw = task_value(problem.score[tasks], problem.discount[tasks], problem.cost_weight[vehicle], t)
+    return np.where(theta, raw, 0.0)
+
+
 def leg_lengths(problem: Problem, vehicle: int, route: Sequence[int]) -> np.ndarray:
     """Lengths of start->j_1, j_1->j_2, ..., and, when ``return_home``, j_k->start.
 
@@ -89,7 +114,7 @@ def values_from_legs(
     r = np.asarray(route, dtype=int)
     if len(r) == 0:
         return np.zeros(0)
-    return problem.value_at(vehicle, r, arrival_times_from_legs(problem, vehicle, r, legs))
+    return value_at(problem, vehicle, r, arrival_times_from_legs(problem, vehicle, r, legs))
 
 
 def objective_from_legs(

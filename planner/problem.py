@@ -144,20 +144,6 @@ class Problem:
             turns=None if self.turns is None else self.turns.restrict(v, t),
         )
 
-    def value_at(self, vehicle: int, tasks: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """SPEC value of doing ``tasks`` (array) at times ``t`` (broadcast), ignoring the route.
-
-        ``Theta * (G exp(-eps t) - mu t)`` with Theta from capability and window.
-        """
-        tasks = np.asarray(tasks)
-        # an unreachable task arrives at t = inf: clip so the arithmetic stays finite (the value
-        # is then <= 0 or outside the window, so no solver takes it)
-        t = np.minimum(np.asarray(t, dtype=float), 1e18)
-        win = self.window[tasks]
-        theta = self.capable[vehicle, tasks] & (t >= win[..., 0]) & (t <= win[..., 1])
-        raw = self.score[tasks] * np.exp(-self.discount[tasks] * t) - self.cost_weight[vehicle] * t
-        return np.where(theta, raw, 0.0)
-
 
 def random_problem(
     rng: np.random.Generator,

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner.objective import value_at
 from planner.problem import Problem
 
 
@@ -99,12 +100,7 @@ def _walk(problem: Problem, plan: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _values(problem: Problem, tasks: np.ndarray, t: np.ndarray) -> np.ndarray:
     """SPEC value of vehicle i (the axis-1 index) doing ``tasks`` (Q, N) at ``t`` (Q, N)."""
-    win = problem.window[tasks]
-    n = tasks.shape[1]
-    theta = problem.capable[np.arange(n)[None, :], tasks] & (t >= win[..., 0]) & (t <= win[..., 1])
-    with np.errstate(invalid="ignore", over="ignore"):
-        raw = problem.score[tasks] * np.exp(-problem.discount[tasks] * t) - problem.cost_weight * t
-    return np.where(theta, raw, 0.0)
+    return value_at(problem, np.arange(tasks.shape[1])[None, :], tasks, t)
 
 
 def step(

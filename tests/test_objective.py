@@ -163,3 +163,39 @@ def test_from_scenario(tiny_scenario) -> None:
     assert p.range.tolist() == [v.range for v in vehicles]
     with pytest.raises(ProblemError, match="shape"):
         Problem.from_scenario(scenario, lengths[:-1, :-1])
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_every_vectorised_value_form_equals_the_one_formula(seed) -> None:
+    # pso's batch values, exact's single-task bounds and the broadcast value_at are all
+    # derived from planner.objective.task_value; held equal here, element by element, to
+    # scalar calls and to the paper's formula written out with math.exp.
+    from planner.exact import single_task_bounds
+    from planner.objective import task_value, value_at
+    from planner.problem import random_problem
+    from planner.pso import _values
+
+    rng = np.random.default_rng(seed)
+    p = random_problem(rng, 3, 9, windows=True, capabilities=True)
+    p = dataclasses.replace(p, cost_weight=rng.uniform(0.0, 0.05, 3))
+    q, n = 6, p.n_vehicles
+    tasks = rng.integers(0, p.n_tasks, (q, n))
+    t = rng.uniform(0.0, 4000.0, (q, n))
+    t[0, 0] = INF  # an unreachable task: value <= 0, never nan
+    batch = _values(p, tasks, t)
+    for a in range(q):
+        for i in range(n):
+            j, tt = int(tasks[a, i]), float(t[a, i])
+            scalar = float(value_at(p, i, j, tt))
+            assert batch[a, i] == scalar
+            inside = p.capable[i, j] and p.window[j, 0] <= tt <= p.window[j, 1]
+            if math.isfinite(tt):
+                by_hand = p.score[j] * math.exp(-p.discount[j] * tt) - p.cost_weight[i] * tt
+                assert scalar == pytest.approx(by_hand if inside else 0.0, rel=1e-12)
+            assert not math.isnan(scalar) and (scalar <= 0 or inside)
+    assert task_value(10.0, 0.0, 0.0, INF) == 10.0  # mu = 0: no inf * 0
+    # exact's bound: the best direct flight of any vehicle (no earlier than the window opens)
+    direct = np.maximum(p.start_dist / p.speed[:, None], p.window[:, 0][None, :])
+    for j, bound in enumerate(single_task_bounds(p)):
+        best = max(float(value_at(p, i, j, direct[i, j])) for i in range(n))
+        assert bound == pytest.approx(max(best, 0.0), rel=1e-12)
