@@ -123,7 +123,6 @@ class _Vehicle:
     finished: threading.Event = field(default_factory=threading.Event)
     on_progress: ProgressCallback | None = None
     progress_at: float = -math.inf  # when on_progress was last called
-    cancel_reason: str | None = None
     command_acks: dict[int, Any] = field(default_factory=dict)
     command_event: threading.Event = field(default_factory=threading.Event)
     latest: dict[str, Any] = field(default_factory=dict)  # last HEARTBEAT, MISSION_CURRENT
@@ -270,7 +269,6 @@ class Link:
             v.finished.clear()
             v.on_progress = on_progress
             v.progress_at = -math.inf
-            v.cancel_reason = None
             self._send_all(transfer.start(time.monotonic()))
             self._prepare(transfer)
             self._update_deadline()

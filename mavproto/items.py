@@ -8,7 +8,7 @@ reports; on the wire MISSION_ITEM_INT carries them as int32 degE7, which
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from enum import IntEnum
 
 
@@ -144,9 +144,6 @@ class MissionItem:
         if msg.get_type() == "MISSION_ITEM":
             return cls(x=msg.x, y=msg.y, **fields)
         return cls.from_wire(x=msg.x, y=msg.y, **fields)
-
-    def with_seq(self, seq: int) -> MissionItem:
-        return replace(self, seq=seq)
 
     def same_on_wire(self, other: MissionItem) -> bool:
         """Equal as MISSION_ITEM_INT would carry both (float32 params, int32 x/y).

@@ -108,10 +108,6 @@ class Obstacles:
     def node_next_rel(self) -> np.ndarray:
         return self.vertices[self.nxt[self.nodes]] - self.node_xy
 
-    @property
-    def edge_length(self) -> np.ndarray:
-        return np.hypot(*(self.vertices[self.nxt] - self.vertices).T)
-
     @cached_property
     def vertex_xy_t(self) -> np.ndarray:
         """(2, V): the vertices' x and y coordinates as contiguous rows."""

@@ -292,14 +292,6 @@ class PathPlanner:
         return _cost_matrix(graph, pts, status)
 
 
-def _best(nodes: np.ndarray, dist: np.ndarray) -> dict[int, float]:
-    out: dict[int, float] = {}
-    for v, d in zip(nodes.tolist(), dist.tolist(), strict=True):
-        if d < out.get(v, math.inf):
-            out[v] = d
-    return out
-
-
 def _polyline_length(poly: np.ndarray) -> float:
     return float(np.hypot(*np.diff(poly, axis=0).T).sum())
 

@@ -41,11 +41,6 @@ class Track:
     notes: tuple[str, ...] = ()  # fixes applied while smoothing
     predicted_length: float = math.nan  # length of the route it smooths, m
 
-    @property
-    def length_ratio(self) -> float:
-        """Track length / predicted route length."""
-        return self.length / self.predicted_length if self.predicted_length > 0 else math.nan
-
 
 def zone_polygons(zones: Sequence) -> list[shapely.Polygon]:
     """Shapely polygons from Scenario zones, shapely polygons or vertex sequences."""

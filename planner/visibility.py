@@ -76,16 +76,6 @@ def _tangent_rows(obs: Obstacles, dx: np.ndarray, dy: np.ndarray) -> tuple[np.nd
     return tangent, length
 
 
-def visible(
-    obs: Obstacles, p: np.ndarray, q: np.ndarray, exact: np.ndarray | None = None
-) -> np.ndarray:
-    """Whether each segment ``p[k] -> q[k]`` between free points avoids every obstacle interior."""
-    p = np.asarray(p, dtype=float).reshape(-1, 2)
-    q = np.asarray(q, dtype=float).reshape(-1, 2)
-    k = np.arange(len(p))
-    return visible_pairs(obs, p, q, k, k, exact=exact)
-
-
 def graph_edges(obs: Obstacles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The visibility graph over the convex vertices: edges ``(i, j, length)`` with i < j.
 

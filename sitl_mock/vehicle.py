@@ -1046,8 +1046,3 @@ def _single_v2_packet(data: bytes) -> bool:
 
 def _clip16(v: int) -> int:
     return max(-32768, min(32767, v))
-
-
-def with_faults(config: VehicleConfig, faults: Faults) -> VehicleConfig:
-    """The same vehicle with other faults."""
-    return replace(config, faults=faults)
