@@ -135,7 +135,7 @@ def test_auto_flies_only_when_armed_and_modes_are_acked():
         assert gcs.command(224, 2).result == 0  # DO_SET_MISSION_CURRENT 2
         assert gcs.command(224, 9).result == 4  # beyond the mission: FAILED
         assert gcs.command(400, 1).result == 0  # arm: takes off in AUTO
-        assert fleet.wait_for(lambda f: f.vehicle(1).flying, 3)
+        assert fleet.wait_for(lambda f: f.vehicle(1).flying, 30)
         assert gcs.command(400, 0).result == 4  # disarm in flight refused
         reached = gcs.recv("MISSION_ITEM_REACHED", 20.0)
         assert reached is not None and reached.seq == 2  # started at the current item

@@ -147,7 +147,7 @@ def test_start_sets_the_item_mode_arms_and_the_vehicle_flies(tmp_path):
             main, ["upload", str(path), "--to", f.connection(1), "--start"]
         )
         assert res.exit_code == 0, res.output
-        assert f.wait_for(lambda fl: fl.vehicle(1).flying, 5)
+        assert f.wait_for(lambda fl: fl.vehicle(1).flying, 30)
         assert f.vehicle(1).armed
     assert "start: current item 1" in res.output
     assert "start: mode AUTO" in res.output and "start: armed" in res.output

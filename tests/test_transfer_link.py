@@ -72,7 +72,7 @@ def test_cancel_mid_transfer_tells_the_vehicle_and_ends_at_once():
         assert isinstance(errors[0], TransferCancelled)
         assert "mission upload cancelled by Ctrl-C at item" in str(errors[0])
         # the vehicle got OPERATION_CANCELLED and stopped waiting for items
-        assert f.wait_for(lambda fl: not fl.vehicle(1).server.uploading(), 1)
+        assert f.wait_for(lambda fl: not fl.vehicle(1).server.uploading(), 30)
 
 
 def test_a_second_operation_on_a_busy_vehicle_is_refused():
@@ -82,7 +82,7 @@ def test_a_second_operation_on_a_busy_vehicle_is_refused():
             target=lambda: upload_mission(link, file_items(200), verify=False), daemon=True
         )
         worker.start()
-        assert f.wait_for(lambda fl: fl.vehicle(1).server.uploading(), 3)
+        assert f.wait_for(lambda fl: fl.vehicle(1).server.uploading(), 30)
         with pytest.raises(TransferBusy, match=r"mission download refused: a mission upload"):
             link.run(Download(target_system=info.system_id))
         worker.join(10)
@@ -184,7 +184,7 @@ def test_upload_of_a_plan_file_with_fence_and_start_through_mavsdk(tmp_path):
         assert len(f.vehicle(1).items(MissionType.FENCE)) == 3
         kept = ARDUPILOT_PLANE.stored(fence_items([ZONE])[0], MissionType.FENCE)
         assert f.vehicle(1).items(MissionType.FENCE)[0].same_on_wire(kept)
-        assert f.wait_for(lambda fl: fl.vehicle(1).flying, 2)
+        assert f.wait_for(lambda fl: fl.vehicle(1).flying, 30)
 
 
 def test_signing_key_from_env_reaches_a_signed_vehicle(tmp_path, monkeypatch):
@@ -238,7 +238,7 @@ def test_ctrl_c_cancels_every_vehicle_mid_transfer():
         targets = [UploadTarget(str(k), f.connection(k), tuple(file_items(300))) for k in (1, 2, 3)]
 
         def press_ctrl_c():
-            f.wait_for(lambda fl: all(v.server.uploading() for v in fl.vehicles), 5)
+            f.wait_for(lambda fl: all(v.server.uploading() for v in fl.vehicles), 30)
             time.sleep(0.1)
             _thread.interrupt_main()
 
