@@ -45,6 +45,20 @@ def check_output_file(path: str | os.PathLike[str]) -> Path:
     return target
 
 
+def _umask() -> int:
+    """The process umask, without changing it where the system can tell (Linux: /proc)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)  # elsewhere: read it by setting it, then put it back at once
+    os.umask(mask)
+    return mask
+
+
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
     """Write ``text`` (UTF-8, ``\\n`` line ends) to ``path`` atomically; return the path.
 
@@ -56,6 +70,9 @@ def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
     except OSError as exc:
         raise OutputPathError(f"{target}: cannot write: {exc.strerror or exc}") from None
     try:
+        # mkstemp makes the file 0600 whatever the umask; a mission file is an ordinary
+        # file, so give it the mode open() would (0666 less the umask), as plan.json gets.
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
             f.write(text)
             f.flush()

@@ -303,7 +303,9 @@ def targets_from_path(
     path = Path(path)
 
     def load(file: Path) -> tuple[tuple[MissionItem, ...], tuple[MissionItem, ...] | None]:
-        if file.suffix == ".plan":
+        from groundstation.mission_formats import format_for
+
+        if format_for(file).extension == ".plan":  # an unknown extension: refused here
             plan = read_plan(file)
             items = tuple(plan.items)
             zones = plan.exclusion_polygons
