@@ -103,6 +103,7 @@ def plan_scenario(
         unassigned=tuple(scenario.tasks[j].id for j in unassigned),
         unassigned_reasons={scenario.tasks[j].id: assignment.unassigned[j] for j in unassigned},
         timings_s=timings,
+        problem=problem,
     )
 
 

@@ -18,6 +18,7 @@ from planner.track import Track
 
 if TYPE_CHECKING:
     from planner.assign import Assignment
+    from planner.problem import Problem
 
 
 @dataclass(frozen=True)
@@ -94,6 +95,7 @@ class PlanResult:
     unassigned: tuple[str, ...]  # task ids, scenario order
     unassigned_reasons: Mapping[str, str]  # task id -> why
     timings_s: Mapping[str, float]  # paths, assign, smooth, fly, total
+    problem: Problem | None = None  # the assignment problem solved (to explain what is unassigned)
 
     @property
     def misses(self) -> tuple[tuple[str, TaskFlight], ...]:

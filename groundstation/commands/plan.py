@@ -12,6 +12,7 @@ from rich.table import Table
 
 from groundstation.console import console as make_console
 from groundstation.console import plain
+from planner.errors import MavplanError
 
 STAGE_TEXT = {
     "load": "reading and checking the scenario",
@@ -29,6 +30,7 @@ STAGE_TEXT = {
     "--out",
     "out_dir",
     required=True,
+    metavar="DIR",
     type=click.Path(file_okay=False),
     help="Directory for the mission files and plan.json/.geojson/.png.",
 )
@@ -47,8 +49,19 @@ STAGE_TEXT = {
         "or flies closer to a zone than safety_distance - max_deviation."
     ),
 )
-def command(scenario: str, out_dir: str, solver: str, seed: int, allow_misses: bool) -> None:
-    """Plan SCENARIO and write one mission per vehicle with tasks into DIR.
+@click.option(
+    "--require-all",
+    is_flag=True,
+    help="Refuse the plan (exit 1, nothing written) if any task is left unassigned.",
+)
+def command(
+    scenario: str, out_dir: str, solver: str, seed: int, allow_misses: bool, require_all: bool
+) -> None:
+    """Plan SCENARIO and write one mission per vehicle with tasks into --out DIR.
+
+    Tasks no vehicle can take are listed at the end with the reason (which
+    vehicle came closest and by how much it falls short); --require-all makes
+    any of them an error.
 
     Before writing, every vehicle's waypoints are flown by its guidance model
     (ArduPlane's L1); a task passed outside its acceptance radius, or a flown path
@@ -70,6 +83,8 @@ def command(scenario: str, out_dir: str, solver: str, seed: int, allow_misses: b
 
         loaded = load_scenario(scenario)
         result = plan_scenario(loaded, solver=solver, seed=seed, progress=progress)
+        if require_all and result.unassigned:
+            raise UnassignedError(_require_all_message(result, loaded))
         if not allow_misses:
             from planner.flight_check import FlightCheckError, flight_check_error
 
@@ -82,6 +97,37 @@ def command(scenario: str, out_dir: str, solver: str, seed: int, allow_misses: b
     finally:
         progress.close()
     _print_summary(make_console(), result, out_dir, len(paths))
+    _print_unassigned(make_console(), result, loaded)
+
+
+class UnassignedError(MavplanError):
+    """--require-all and a task is unassigned."""
+
+
+def _require_all_message(result, scenario) -> str:
+    from groundstation.commands._unassigned import explain_unassigned
+
+    why = explain_unassigned(result, scenario)
+    n, total = len(result.unassigned), len(scenario.tasks)
+    listed = "; ".join(f"{tid}: {text}" for tid, text in why.items())
+    return f"--require-all: {n} of {total} tasks unassigned, nothing written ({listed})"
+
+
+def _print_unassigned(console: Console, result, scenario) -> None:
+    """The last lines: every unassigned task and why, so a partial plan is never missed."""
+    if not result.unassigned:
+        return
+    from groundstation.commands._unassigned import explain_unassigned
+
+    why = explain_unassigned(result, scenario)
+    n, total = len(result.unassigned), len(scenario.tasks)
+    console.print(
+        plain(f"{n} of {total} tasks unassigned (--require-all to refuse such a plan):"),
+        highlight=False,
+        soft_wrap=True,
+    )
+    for tid, text in why.items():  # one line each, unwrapped, so a log reader can grep them
+        console.print(plain(f"  {tid}: {text}"), highlight=False, soft_wrap=True)
 
 
 def _worst_miss(plan) -> str:
@@ -199,11 +245,6 @@ def _print_summary(console: Console, result, out_dir: str, n_files: int) -> None
         f"compute {result.timings_s['total']:.2f} s",
         highlight=False,
     )
-    for task_id in result.unassigned:
-        console.print(
-            plain(f"unassigned task {task_id}: {result.unassigned_reasons.get(task_id, '?')}"),
-            highlight=False,
-        )
     flights = [p.flight for p in result.vehicles if p.flight is not None]
     n_tasks = sum(len(f.tasks) for f in flights)
     if flights:
