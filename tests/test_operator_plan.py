@@ -80,3 +80,12 @@ def test_plan_help_usage_names_dir_as_the_text_does():
     res = CliRunner().invoke(main, ["plan", "--help"])
     assert res.exit_code == 0
     assert "--out DIR" in res.output and "DIR" in res.output.split("Options:")[0]
+
+
+def test_readme_example_of_unassigned_tasks_is_what_plan_prints(tmp_path):
+    readme = (MISSIONS.parent / "README.md").read_text()
+    block = readme.split("```text\n2 of 4 tasks unassigned", 1)[1].split("```", 1)[0]
+    expected = ("2 of 4 tasks unassigned" + block).rstrip("\n").splitlines()
+    res = _plan(str(_scenario(tmp_path, **SHORT_RANGE)), "--out", str(tmp_path / "out"))
+    assert res.exit_code == 0, res.output
+    assert res.output.rstrip("\n").splitlines()[-len(expected) :] == expected
