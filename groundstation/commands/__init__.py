@@ -7,6 +7,7 @@ importing any of them.
 
 from __future__ import annotations
 
+import difflib
 from importlib import import_module
 
 import click
@@ -34,6 +35,18 @@ class LazyGroup(click.Group):
         if cmd_name not in COMMANDS:
             return None
         return import_module(f"groundstation.commands.{cmd_name}").command
+
+    def resolve_command(
+        self, ctx: click.Context, args: list[str]
+    ) -> tuple[str | None, click.Command | None, list[str]]:
+        """As click's, but a mistyped command gets "did you mean" the closest ones."""
+        name = args[0] if args else ""
+        if name in COMMANDS or ctx.resilient_parsing or name.startswith("-"):
+            return super().resolve_command(ctx, args)
+        close = difflib.get_close_matches(name, list(COMMANDS), n=1, cutoff=0.6)
+        close += [c for c in COMMANDS if c.startswith(name) and c not in close and name]
+        hint = f" Did you mean {' or '.join(repr(c) for c in close[:2])}?" if close else ""
+        ctx.fail(f"No such command {name!r}.{hint} Commands: {', '.join(COMMANDS)}.")
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         with formatter.section("Commands"):

@@ -22,7 +22,12 @@ TYPES = {
 @click.command("clear")
 @click.argument("connection")
 @click.option(
-    "--type", "kind", type=click.Choice(list(TYPES)), default="mission", show_default=True
+    "--type",
+    "kind",
+    type=click.Choice(list(TYPES)),
+    default="mission",
+    show_default=True,
+    help="Which list to clear: the mission, the geofence, the rally points or all three.",
 )
 @autopilot_option
 @link_options(system_id=True)
