@@ -1,8 +1,9 @@
 """`mavplan route SCENARIO FROM TO`: the shortest safe route between two points.
 
 FROM and TO are a vehicle id (its start), a task id, ``vehicle:ID`` / ``task:ID`` to say which
-when an id names both, or ``x,y`` in local metres. Prints the length and the polyline, in local
-metres and in lat/lon.
+when an id names both, ``x,y`` or ``xy:X,Y`` in local metres (east, north of the origin), or
+``ll:LAT,LON`` in degrees. Prints the length and the polyline, in local metres and in lat/lon.
+Every label and error says which form a point was read as.
 """
 
 from __future__ import annotations
@@ -35,18 +36,12 @@ def resolve_endpoint(scenario: Scenario, text: str) -> tuple[str, tuple[float, f
             raise EndpointError(f"{scenario.name}: no {kind} {ident!r} (known: {known})")
         item = scenario.vehicle(ident) if kind == "vehicle" else scenario.task(ident)
         return f"{kind} {ident}", item.position
+    if sep and kind == "ll":
+        return _latlon_point(scenario, text, ident)
+    if sep and kind == "xy":
+        return _xy_point(text, ident)
     if "," in text:
-        try:
-            x, y = (float(v) for v in text.split(","))
-        except ValueError:
-            raise EndpointError(
-                f"{_clip(text)} is not a point: write x,y in local metres"
-            ) from None
-        if not all(math.isfinite(v) and abs(v) <= MAX_COORD_M for v in (x, y)):
-            raise EndpointError(
-                f"{_clip(text)}: x and y must be finite, at most {MAX_COORD_M:g} m from the origin"
-            )
-        return f"point ({x:g}, {y:g})", (x, y)
+        return _xy_point(text, text)
     vehicles = [v for v in scenario.vehicles if v.id == text]
     tasks = [t for t in scenario.tasks if t.id == text]
     if vehicles and tasks:
@@ -63,6 +58,79 @@ def resolve_endpoint(scenario: Scenario, text: str) -> tuple[str, tuple[float, f
     )
 
 
+def _xy_point(text: str, body: str) -> tuple[str, tuple[float, float]]:
+    try:
+        x, y = (float(v) for v in body.split(","))
+    except ValueError:
+        raise EndpointError(
+            f"{_clip(text)} is not a point: write x,y (or xy:X,Y) in local metres "
+            "or ll:LAT,LON in degrees"
+        ) from None
+    if not all(math.isfinite(v) and abs(v) <= MAX_COORD_M for v in (x, y)):
+        raise EndpointError(
+            f"{_clip(text)} read as x,y in local metres: x and y must be finite, "
+            f"at most {MAX_COORD_M:g} m from the origin"
+        )
+    return f"point ({x:g}, {y:g})", (x, y)  # the metres form: the one a bare x,y always was
+
+
+def _latlon_point(scenario: Scenario, text: str, body: str) -> tuple[str, tuple[float, float]]:
+    try:
+        lat, lon = (float(v) for v in body.split(","))
+    except ValueError:
+        raise EndpointError(f"{_clip(text)} is not a point: write ll:LAT,LON in degrees") from None
+    if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) <= 90 and abs(lon) <= 180):
+        raise EndpointError(
+            f"{_clip(text)} read as ll:LAT,LON: latitude must be in [-90, 90], "
+            "longitude in [-180, 180]"
+        )
+    x, y = scenario.frame.to_local(lat, lon)
+    if not all(math.isfinite(v) and abs(v) <= MAX_COORD_M for v in (x, y)):
+        raise EndpointError(
+            f"{_clip(text)} read as lat,lon ({lat:g}, {lon:g}): more than {MAX_COORD_M:g} m "
+            "from the scenario's origin"
+        )
+    return f"point lat,lon ({lat:g}, {lon:g})", (float(x), float(y))
+
+
+def latlon_hint(scenario: Scenario, text: str) -> str | None:
+    """A note when a bare ``a,b`` of a geodetic scenario looks like lat,lon near its origin."""
+    if scenario.frame_kind != "geodetic" or ":" in text or "," not in text:
+        return None
+    try:
+        a, b = (float(v) for v in text.split(","))
+    except ValueError:
+        return None
+    if not (abs(a) <= 90 and abs(b) <= 180):
+        return None
+    x, y = scenario.frame.to_local(a, b)
+    if math.hypot(x, y) > MAX_COORD_M:
+        return None
+    return f"note: {text} read as x,y in local metres; write ll:{text} for latitude, longitude"
+
+
+def zone_too_close(scenario: Scenario, label: str, point: tuple[float, float]) -> str | None:
+    """Why ``point`` cannot be routed from or to because of a zone (naming it), or None."""
+    import shapely
+
+    if "lat,lon" not in label:
+        label += " (x,y in local metres)"
+    for zone in scenario.zones:
+        d = float(shapely.Polygon(zone.polygon).distance(shapely.Point(point)))
+        if d == 0.0:
+            return (
+                f"{label} lies inside no-fly zone {zone.id!r}, so closer than "
+                f"{scenario.safety_distance:g} m (the safety distance)"
+            )
+        if d < scenario.safety_distance:
+            far = "less than 1 m" if d < 1 else f"{d:.0f} m"
+            return (
+                f"{label} is {far} from no-fly zone {zone.id!r}: closer than "
+                f"{scenario.safety_distance:g} m (the safety distance)"
+            )
+    return None
+
+
 def _clip(text: str, limit: int = 40) -> str:
     return repr(text) if len(text) <= limit else f"{text[:limit]!r}... ({len(text)} chars)"
 
@@ -75,11 +143,21 @@ def _clip(text: str, limit: int = 40) -> str:
 def command(scenario: str, origin: str, goal: str) -> None:
     """Shortest route from FROM to TO keeping the safety distance from every no-fly zone.
 
-    FROM and TO: a vehicle id, a task id, vehicle:ID, task:ID, or x,y (local metres).
+    FROM and TO: a vehicle id, a task id, vehicle:ID, task:ID, x,y or xy:X,Y (local
+    metres east, north of the origin) or ll:LAT,LON (degrees).
     """
     s = load_scenario(scenario)
     a_label, a = resolve_endpoint(s, origin)
     b_label, b = resolve_endpoint(s, goal)
+    for text in (origin, goal):
+        hint = latlon_hint(s, text)
+        if hint is not None:
+            click.echo(hint, err=True)
+    for label, point in ((a_label, a), (b_label, b)):
+        if label.startswith("point"):  # vehicles and tasks are checked when the scenario loads
+            why = zone_too_close(s, label, point)
+            if why is not None:
+                raise UnreachableError(why)
     try:
         route = scenario_planner(s).route(a, b)
     except UnreachableError as exc:
