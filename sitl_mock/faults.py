@@ -70,7 +70,10 @@ def parse_nack(spec: str) -> tuple[int, int]:
     elif text in MissionResult.__members__:
         code = int(MissionResult[text])
     else:
-        raise FaultSpecError(f"--nack code {code_text!r} is not a MAV_MISSION_RESULT")
+        valid = ", ".join(f"{r.name} ({int(r)})" for r in MissionResult if r != 0)
+        raise FaultSpecError(
+            f"--nack code {code_text!r} is not a MAV_MISSION_RESULT; valid codes: {valid}"
+        )
     if not 1 <= code <= 255:
         raise FaultSpecError(f"--nack code must be an error code (1..255), got {code}")
     return code, item

@@ -39,11 +39,11 @@ def test_nack_with_an_unknown_code_lists_the_valid_ones():
     assert "ACCEPTED" not in lines[0] and "ENUM_END" not in lines[0]
 
 
-def test_a_valid_nack_code_passes_the_check_unchanged():
-    from groundstation.commands.sitl import _check_nack
+def test_a_valid_nack_code_parses_by_name_or_number():
+    from sitl_mock.faults import parse_nack
 
-    assert _check_nack(None, None, "DENIED@2") == "DENIED@2"  # type: ignore[arg-type]
-    assert _check_nack(None, None, "4@0") == "4@0"  # type: ignore[arg-type]
+    assert parse_nack("DENIED@2") == (14, 2)
+    assert parse_nack("4@0") == (4, 0)
 
 
 @pytest.mark.parametrize("cmd", ["download", "clear"])
