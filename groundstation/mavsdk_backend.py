@@ -80,7 +80,8 @@ def _to_mavsdk(items: Sequence[MissionItem]):
     ]
 
 
-def _from_mavsdk(raw) -> list[MissionItem]:
+def items_from_mavsdk(raw) -> list[MissionItem]:
+    """MAVSDK MissionRaw items (x, y as int32) as mission items."""
     return [
         MissionItem.from_wire(
             seq=r.seq,
@@ -168,7 +169,7 @@ def upload_target_mavsdk(
                 raise _error(exc, operation="download", **where) from None
             compare_items(
                 to_send,
-                _from_mavsdk(raw),
+                items_from_mavsdk(raw),
                 skip_home=mission_type == MissionType.MISSION and profile.home_at_seq0,
                 profile=profile,
                 **where,

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from groundstation.mavsdk_backend import items_from_mavsdk
 from mavproto.items import MissionItem, MissionType
 from mavproto.profiles import ARDUPILOT_PLANE
 from sitl_mock.fleet import Fleet
@@ -62,26 +63,7 @@ def test_mavsdk_mission_raw_upload_and_download_round_trip(fleet):
     ]
     got = mission.download_mission()
     # what ArduPlane hands back: seq 0 is home (frame 0, params 0), param4 NaN not stored
-    kept = [
-        ARDUPILOT_PLANE.stored(
-            MissionItem.from_wire(
-                seq=r.seq,
-                command=r.command,
-                frame=r.frame,
-                current=r.current,
-                autocontinue=r.autocontinue,
-                param1=r.param1,
-                param2=r.param2,
-                param3=r.param3,
-                param4=r.param4,
-                x=r.x,
-                y=r.y,
-                z=r.z,
-            ),
-            MissionType.MISSION,
-        )
-        for r in sent
-    ]
+    kept = [ARDUPILOT_PLANE.stored(it, MissionType.MISSION) for it in items_from_mavsdk(sent)]
     assert [(r.seq, r.frame, r.command, r.x, r.y, r.z, r.param2, r.param4) for r in got[1:]] == [
         (k.seq, k.frame, k.command, k.wire_x, k.wire_y, k.z, k.param2, k.param4) for k in kept[1:]
     ]
