@@ -24,7 +24,7 @@ def print_summary(scenario: Scenario, console: Console | None = None) -> None:
     for warning in scenario_warnings(scenario):  # first: not scrolled away above the tables
         line = Text("warning", style="yellow")
         line.append(f": {warning}")
-        console.print(line)
+        console.print(line, soft_wrap=True)  # one line each, whatever the width
     src = f" ({scenario.source})" if scenario.source else ""
     head = plain(scenario.name)
     head.stylize("bold")
@@ -35,7 +35,7 @@ def print_summary(scenario: Scenario, console: Console | None = None) -> None:
         f"{f' ({zones})' if zones else ''}, "
         f"frame {scenario.frame_kind}, safety distance {scenario.safety_distance:g} m"
     )
-    console.print(head)
+    console.print(head, soft_wrap=True)  # the summary stays one line for logs and greps
     geodetic = scenario.frame_kind == "geodetic"
 
     def where(point) -> list[str]:
