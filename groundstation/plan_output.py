@@ -121,7 +121,14 @@ def plan_json(
         "vehicles": vehicles,
         "unassigned": [str(t) for t in result.unassigned],
         "unassigned_reasons": {str(k): v for k, v in result.unassigned_reasons.items()},
-        "solver": {"name": result.assignment.solver, "seed": int(result.assignment.seed)},
+        "solver": {
+            "name": result.assignment.solver,
+            "seed": int(result.assignment.seed),
+            "time_limit_s": result.assignment.time_limit_s,
+            "objective": result.assignment.objective,
+            "bound": result.assignment.bound,
+            "bound_kind": result.assignment.bound_kind,
+        },
         "timings_s": {
             k: float(result.timings_s[k]) for k in ("paths", "assign", "smooth", "total")
         },

@@ -47,6 +47,11 @@ class Assignment:
     solver: str
     seed: int
     unassigned: dict[int, str] = field(default_factory=dict)  # task index -> reason
+    # the best known bound on the optimum of the same model: "exact" (objective is optimal),
+    # "upper" (a relaxation's value, objective <= bound) or "none" (bound is None)
+    bound: float | None = None
+    bound_kind: str = "none"
+    time_limit_s: float | None = None  # the search budget the solver was given (None: none)
 
 
 def _auto(problem: Problem, seed: int, **options: object) -> list[list[int]]:

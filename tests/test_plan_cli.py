@@ -80,7 +80,11 @@ def test_plan_json_schema(tiny_out: Path) -> None:
     assert all(isinstance(t, str) for t in doc["unassigned"])
     assert set(doc["unassigned"]) == task_ids - set(seen)
     assert set(doc["unassigned_reasons"]) == set(doc["unassigned"])
-    assert doc["solver"] == {"name": "auto", "seed": 0}
+    solver = doc["solver"]
+    assert (solver["name"], solver["seed"]) == ("auto", 0)
+    assert solver["objective"] == pytest.approx(doc["objective"]["predicted"], rel=1e-9)
+    assert solver["bound_kind"] in ("exact", "upper", "none")
+    assert (solver["bound"] is None) == (solver["bound_kind"] == "none")
     assert set(doc["timings_s"]) == {"paths", "assign", "smooth", "total"}
     assert all(isinstance(t, float) and t >= 0 for t in doc["timings_s"].values())
     total = doc["timings_s"]["total"]
@@ -142,7 +146,7 @@ def test_summary_names_every_vehicle(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     assert "objective" in result.output and "wrote" in result.output
     doc = json.loads((tmp_path / "o" / "plan.json").read_text())
-    assert doc["solver"] == {"name": "greedy", "seed": 3}
+    assert (doc["solver"]["name"], doc["solver"]["seed"]) == ("greedy", 3)
 
 
 def test_rerun_replaces_files_and_removes_stale_missions(tmp_path: Path) -> None:
