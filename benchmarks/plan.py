@@ -30,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 import shapely
-from shapely.geometry import Polygon
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -44,89 +43,12 @@ from planner.paths import cost_matrix  # noqa: E402
 from planner.pipeline import plan_scenario  # noqa: E402
 from planner.plan_result import PlanResult  # noqa: E402
 from planner.problem import Problem  # noqa: E402
-from planner.scenario import MissionSettings, NoFlyZone, Origin, Scenario, Task, Vehicle  # noqa: E402
+from planner.scenario import Scenario  # noqa: E402
+from planner.synthetic import random_mission, random_scenario  # noqa: E402
 from planner.track import check_track, polyline_clearance, zone_polygons  # noqa: E402
-from tests.smooth_scenes import random_mission  # noqa: E402
 
 PAPER = ROOT / "missions" / "paper-4x12.yaml"
 CLI_TIMEOUT_S = 120
-
-
-def random_scenario(
-    n_vehicles: int = 20,
-    n_tasks: int = 200,
-    n_zones: int = 12,
-    *,
-    seed: int = 0,
-    size: float = 300_000.0,
-    safety: float = 3000.0,
-) -> Scenario:
-    """A seeded instance with the paper's kinematics (200 m/s, 6 deg/s) in a ``size`` square.
-
-    Zones are random convex polygons kept apart by more than twice the safety distance (so
-    no point is enclosed); every start and task is at least 1.2 x ``safety`` from every zone.
-    """
-    rng = np.random.default_rng(seed)
-    zones: list[Polygon] = []
-    while len(zones) < n_zones:
-        cx, cy = rng.uniform(0.1 * size, 0.9 * size, 2)
-        radius = rng.uniform(0.02, 0.05) * size
-        angles = np.sort(rng.uniform(0, 2 * math.pi, rng.integers(4, 9)))
-        r = radius * rng.uniform(0.6, 1.0, len(angles))
-        poly = shapely.convex_hull(
-            shapely.multipoints(np.column_stack([cx + r * np.cos(angles), cy + r * np.sin(angles)]))
-        )
-        if poly.geom_type != "Polygon" or poly.area < 0.2 * math.pi * radius**2:
-            continue
-        if all(poly.distance(z) > 2.5 * safety for z in zones):
-            zones.append(poly)
-    union = shapely.union_all(zones)
-
-    def free_points(n: int) -> np.ndarray:
-        out: list[np.ndarray] = []
-        while len(out) < n:
-            p = rng.uniform(0, size, 2)
-            if shapely.distance(shapely.Point(p), union) >= 1.2 * safety:
-                out.append(p)
-        return np.array(out)
-
-    starts, tasks = free_points(n_vehicles), free_points(n_tasks)
-    vehicles = tuple(
-        Vehicle(
-            id=str(i + 1),
-            position=(float(x), float(y)),
-            speed=200.0,
-            max_turn_rate=6.0,
-            cost_weight=0.01,
-            heading=float(rng.uniform(0, 360)),
-            range=1_500_000.0,
-        )
-        for i, (x, y) in enumerate(starts)
-    )
-    task_values = tuple(
-        Task(
-            id=str(j + 1),
-            position=(float(x), float(y)),
-            score=float(rng.uniform(60, 150)),
-            discount=0.0005,
-        )
-        for j, (x, y) in enumerate(tasks)
-    )
-    no_fly = tuple(
-        NoFlyZone(id=f"Z{k + 1}", polygon=tuple(map(tuple, np.asarray(z.exterior.coords)[:-1])))
-        for k, z in enumerate(zones)
-    )
-    return Scenario(
-        name=f"random-{n_vehicles}x{n_tasks}-seed{seed}",
-        origin=Origin(45.75, 126.63, 150.0),
-        safety_distance=safety,
-        mission=MissionSettings(
-            altitude=1000.0, max_deviation=50.0, acceptance_radius=100.0, end="rtl"
-        ),
-        vehicles=vehicles,
-        tasks=task_values,
-        zones=no_fly,
-    )
 
 
 def violations(scenario: Scenario, result: PlanResult) -> tuple[int, list[str], float]:
@@ -246,7 +168,7 @@ def run_instance(label: str, scenario: Scenario, repeats: int) -> tuple[list, li
 
 
 def random_set(seeds: range) -> list:
-    """The flight row over small random missions (tests.smooth_scenes.random_mission)."""
+    """The flight row over small random missions (planner.synthetic.random_mission)."""
     within, worst, ratios, times, n_tasks, worst_clear = [], 0.0, [], [], 0, math.inf
     for seed in seeds:
         scenario = random_mission(seed)
@@ -328,8 +250,9 @@ def main() -> None:
     load = os.getloadavg()[0]
     body = [
         "Compute times are `timings_s` of `plan_scenario` (median of 5 for the paper, 1 run "
-        "for the others); the random instances are `random_scenario(20, 200, seed=0, size=...)` "
-        "of this script (12 convex zones, paper kinematics, range 1500 km) in a 300 km square "
+        "for the others); the random instances are "
+        "`planner.synthetic.random_scenario(20, 200, seed=0, size=...)` (12 convex zones, paper "
+        "kinematics, range 1500 km) in a 300 km square "
         "(2.7x the paper's task density) and a 490 km square (the paper's density), and "
         "`random_scenario(50, 1000, n_zones=30, size=670 km)` (the 300 km density). "
         "Violations are what "
@@ -369,7 +292,7 @@ def main() -> None:
         "others WP_RADIUS 90 m). Miss = closest approach to a task; clearance = the flown "
         "path's distance to the raw zones (floor: safety distance - max_deviation); flown/"
         "predicted = the objective with the flown arrival times over the predicted objective. "
-        "The random missions are `tests.smooth_scenes.random_mission(seed)`: 20 to 250 m/s, "
+        "The random missions are `planner.synthetic.random_mission(seed)`: 20 to 250 m/s, "
         "3 to 20 deg/s, 0-3 zones.",
         "",
         table(

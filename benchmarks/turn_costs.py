@@ -30,12 +30,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks._results import table, write_section  # noqa: E402
-from benchmarks.plan import PAPER, random_scenario  # noqa: E402
+from benchmarks.plan import PAPER  # noqa: E402
 from planner import pipeline  # noqa: E402
 from planner.load import load_scenario  # noqa: E402
 from planner.objective import leg_lengths  # noqa: E402
 from planner.paths import cost_matrix  # noqa: E402
 from planner.problem import Problem  # noqa: E402
+from planner.synthetic import random_scenario  # noqa: E402
 
 
 @contextmanager

@@ -1,4 +1,6 @@
-"""Random scenes for the smoothing property tests: zones, stops, routes from PathPlanner."""
+"""Random scenes for the smoothing property tests: zones, stops, routes from PathPlanner.
+
+Whole random scenarios (for flight tests and benchmarks) are planner.synthetic's."""
 
 from __future__ import annotations
 
@@ -10,7 +12,6 @@ import shapely
 
 from planner.errors import UnreachableError
 from planner.paths import PathPlanner
-from planner.scenario import Scenario
 
 
 @dataclass
@@ -63,85 +64,6 @@ def random_scene(seed: int, rmin_factor: tuple[float, float] = (0.2, 2.5)) -> Sc
         a = float(rng.uniform(0, 2 * np.pi))
         heading = (float(np.cos(a)), float(np.sin(a)))
     return Scene(zones, stops, legs, r_min, safety, heading, return_home)
-
-
-def random_mission(seed: int) -> Scenario:
-    """A random small scenario for end-to-end flight tests, scaled to its vehicles.
-
-    1-3 vehicles of one kind (speed 20-250 m/s, turn rate 3-20 deg/s, heading given or not),
-    3-7 tasks, 0-3 convex zones, safety distance 0.3-1.5 r_min, acceptance radius 60-150 m,
-    max_deviation 20-50 m, ``end: rtl`` or not. Stops keep 1.2 safety distances from every
-    zone and, from each other, the room a run-in needs: 2 (run-in + planned radius) (closer
-    tasks are geometry the run-in cannot serve; tests/test_flyable.py covers that case).
-    """
-    from planner.scenario import MissionSettings, NoFlyZone, Origin, Task, Vehicle
-    from planner.turns import planned_radius, run_in_length
-
-    rng = np.random.default_rng(seed)
-    speed = float(rng.uniform(20.0, 250.0))
-    rate = float(rng.uniform(3.0, 20.0))
-    proto = Vehicle("p", (0.0, 0.0), speed, rate)
-    r_min = proto.r_min
-    spacing = 2.0 * (run_in_length(proto, np.pi) + planned_radius(proto))
-    safety = float(rng.uniform(0.3, 1.5)) * r_min
-    size = max(12.0 * spacing, 40.0 * safety)
-    zones: list[shapely.Polygon] = []
-    for _ in range(int(rng.integers(0, 4))):
-        centre = rng.uniform(0.2 * size, 0.8 * size, 2)
-        radius = rng.uniform(0.04, 0.1) * size
-        ang = np.sort(rng.uniform(0, 2 * np.pi, int(rng.integers(4, 8))))
-        pts = centre + radius * np.column_stack([np.cos(ang), np.sin(ang)])
-        hull = shapely.MultiPoint(pts).convex_hull
-        if isinstance(hull, shapely.Polygon) and all(
-            hull.distance(z) > 3.0 * safety for z in zones
-        ):
-            zones.append(hull)
-    union = shapely.union_all(zones) if zones else None
-    n_vehicles, n_tasks = int(rng.integers(1, 4)), int(rng.integers(3, 8))
-    stops: list[np.ndarray] = []
-    while len(stops) < n_vehicles + n_tasks:
-        p = rng.uniform(0.0, size, 2)
-        if union is not None and shapely.distance(shapely.Point(p), union) < 1.2 * safety:
-            continue
-        if all(float(np.hypot(*(p - q))) >= spacing for q in stops):
-            stops.append(p)
-    vehicles = tuple(
-        Vehicle(
-            id=str(i + 1),
-            position=(float(stops[i][0]), float(stops[i][1])),
-            speed=speed,
-            max_turn_rate=rate,
-            cost_weight=0.01,
-            heading=float(rng.uniform(0, 360)) if rng.integers(0, 4) else None,
-        )
-        for i in range(n_vehicles)
-    )
-    tasks = tuple(
-        Task(
-            id=str(j + 1),
-            position=(float(p[0]), float(p[1])),
-            score=float(rng.uniform(60, 150)),
-            discount=0.0005,
-        )
-        for j, p in enumerate(stops[n_vehicles:])
-    )
-    return Scenario(
-        name=f"flyable-{seed}",
-        origin=Origin(45.0, 7.0, 0.0),
-        safety_distance=safety,
-        mission=MissionSettings(
-            altitude=100.0,
-            max_deviation=float(rng.uniform(20.0, 50.0)),
-            acceptance_radius=float(rng.uniform(60.0, 150.0)),
-            end="rtl" if rng.integers(0, 2) else "none",
-        ),
-        vehicles=vehicles,
-        tasks=tasks,
-        zones=tuple(
-            NoFlyZone(f"Z{k + 1}", tuple(map(tuple, np.asarray(z.exterior.coords)[:-1])))
-            for k, z in enumerate(zones)
-        ),
-    )
 
 
 def measure_track(points: np.ndarray, zones, windows: tuple[int, ...] = (1, 8, 64)) -> dict:

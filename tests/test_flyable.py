@@ -20,9 +20,10 @@ from planner.pipeline import plan_scenario
 from planner.plan_result import PlanResult
 from planner.scenario import Scenario, Vehicle
 from planner.smooth import smooth_route
+from planner.synthetic import random_mission
 from planner.track import check_track
 from planner.turns import PLANNED_RADIUS_FACTOR, RUN_IN_L1, planned_radius, run_in_length
-from tests.smooth_scenes import random_mission, random_scene
+from tests.smooth_scenes import random_scene
 
 PAPER_VEHICLE = Vehicle("p", (0.0, 0.0), 200.0, 6.0)
 
@@ -235,7 +236,7 @@ def _min_flown_clearance(result: PlanResult) -> float:
 def test_zone_dense_scenes_are_flown_outside_the_clearance_floor(seed):
     # 3 vehicles, 20 tasks, 8 zones in a 100 km square (the benchmark's generator): turns
     # next to zones, where the guidance cuts or overshoots towards them.
-    from benchmarks.plan import random_scenario
+    from planner.synthetic import random_scenario
 
     scenario = random_scenario(3, 20, n_zones=8, seed=seed, size=100_000.0)
     result = plan_scenario(scenario)
@@ -249,7 +250,7 @@ def test_the_loop_widens_a_track_whose_flown_path_cuts_the_floor(monkeypatch):
     # Seed 0 of the scenes above: vehicle 2 turns next to zone Z1 with its track 3119 m off,
     # and overshoots to 2954 m (floor 2950: inside the loop's 10 m margin). Without the
     # clearance retries it stays there; with them the track is rebuilt wider.
-    from benchmarks.plan import random_scenario
+    from planner.synthetic import random_scenario
 
     scenario = random_scenario(3, 20, n_zones=8, seed=0, size=100_000.0)
     floor = clearance_floor(scenario)
@@ -267,10 +268,10 @@ def test_the_20x200_vehicle_that_cut_the_floor_is_flown_outside_it(monkeypatch):
     # The benchmark's random-300km 20x200 (seed 0): vehicle 8's route (tasks 55 37 192 131
     # 125 99 195) was flown 2938 m from zone Z5 (floor 2950 m), the L1 guidance cutting the
     # corner of a waypoint on the arc around it. Plan that vehicle alone on that route.
-    from benchmarks.plan import random_scenario
     from planner.flight_check import check_flight
     from planner.paths import scenario_planner
     from planner.problem import Problem
+    from planner.synthetic import random_scenario
 
     scenario = random_scenario(20, 200, seed=0, size=300_000.0)
     planner = scenario_planner(scenario)
@@ -294,7 +295,7 @@ def test_the_20x200_vehicle_that_cut_the_floor_is_flown_outside_it(monkeypatch):
 
 @pytest.mark.timeout(600)
 def test_the_20x200_benchmark_plan_is_flyable():
-    from benchmarks.plan import random_scenario
+    from planner.synthetic import random_scenario
 
     scenario = random_scenario(20, 200, seed=0, size=300_000.0)
     result = plan_scenario(scenario)

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from benchmarks.plan import random_scenario
 from planner.assign import SOLVERS, _profitable, solve
 from planner.exact import solve_exact
 from planner.insertion import evaluate, evaluate_orders, insertion_gains
@@ -16,6 +15,7 @@ from planner.paths import cost_matrix, scenario_planner
 from planner.pipeline import plan_scenario
 from planner.problem import Problem
 from planner.scenario import MissionSettings, Origin, Scenario, Task, Vehicle
+from planner.synthetic import random_scenario
 from planner.turn_cost import (
     TrackGeometry,
     deflection,
