@@ -12,7 +12,6 @@ slower than the fastest peer that also succeeds every run.
 
     python benchmarks/transfer.py [--runs 20] [--parallel 10] [--items 100]
     python benchmarks/transfer.py --runs 4          # a quick run
-    python benchmarks/transfer.py --legacy          # the older loopback/parallel suite
 """
 
 from __future__ import annotations
@@ -20,14 +19,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
-import queue
 import re
 import socket
 import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -38,12 +35,12 @@ os.environ["MAVLINK20"] = "1"
 from benchmarks._results import table, write_section  # noqa: E402
 from groundstation.link import Link  # noqa: E402
 from groundstation.transfer import items_for_autopilot, upload_mission  # noqa: E402
-from groundstation.upload import UploadOptions, UploadTarget, upload_all  # noqa: E402
 from groundstation.waypoints_file import read_waypoints, write_waypoints  # noqa: E402
-from tests.transfer_helpers import LossyProxy, file_items  # noqa: E402
+from mavproto.synthetic import file_items  # noqa: E402
+from sitl_mock.peers import MavProxy  # noqa: E402
+from sitl_mock.relay import LossyProxy  # noqa: E402
 
 BIN = Path(sys.executable).parent
-LOSS, DELAY = 0.10, 0.020
 
 
 def free_base_port(n: int) -> int:
@@ -90,28 +87,18 @@ def sitl(n: int):
             proc.kill()
 
 
-def mavplan_upload(conn: str, items, repeats: int, verify: bool, timeouts=None) -> list[float]:
-    times = []
-    with Link(conn) as link:
-        link.wait_heartbeat(timeout=10)
-        for _ in range(repeats):
-            r = upload_mission(link, items, verify=verify, timeouts=timeouts)
-            times.append(r.seconds if verify else r.upload_seconds)
-    return times
-
-
 def mavsdk_upload(conn_port: int, items, repeats: int) -> list[float]:
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.mission_raw import MissionRaw
 
-    from groundstation.mavsdk_backend import _to_mavsdk
+    from groundstation.mavsdk_backend import items_to_mavsdk
 
     drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     try:
         drone.add_any_connection(f"udpout://127.0.0.1:{conn_port}")
         system = drone.first_autopilot(10.0)
         raw = MissionRaw(system)
-        mission = _to_mavsdk(items)
+        mission = items_to_mavsdk(items)
         times = []
         for _ in range(repeats):
             t0 = time.perf_counter()
@@ -125,195 +112,18 @@ def mavsdk_upload(conn_port: int, items, repeats: int) -> list[float]:
 def mavproxy_upload(port: int, path: Path, limit: float) -> tuple[float, float]:
     """(MAVProxy's own 'Loaded N waypoints in X s', wall time start -> ACK line)."""
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory() as state:
-        proc = subprocess.Popen(
-            [
-                str(BIN / "mavproxy.py"),
-                f"--master=udpout:127.0.0.1:{port}",
-                "--daemon",
-                "--no-state",
-                "--target-system=1",
-                "--target-component=1",
-                f"--cmd=wp load {path}",
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            cwd=state,
-        )
-        own = float("nan")
-        lines: queue.Queue[str | None] = queue.Queue()
-
-        def pump() -> None:
-            assert proc.stdout is not None
-            for text in proc.stdout:
-                lines.put(text)
-            lines.put(None)
-
-        threading.Thread(target=pump, daemon=True).start()
-        try:
-            deadline = time.monotonic() + limit
-            while (left := deadline - time.monotonic()) > 0:
-                try:
-                    line = lines.get(timeout=left)
-                except queue.Empty:
-                    break
-                if line is None:
-                    break
-                m = re.search(r"Loaded \d+ waypoints in ([\d.]+)s", line)
-                if m:
-                    own = float(m.group(1))
-                if "MISSION_ACK" in line:
-                    if "ACCEPTED" not in line:
-                        raise RuntimeError(f"MAVProxy: {line.strip()}")
-                    return own, time.perf_counter() - t0
+    with (
+        tempfile.TemporaryDirectory() as state,
+        MavProxy(port, Path(state), f"wp load {path}") as mp,
+    ):
+        ack = mp.wait_for("MISSION_ACK", limit)
+        wall = time.perf_counter() - t0
+        if ack is None:
             raise RuntimeError(f"MAVProxy: no MISSION_ACK within {limit:g} s")
-        finally:
-            proc.kill()
-            proc.wait()
-
-
-def parallel(base: int, n: int, items, via_proxy: bool) -> float:
-    proxies = []
-    try:
-        targets = []
-        for k in range(1, n + 1):
-            port = base + k - 1
-            if via_proxy:
-                proxy = LossyProxy(port, delay=DELAY, seed=k)
-                proxies.append(proxy)
-                port = proxy.port
-            targets.append(UploadTarget(str(k), f"udpout:127.0.0.1:{port}", tuple(items)))
-        t0 = time.perf_counter()
-        outcomes = upload_all(targets, UploadOptions(), show_progress=False)
-        elapsed = time.perf_counter() - t0
-        bad = [o.error for o in outcomes if not o.ok]
-        if bad:
-            raise RuntimeError(f"parallel upload failed: {bad[0]}")
-        return elapsed
-    finally:
-        for p in proxies:
-            p.close()
-
-
-def legacy_main(argv: list[str]) -> None:
-    """The earlier suite: loopback medians, a 10%/20 ms link, 1 vs 10 vehicles."""
-    ap = argparse.ArgumentParser(description="mavplan transfer: loopback and parallel suite")
-    ap.add_argument("--items", type=int, default=1000)
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--quick", action="store_true", help="bad-link uploads with 200 items")
-    args = ap.parse_args(argv)
-    bad_items = 200 if args.quick else args.items
-    delayed_items = 200  # 10 vehicles x 2 transfers x 40 ms round trips: keep the run short
-    limit = 180.0  # s, for a client on the bad link
-
-    work = Path(tempfile.mkdtemp(prefix="mavplan-bench-"))
-    path = work / "mission.waypoints"
-    write_waypoints(path, file_items(args.items - 1))
-    lines = read_waypoints(path)
-    bad_path = work / "bad.waypoints"
-    write_waypoints(bad_path, lines[:bad_items])
-    bad_lines = read_waypoints(bad_path)
-    delayed_lines = lines[:delayed_items]
-
-    from groundstation.link import ARDUPILOT, VehicleInfo
-
-    wire, _ = items_for_autopilot(lines, VehicleInfo(1, 1, ARDUPILOT, 1))
-    wire_bad, _ = items_for_autopilot(bad_lines, VehicleInfo(1, 1, ARDUPILOT, 1))
-    rows, notes = [], []
-    with sitl(10) as base:
-        conn = f"udpout:127.0.0.1:{base}"
-        print("loopback ...", flush=True)
-        ours = mavplan_upload(conn, lines, args.repeats, verify=False)
-        ours_v = mavplan_upload(conn, lines, args.repeats, verify=True)
-        sdk = mavsdk_upload(base, wire, args.repeats)
-        mp = [mavproxy_upload(base, path, 60) for _ in range(args.repeats)]
-        med = statistics.median
-        rows += [
-            ["loopback", "mavplan (upload only)", args.items, med(ours), "yes"],
-            ["loopback", "mavplan (upload + verify)", args.items, med(ours_v), "yes"],
-            ["loopback", "MAVSDK MissionRaw", args.items, med(sdk), "yes"],
-            [
-                "loopback",
-                "MAVProxy wp load (its own timer)",
-                args.items,
-                med(m[0] for m in mp),
-                "yes",
-            ],
-            [
-                "loopback",
-                "MAVProxy wp load (process start to ACK)",
-                args.items,
-                med(m[1] for m in mp),
-                "yes",
-            ],
-        ]
-        ratio_sdk = med(ours) / med(sdk)
-
-        print(f"bad link ({LOSS:.0%} loss, {DELAY * 1e3:.0f} ms each way) ...", flush=True)
-        bad = {}
-        for name, run in (
-            (
-                "mavplan (upload + verify)",
-                lambda port: mavplan_upload(f"udpout:127.0.0.1:{port}", bad_lines, 1, True)[0],
-            ),
-            ("MAVSDK MissionRaw", lambda port: mavsdk_upload(port, wire_bad, 1)[0]),
-            (
-                "MAVProxy wp load (its own timer)",
-                lambda port: mavproxy_upload(port, bad_path, limit)[0],
-            ),
-        ):
-            with LossyProxy(base + 1, loss=LOSS, delay=DELAY, seed=11) as proxy:
-                try:
-                    t = run(proxy.port)
-                    bad[name] = t
-                    rows.append(["10% loss, 20 ms", name, bad_items, t, "yes"])
-                except Exception as exc:  # a client failing here is a result, not a crash
-                    why = getattr(getattr(exc, "result", None), "name", None) or str(exc)
-                    rows.append(["10% loss, 20 ms", name, bad_items, float("nan"), f"no: {why}"])
-            time.sleep(1.0)  # let the vehicle forget the last client's upload
-
-        print("parallel ...", flush=True)
-        par = {}
-        for label, via in (("loopback", False), ("20 ms each way", True)):
-            n_items = lines if not via else delayed_lines
-            one = parallel(base, 1, n_items, via)
-            ten = parallel(base, 10, n_items, via)
-            par[label] = (one, ten)
-            rows.append([label, "mavplan 1 vehicle (upload + verify)", len(n_items), one, "yes"])
-            rows.append([label, "mavplan 10 vehicles in parallel", len(n_items), ten, "yes"])
-
-    body = table(["link", "client", "items", "time s", "completed"], rows)
-    ours_bad = bad.get("mavplan (upload + verify)", float("nan"))
-    lo_one, lo_ten = par["loopback"]
-    d_one, d_ten = par["20 ms each way"]
-    notes = [
-        f"- mavplan / MAVSDK upload time on loopback: **{ratio_sdk:.2f}** (target <= 1).",
-        f"- bad link: mavplan {'completed and verified' if ours_bad == ours_bad else 'FAILED'}"
-        f" ({ours_bad:.1f} s including the verification download).",
-        f"- 10 vehicles / 1 vehicle: loopback **{lo_ten / lo_one:.2f}x**, "
-        f"20 ms each way **{d_ten / d_one:.2f}x** (target <= 1.5x).",
-        "- On loopback the transfer is CPU-bound (every item is a Python parse + pack on both "
-        "sides, and the machine has 2 cores shared by the client and the simulator), so 10 "
-        "vehicles cost about 10x the CPU of one: with one single-threaded process on each side "
-        "the ratio cannot fall below about 5x there. On a real link the time is round trips, "
-        "and there 10 vehicles take about as long as one.",
-        "- mavplan's loopback time relies on its link busy-polling the socket for up to 0.5 ms "
-        "after each send while it runs the only transfer (`SPIN_SECONDS` in "
-        "groundstation/link.py): waking a sleeping thread costs tens of microseconds per item "
-        "here. It stops spinning when the machine has no CPU to spare, and is then about 1.5x "
-        "MAVSDK's time (measured with one core kept busy by another process).",
-        "- MAVProxy's own timer starts at its MISSION_COUNT; its wall time includes ~1 s of "
-        "start-up. MAVSDK and MAVProxy do not verify; mavplan's 'upload + verify' rows include "
-        "a full download and compare.",
-        f"- Bad-link rows use {bad_items} items, the 20 ms parallel rows {delayed_items}; the "
-        "relay adds loss and delay in both directions. A client that fails is shown as such.",
-    ]
-    write_section(
-        "transfer-legacy",
-        "Mission transfer: loopback and parallel",
-        body + "\n\n" + "\n".join(notes),
-    )
+        if "ACCEPTED" not in ack:
+            raise RuntimeError(f"MAVProxy: {ack.strip()}")
+        m = re.search(r"Loaded \d+ waypoints in ([\d.]+)s", mp.output)
+        return (float(m.group(1)) if m else float("nan")), wall
 
 
 # -- the bad-link comparison (default) ---------------------------------------------
@@ -422,70 +232,43 @@ def client_runs(client: str, runs: int, parallel: int, path: Path, seed: int) ->
     return results
 
 
-def main() -> None:
-    import json
+NAMES = {
+    "mavplan": "mavplan (upload; then verified by download)",
+    "mavsdk": "MAVSDK MissionRaw upload_mission",
+    "mavproxy": "MAVProxy wp load (its own timer)",
+}
 
-    if len(sys.argv) > 1 and sys.argv[1] == "--_run":
-        print(json.dumps(run_one(*sys.argv[2:5])), flush=True)
-        return
-    if len(sys.argv) > 1 and sys.argv[1] == "--_proxies":
-        _proxy_main(sys.argv[2:])
-        return
-    if "--legacy" in sys.argv:
-        legacy_main([a for a in sys.argv[1:] if a != "--legacy"])
-        return
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=20)
-    ap.add_argument("--parallel", type=int, default=10, help="runs at a time (every client)")
-    ap.add_argument("--items", type=int, default=100)
-    ap.add_argument("--clients", default="mavplan,mavsdk,mavproxy")
-    args = ap.parse_args()
-    work = Path(tempfile.mkdtemp(prefix="mavplan-bench-"))
-    path = work / "mission.waypoints"
-    write_waypoints(path, bench_items(args.items))
-    t_start = time.perf_counter()
-    stats: dict[str, list[dict]] = {}
-    for client in args.clients.split(","):
-        print(f"{client}: {args.runs} runs, {args.parallel} at a time ...", flush=True)
-        stats[client] = client_runs(client, args.runs, args.parallel, path, seed=101)
+
+def result_rows(stats: dict[str, list[dict]]) -> tuple[list[list], dict[str, float]]:
+    """The table rows (client, succeeded, median s, failures) and each client's median."""
     med = statistics.median
-    names = {
-        "mavplan": "mavplan (upload; then verified by download)",
-        "mavsdk": "MAVSDK MissionRaw upload_mission",
-        "mavproxy": "MAVProxy wp load (its own timer)",
-    }
-    rows = []
+    rows: list[list] = []
     medians: dict[str, float] = {}
     for client, res in stats.items():
         ok = [r for r in res if r.get("ok")]
-        m = med(r["time"] for r in ok) if ok else float("nan")
-        medians[client] = m
+        medians[client] = med(r["time"] for r in ok) if ok else float("nan")
         errors = sorted({r.get("error", "") for r in res if not r.get("ok")})
-        rows.append(
-            [names.get(client, client), f"{len(ok)}/{len(res)}", m, "; ".join(errors)[:120]]
-        )
+        failures = "; ".join(errors)[:120]
+        rows.append([NAMES.get(client, client), f"{len(ok)}/{len(res)}", medians[client], failures])
         if client == "mavplan" and ok:
-            rows.append(
-                [
-                    "mavplan upload + verifying download",
-                    f"{len(ok)}/{len(res)}",
-                    med(r["total"] for r in ok),
-                    "",
-                ]
-            )
-    elapsed = time.perf_counter() - t_start
-    body = table(["client", "succeeded", "median s", "failures"], rows)
+            total = med(r["total"] for r in ok)
+            rows.append(["mavplan upload + verifying download", f"{len(ok)}/{len(res)}", total, ""])
+    return rows, medians
+
+
+def result_notes(args, stats: dict[str, list[dict]], medians: dict[str, float], elapsed: float):
+    """The lines under the table: the setup, mavplan's successes and its same-run ratios."""
+    nan = float("nan")
     ours = stats.get("mavplan", [])
-    full = [
-        c for c, res in stats.items() if c != "mavplan" and res and all(r.get("ok") for r in res)
-    ]
-    fastest = min((medians[c] for c in full), default=float("nan"))
-    ratio = medians.get("mavplan", float("nan")) / fastest if full else float("nan")
+    peers = {c: res for c, res in stats.items() if c != "mavplan" and res}
+    full = [c for c, res in peers.items() if all(r.get("ok") for r in res)]
+    fastest = min((medians[c] for c in full), default=nan)
+    ratio = medians.get("mavplan", nan) / fastest if full else nan
     inv = sum(r.get("invalid_sequence", 0) for r in ours)
     lost_acks = sum(1 for r in ours for n in r.get("notes", []) if "final MISSION_ACK" in n)
-    any_ok = [c for c, res in stats.items() if c != "mavplan" and any(r.get("ok") for r in res)]
-    fastest_any = min((medians[c] for c in any_ok), default=float("nan"))
-    notes = [
+    any_ok = [c for c, res in peers.items() if any(r.get("ok") for r in res)]
+    fastest_any = min((medians[c] for c in any_ok), default=nan)
+    return [
         f"- {args.runs} runs per client, {args.items} items, {BAD_LOSS:.0%} loss and "
         f"{BAD_DELAY * 1e3:.0f} ms delay each way (a seeded relay per run), ArduPlane "
         f"simulator; {args.parallel} runs at a time for every client; whole benchmark "
@@ -498,10 +281,37 @@ def main() -> None:
         "phase and MAVSDK's upload_mission call from MISSION_COUNT to the final ACK, "
         "MAVProxy's own 'Loaded N waypoints in X s'. MAVSDK and MAVProxy do not verify.",
         f"- mavplan / fastest peer's median over the runs it completed: "
-        f"**{medians.get('mavplan', float('nan')) / fastest_any:.2f}**.",
+        f"**{medians.get('mavplan', nan) / fastest_any:.2f}**.",
         f"- mavplan took {inv} MAV_MISSION_INVALID_SEQUENCE answers in stride over all runs, and "
         f"{lost_acks} runs lost the final ACK and were settled by the verifying download.",
     ]
+
+
+def main() -> None:
+    import json
+
+    if len(sys.argv) > 1 and sys.argv[1] == "--_run":
+        print(json.dumps(run_one(*sys.argv[2:5])), flush=True)
+        return
+    if len(sys.argv) > 1 and sys.argv[1] == "--_proxies":
+        _proxy_main(sys.argv[2:])
+        return
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=20)
+    ap.add_argument("--parallel", type=int, default=10, help="runs at a time (every client)")
+    ap.add_argument("--items", type=int, default=100)
+    ap.add_argument("--clients", default="mavplan,mavsdk,mavproxy")
+    args = ap.parse_args()
+    path = Path(tempfile.mkdtemp(prefix="mavplan-bench-")) / "mission.waypoints"
+    write_waypoints(path, bench_items(args.items))
+    t_start = time.perf_counter()
+    stats: dict[str, list[dict]] = {}
+    for client in args.clients.split(","):
+        print(f"{client}: {args.runs} runs, {args.parallel} at a time ...", flush=True)
+        stats[client] = client_runs(client, args.runs, args.parallel, path, seed=101)
+    rows, medians = result_rows(stats)
+    body = table(["client", "succeeded", "median s", "failures"], rows)
+    notes = result_notes(args, stats, medians, time.perf_counter() - t_start)
     print(body)
     print("\n".join(notes))
     write_section(

@@ -57,7 +57,7 @@ def mavsdk_url(connection: str) -> str:
     return f"serial://{device}:{baud or 57600}"
 
 
-def _to_mavsdk(items: Sequence[MissionItem]):
+def items_to_mavsdk(items: Sequence[MissionItem]):
     from mavsdk.plugins.mission_raw import MissionItem as RawItem
 
     return [
@@ -152,9 +152,9 @@ def upload_target_mavsdk(
             report(phase, 0, len(to_send))
             try:
                 if mission_type == MissionType.MISSION:
-                    mission_raw.upload_mission(_to_mavsdk(to_send))
+                    mission_raw.upload_mission(items_to_mavsdk(to_send))
                 else:
-                    mission_raw.upload_geofence(_to_mavsdk(to_send))
+                    mission_raw.upload_geofence(items_to_mavsdk(to_send))
             except MissionRawError as exc:
                 raise _error(exc, operation="upload", **where) from None
             t_up = time.perf_counter() - t0

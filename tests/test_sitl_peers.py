@@ -4,23 +4,19 @@ from __future__ import annotations
 
 import math
 import re
-import subprocess
-import sys
-import threading
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 
 from groundstation.mavsdk_backend import items_from_mavsdk
+from groundstation.waypoints_file import write_waypoints
 from mavproto.items import MissionItem, MissionType
 from mavproto.profiles import ARDUPILOT_PLANE
 from sitl_mock.fleet import Fleet
+from sitl_mock.peers import MavProxy
 from sitl_mock.vehicle import VehicleConfig
 from tests._sitl_client import Gcs, waypoints
-
-MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 
 
 @pytest.fixture
@@ -74,60 +70,11 @@ def test_mavsdk_mission_raw_upload_and_download_round_trip(fleet):
     assert fleet.vehicle(1).items() == []  # the other vehicle was not touched
 
 
-class _MavProxy:
-    """Headless MAVProxy on a vehicle's port, its output collected line by line; killed on exit."""
-
-    def __init__(self, port: int, cwd: Path, commands: str) -> None:
-        self.cmd = [
-            sys.executable,
-            str(MAVPROXY),
-            f"--master=udpout:127.0.0.1:{port}",
-            "--daemon",
-            "--no-state",
-            "--target-system=1",
-            "--target-component=1",
-            f"--cmd={commands}",
-        ]
-        self.cwd = cwd
-        self.lines: list[str] = []
-
-    def __enter__(self) -> _MavProxy:
-        self.proc = subprocess.Popen(
-            self.cmd, cwd=self.cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-        )
-        threading.Thread(target=lambda: self.lines.extend(self.proc.stdout), daemon=True).start()
-        return self
-
-    def wait_for(self, text: str, timeout: float = 30.0) -> None:
-        """Until a line contains ``text`` (or ``timeout`` s pass: the asserts then say what)."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline and not any(text in ln for ln in self.lines):
-            time.sleep(0.05)
-
-    def __exit__(self, *exc: object) -> None:
-        self.proc.kill()
-        self.proc.wait(timeout=10)
-
-    @property
-    def output(self) -> str:
-        return "".join(self.lines)
-
-
-def _write_waypoints(path: Path, items: list[MissionItem]) -> None:
-    lines = ["QGC WPL 110"]
-    for it in items:
-        lines.append(
-            f"{it.seq}\t{it.current}\t{it.frame}\t{it.command}\t{it.param1:g}\t{it.param2:g}\t"
-            f"{it.param3:g}\t{it.param4:g}\t{it.x:.7f}\t{it.y:.7f}\t{it.z:g}\t{it.autocontinue}"
-        )
-    path.write_text("\n".join(lines) + "\n")
-
-
 def test_mavproxy_wp_load_then_read_back_with_pymavlink(fleet, tmp_path):
     items = waypoints(25)
     path = tmp_path / "mission.waypoints"
-    _write_waypoints(path, items)
-    with _MavProxy(fleet.port(1), tmp_path, f"wp load {path}") as mavproxy:
+    write_waypoints(path, items)
+    with MavProxy(fleet.port(1), tmp_path, f"wp load {path}") as mavproxy:
         mavproxy.wait_for("MISSION_ACK")
     output = mavproxy.output
     assert "Sent all 25 waypoints" in output, output
@@ -148,11 +95,11 @@ def test_mavproxy_shows_position_mode_and_mission_progress(tmp_path):
     reports the mode, each new current waypoint and the position moving."""
     items = waypoints(5, step=0.003)
     path = tmp_path / "mission.waypoints"
-    _write_waypoints(path, items)
+    write_waypoints(path, items)
     config = VehicleConfig(speed=50.0, max_turn_rate=20.0, speedup=4.0)
     with Fleet(1, base_port=None, config=config) as fleet:
         commands = f"wp load {path}; repeat add 1 status GLOBAL_POSITION_INT"
-        with _MavProxy(fleet.port(1), tmp_path, commands) as mavproxy:
+        with MavProxy(fleet.port(1), tmp_path, commands) as mavproxy:
             mavproxy.wait_for("MISSION_ACK")
             with Gcs(fleet.connection(1)) as gcs:
                 assert gcs.hello() is not None
@@ -181,7 +128,7 @@ def test_mavplan_upload_verifies_against_the_arduplane_simulator_on_a_lossy_slow
     items = waypoints(12, step=1e-3)
     items.append(MissionItem(seq=12, command=20, frame=3))  # RTL
     path = tmp_path / "vehicle-1.waypoints"
-    _write_waypoints(path, items)
+    write_waypoints(path, items)
     config = VehicleConfig(faults=Faults(loss=0.1, delay=0.1, seed=3))
     with Fleet(1, base_port=None, config=config) as f:
         res = CliRunner(env={"COLUMNS": "250"}).invoke(

@@ -7,9 +7,6 @@ here verifies, or is refused, as it would against ArduPlane.
 
 from __future__ import annotations
 
-import contextlib
-import socket
-import threading
 import time
 
 import pytest
@@ -20,10 +17,11 @@ from groundstation.link import Link
 from groundstation.plan_file import write_plan
 from groundstation.transfer import upload_mission
 from mavproto.items import Command, Frame, MissionItem, MissionType
+from mavproto.synthetic import file_items
 from sitl_mock.faults import Faults
 from sitl_mock.fleet import Fleet
+from sitl_mock.relay import LossyProxy, drop_first
 from sitl_mock.vehicle import VehicleConfig
-from tests.transfer_helpers import LossyProxy, file_items
 
 pytestmark = pytest.mark.timeout(90)
 ZONE = ((45.76, 126.64), (45.77, 126.64), (45.77, 126.66))
@@ -83,55 +81,14 @@ def test_duplicated_items_make_an_invalid_sequence_storm_that_is_not_fatal():
     assert report.invalid_sequence > 0  # ArduPilot answered the duplicates, the upload went on
 
 
-class DropFirstMissionAck:
-    """A relay (client dials ``port``, vehicle at ``vehicle_port``) that loses the first
-    MISSION_ACK the vehicle sends (MAVLink 2 message id 47) and passes the rest."""
-
-    def __init__(self, vehicle_port: int) -> None:
-        self.vehicle = ("127.0.0.1", vehicle_port)
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.05)
-        self.port = self.sock.getsockname()[1]
-        self.client = None
-        self.dropped = 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                data, addr = self.sock.recvfrom(65536)
-            except (TimeoutError, OSError):
-                continue
-            if addr != self.vehicle:
-                self.client = addr
-                dest = self.vehicle
-            else:
-                dest = self.client
-                msg_id = int.from_bytes(data[7:10], "little") if data[:1] == b"\xfd" else -1
-                if msg_id == 47 and not self.dropped:
-                    self.dropped += 1
-                    continue
-            if dest is not None:
-                with contextlib.suppress(OSError):
-                    self.sock.sendto(data, dest)
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(2)
-        self.sock.close()
-
-
 def test_a_lost_final_ack_is_settled_by_the_verifying_download():
-    with plane() as f:
-        relay = DropFirstMissionAck(f.port(1))
-        try:
-            with Link(f"udpout:127.0.0.1:{relay.port}") as link:
-                report = upload_mission(link, file_items(8), heartbeat_timeout=5)
-        finally:
-            relay.close()
+    # the vehicle's first MISSION_ACK (message 47) is lost, the rest pass
+    with (
+        plane() as f,
+        LossyProxy(f.port(1), drop=drop_first(47)) as relay,
+        Link(f"udpout:127.0.0.1:{relay.port}") as link,
+    ):
+        report = upload_mission(link, file_items(8), heartbeat_timeout=5)
     assert relay.dropped == 1
     assert report.verified
     assert any("final MISSION_ACK was lost" in n and "settled" in n for n in report.notes)
