@@ -7,10 +7,11 @@ import itertools
 import time
 
 import pytest
+from pymavlink.dialects.v20 import ardupilotmega
 
 from sitl_mock.faults import Faults, FaultSpecError, parse_nack
 from sitl_mock.fleet import Fleet
-from sitl_mock.vehicle import VehicleConfig
+from sitl_mock.vehicle import SimVehicle, VehicleConfig
 from tests._sitl_client import Gcs, TransferTimeout, waypoints
 
 
@@ -110,15 +111,27 @@ def test_reboot_forgets_the_mission():
         assert gcs.download() == []  # re-requested until the reboot downtime is over
 
 
-def test_reboot_after_t_seconds():
-    with (
-        fleet_with(reboot_after=0.8, reboot_downtime=0.2) as fleet,
-        Gcs(fleet.connection(1)) as gcs,
-    ):
-        assert gcs.hello() is not None
-        assert gcs.upload(waypoints(5)).type == 0
-        assert fleet.wait_for(lambda f: any(e.kind == "rebooted" for e in f.events()), 30.0)
-        assert gcs.download() == []  # re-requested until the reboot downtime is over
+def test_reboot_after_t_seconds_on_the_vehicle_clock():
+    # Driven by an explicit clock (SimVehicle.poll(now)), not the wall: a busy machine can
+    # neither make the reboot come before the mission is stored nor after the test looks.
+    events: list = []
+    config = VehicleConfig(faults=Faults(reboot_after=0.75, reboot_downtime=0.25))
+    vehicle = SimVehicle(1, config, now=100.0, on_event=events.append)
+    gcs = ardupilotmega.MAVLink(None, srcSystem=255, srcComponent=190)
+    beat = gcs.heartbeat_encode(6, 8, 0, 0, 4).pack(gcs)  # a ground station's HEARTBEAT
+    vehicle.receive(beat, ("127.0.0.1", 14550), 100.0)
+    vehicle.store(waypoints(5))
+    assert vehicle.poll(100.0) != []  # up: heartbeat and status at once
+    vehicle.poll(100.74)
+    assert len(vehicle.items()) == 5 and not any(e.kind == "rebooted" for e in events)
+    assert vehicle.poll(100.75) == []  # rebooting: nothing goes out
+    assert [e.t_wall for e in events if e.kind == "rebooted"] == [100.75]
+    assert vehicle.items() == []  # the mission is forgotten
+    assert vehicle.poll(100.99) == []  # still down
+    assert vehicle.poll(101.0) != []  # back after the downtime, heartbeat first
+    vehicle.store(waypoints(3))
+    vehicle.poll(200.0)
+    assert len(vehicle.items()) == 3  # once only
 
 
 KEY = hashlib.sha256(b"mavplan test key").digest()
