@@ -119,7 +119,8 @@ def mavproxy_upload(port: int, path: Path, limit: float) -> tuple[float, float]:
         ack = mp.wait_for("MISSION_ACK", limit)
         wall = time.perf_counter() - t0
         if ack is None:
-            raise RuntimeError(f"MAVProxy: no MISSION_ACK within {limit:g} s")
+            why = "exited" if mp.proc.poll() is not None else f"within {limit:g} s"
+            raise RuntimeError(f"MAVProxy: no MISSION_ACK ({why})")
         if "ACCEPTED" not in ack:
             raise RuntimeError(f"MAVProxy: {ack.strip()}")
         m = re.search(r"Loaded \d+ waypoints in ([\d.]+)s", mp.output)
