@@ -123,11 +123,8 @@ def query_times(fn, pairs) -> tuple[list, list[float]]:
     return out, times
 
 
-def scene_rows(name, zones, points, pairs, n_sample, clearance, rng, repeats):
-    """Rows of the comparison table for one scene, plus the max relative length difference."""
-    rows = []
-    n_pts = len(points)
-    n_pairs = n_pts * (n_pts - 1) // 2
+def _ours_row(name, zones, points, pairs, repeats) -> tuple[list, PathPlanner, float]:
+    """mavplan's row (raw zones), its built planner and its median query time (s)."""
 
     def build():
         return PathPlanner(zones).prepare()  # node-to-node Dijkstra belongs to the graph build
@@ -135,75 +132,90 @@ def scene_rows(name, zones, points, pairs, n_sample, clearance, rng, repeats):
     planner = build()
     t_build = median_time(build, repeats)
     t_matrix = median_time(lambda: planner.cost_matrix(points), repeats)
+    _, q = query_times(lambda a, b: planner.route(a, b).length, pairs)
+    row = [
+        name,
+        "mavplan (d=0)",
+        len(planner.obstacles.nodes),
+        t_build * 1e3,
+        statistics.median(q) * 1e3,
+        t_matrix * 1e3,
+        (t_build + t_matrix) * 1e3,
+        "all",
+    ]
+    return row, planner, statistics.median(q)
+
+
+def _peer_row(name, solver, zones, sample, ref, n_pairs, core) -> tuple[list, tuple, float]:
+    """A third-party solver's row on ``sample``, its agreement with mavplan's lengths
+    ``ref`` (worst relative difference, valid paths shorter, invalid paths, paths) and its
+    median query time (s)."""
+    other, t_b = timed(lambda: solver(zones))
+    paths, q = query_times(other.path, sample)
+    # A path through a zone interior is invalid (shorter than the true shortest path).
+    invalid = [len(p) < 2 or shapely.LineString(p).intersects(core) for p in paths]
+    diff = [
+        (polyline_length(p) - y) / y
+        for p, y, bad in zip(paths, ref, invalid, strict=True)
+        if not bad
+    ]
+    # A valid path shorter than mavplan's would prove mavplan wrong: count them.
+    shorter = sum(d < -1e-9 for d in diff)
+    worst = max(map(abs, diff)) if diff else math.nan
+    q_med = statistics.median(q)
+    row = [
+        name,
+        solver.name,
+        "",
+        t_b * 1e3,
+        q_med * 1e3,
+        q_med * n_pairs * 1e3,
+        (t_b + q_med * n_pairs) * 1e3,
+        f"{len(sample)} sampled",
+    ]
+    return row, (worst, shorter, sum(invalid), len(paths)), q_med
+
+
+def _clearance_row(name, zones, points, clearance, repeats) -> list:
+    """mavplan's row with the zones grown by ``clearance`` (build and full matrix)."""
+    keep = PathPlanner(zones, clearance, keep_free=points)
+    t_cb = median_time(lambda: PathPlanner(zones, clearance, keep_free=points).prepare(), repeats)
+    t_cm = median_time(lambda: keep.cost_matrix(points), repeats)
+    return [
+        name,
+        f"mavplan (d={clearance:g} m)",
+        len(keep.obstacles.nodes),
+        t_cb * 1e3,
+        "",
+        t_cm * 1e3,
+        (t_cb + t_cm) * 1e3,
+        "all",
+    ]
+
+
+def scene_rows(name, zones, points, pairs, n_sample, clearance, rng, repeats):
+    """Rows of the comparison table for one scene, the agreement of each other solver with
+    mavplan, and each solver's median query time."""
+    n_pairs = len(points) * (len(points) - 1) // 2
+    row, planner, q_ours = _ours_row(name, zones, points, pairs, repeats)
+    rows = [row]
     costs = planner.cost_matrix(points)
-    _, q_ours = query_times(lambda a, b: planner.route(a, b).length, pairs)
-    rows.append(
-        [
-            name,
-            "mavplan (d=0)",
-            len(planner.obstacles.nodes),
-            t_build * 1e3,
-            statistics.median(q_ours) * 1e3,
-            t_matrix * 1e3,
-            (t_build + t_matrix) * 1e3,
-            "all",
-        ]
-    )
     sample = [pairs[k] for k in rng.permutation(len(pairs))[:n_sample]]
     idx = {p: k for k, p in enumerate(points)}
     core = shapely.union_all([Polygon(z) for z in zones]).buffer(-1e-3, join_style="mitre")
-    diffs: dict[str, float] = {}
-    per_query = {"mavplan (d=0)": statistics.median(q_ours)}
+    diffs: dict[str, tuple] = {}
+    per_query = {"mavplan (d=0)": q_ours}
     for solver in (Extremity, VisGraph):
+        sample_s = sample
         if solver is VisGraph and len(zones) > 40:
             sample_s = sample[: max(20, n_sample // 3)]  # pure Python: keep it bounded
-        else:
-            sample_s = sample
-        other, t_b = timed(lambda solver=solver: solver(zones))
-        paths, q = query_times(other.path, sample_s)
         ref = [costs.lengths[idx[a], idx[b]] for a, b in sample_s]
-        # A path through a zone interior is invalid (shorter than the true shortest path).
-        invalid = [len(p) < 2 or shapely.LineString(p).intersects(core) for p in paths]
-        diff = [
-            (polyline_length(p) - y) / y
-            for p, y, bad in zip(paths, ref, invalid, strict=True)
-            if not bad
-        ]
-        # A valid path shorter than mavplan's would prove mavplan wrong: count them.
-        shorter = sum(d < -1e-9 for d in diff)
-        worst = max(map(abs, diff)) if diff else math.nan
-        diffs[solver.name] = (worst, shorter, sum(invalid), len(paths))
-        per_query[solver.name] = statistics.median(q)
-        rows.append(
-            [
-                name,
-                solver.name,
-                "",
-                t_b * 1e3,
-                statistics.median(q) * 1e3,
-                statistics.median(q) * n_pairs * 1e3,
-                (t_b + statistics.median(q) * n_pairs) * 1e3,
-                f"{len(sample_s)} sampled",
-            ]
+        row, diffs[solver.name], per_query[solver.name] = _peer_row(
+            name, solver, zones, sample_s, ref, n_pairs, core
         )
+        rows.append(row)
     if clearance > 0:
-        keep = PathPlanner(zones, clearance, keep_free=points)
-        t_cb = median_time(
-            lambda: PathPlanner(zones, clearance, keep_free=points).prepare(), repeats
-        )
-        t_cm = median_time(lambda: keep.cost_matrix(points), repeats)
-        rows.append(
-            [
-                name,
-                f"mavplan (d={clearance:g} m)",
-                len(keep.obstacles.nodes),
-                t_cb * 1e3,
-                "",
-                t_cm * 1e3,
-                (t_cb + t_cm) * 1e3,
-                "all",
-            ]
-        )
+        rows.append(_clearance_row(name, zones, points, clearance, repeats))
     return rows, diffs, per_query
 
 
@@ -270,64 +282,74 @@ def lambda_section(zones, pairs) -> str:
     )
 
 
-def main() -> None:
-    t_start = time.perf_counter()
-    repeats = 5
+def measure(repeats: int = 5) -> tuple[list, dict, dict, str, str]:
+    """Every scene: table rows, agreement per scene and solver, per-query times per scene,
+    the clearance note and the weighted-A* table."""
     all_rows, all_diffs, speedups = [], {}, {}
 
-    rows, diffs, per_query, note = paper_section(repeats)
-    all_rows += rows
-    all_diffs["paper 4x12"] = diffs
-    speedups["paper 4x12"] = per_query
+    def add(name, scene):
+        rows, all_diffs[name], speedups[name] = scene
+        all_rows.extend(rows)
 
+    rows, diffs, per_query, note = paper_section(repeats)
+    add("paper 4x12", (rows, diffs, per_query))
     rng = np.random.default_rng(20260)
     zones20 = random_zones(rng, 20)
     pts20 = random_points(rng, zones20, 2000, 1000.0)
     pairs20 = list(zip(pts20[0::2], pts20[1::2], strict=True))
-    rows, diffs, per_query = scene_rows(
-        "20 zones, 1000 pairs", zones20, pts20, pairs20, 300, 1000.0, rng, 3
-    )
-    all_rows += rows
-    all_diffs["20 zones, 1000 pairs"] = diffs
-    speedups["20 zones, 1000 pairs"] = per_query
-
+    name = "20 zones, 1000 pairs"
+    add(name, scene_rows(name, zones20, pts20, pairs20, 300, 1000.0, rng, 3))
     for n_zones, n_vehicles, n_tasks, n_sample in ((30, 20, 200, 200), (60, 50, 1000, 90)):
         zones = random_zones(rng, n_zones)
         pts = random_points(rng, zones, n_vehicles + n_tasks, 1000.0)
         pairs = [(pts[i], pts[j]) for i, j in zip(*np.triu_indices(len(pts), 1), strict=True)]
         sample = [pairs[k] for k in rng.permutation(len(pairs))[:2000]]
         name = f"{n_zones} zones, {len(pts)} points"
-        rows, diffs, per_query = scene_rows(
-            name, zones, pts, sample, n_sample, 1000.0, rng, 3 if n_zones < 60 else 2
-        )
-        all_rows += rows
-        all_diffs[name] = diffs
-        speedups[name] = per_query
+        repeats_here = 3 if n_zones < 60 else 2
+        add(name, scene_rows(name, zones, pts, sample, n_sample, 1000.0, rng, repeats_here))
+    return all_rows, all_diffs, speedups, note, lambda_section(zones20, pairs20[:300])
 
-    lam_table = lambda_section(zones20, pairs20[:300])
-    headers = [
-        "scene",
-        "solver",
-        "graph nodes",
-        "build ms",
-        "query ms (median)",
-        "full matrix ms",
-        "build + matrix ms",
-        "pairs run",
-    ]
+
+HEADERS = [
+    "scene",
+    "solver",
+    "graph nodes",
+    "build ms",
+    "query ms (median)",
+    "full matrix ms",
+    "build + matrix ms",
+    "pairs run",
+]
+
+
+def agreement_tables(all_diffs: dict, speedups: dict) -> tuple[str, str]:
+    """The length-agreement table and the per-query speed-up table."""
     diff_rows = [
         [scene, name, f"{worst:.2e}", shorter, f"{bad} of {total}"]
         for scene, d in all_diffs.items()
         for name, (worst, shorter, bad, total) in d.items()
     ]
     speed_rows = [
-        [
-            scene,
-            q["extremitypathfinder"] / q["mavplan (d=0)"],
-            q["pyvisgraph"] / q["mavplan (d=0)"],
-        ]
+        [scene, q["extremitypathfinder"] / q["mavplan (d=0)"], q["pyvisgraph"] / q["mavplan (d=0)"]]
         for scene, q in speedups.items()
     ]
+    diff_headers = [
+        "scene",
+        "solver",
+        "max |diff| / length (valid paths)",
+        "valid paths shorter than mavplan's",
+        "paths through a zone",
+    ]
+    return (
+        table(diff_headers, diff_rows),
+        table(["scene", "vs extremitypathfinder", "vs pyvisgraph"], speed_rows),
+    )
+
+
+def main() -> None:
+    t_start = time.perf_counter()
+    all_rows, all_diffs, speedups, note, lam_table = measure()
+    diff_table, speed_table = agreement_tables(all_diffs, speedups)
     body = "\n\n".join(
         [
             __doc__.split("Run:")[0].strip(),
@@ -336,22 +358,13 @@ def main() -> None:
             "(`PathPlanner.route`, lambda = 1) including the query points' visibility; its full "
             "matrix is `PathPlanner.cost_matrix` on the built graph (all P(P-1)/2 pairs and the "
             "polylines). For the other solvers, full matrix = median query x P(P-1)/2.",
-            table(headers, all_rows),
+            table(HEADERS, all_rows),
             "Length agreement with mavplan (raw zones, same pairs). A third-party path that "
             "crosses a zone interior (deeper than 1 mm) is counted as invalid and left out of "
             "the difference; mavplan's own paths are checked by the test suite.",
-            table(
-                [
-                    "scene",
-                    "solver",
-                    "max |diff| / length (valid paths)",
-                    "valid paths shorter than mavplan's",
-                    "paths through a zone",
-                ],
-                diff_rows,
-            ),
+            diff_table,
             "Per-query speed-up of mavplan's A* (median query time ratio):",
-            table(["scene", "vs extremitypathfinder", "vs pyvisgraph"], speed_rows),
+            speed_table,
             note,
             "Weighted A* (paper eq. (1), f = g + lambda h) on the 20-zone scene, the pairs among "
             "the first 300 that need a detour. lambda > 1 is meant to expand fewer vertices; "

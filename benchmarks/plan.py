@@ -222,14 +222,16 @@ def time_cli(args: list[str], repeats: int = 3) -> tuple[float, float]:
     return statistics.median(times), statistics.median(cpu)
 
 
-def main() -> None:
+def run_instances(quick: bool) -> tuple[list, list, list, list, list[str]]:
+    """Plan the paper's scenario and the random instances: summary rows, per-vehicle rows,
+    violations, flight rows, and the instances that could not be planned."""
     paper = load_scenario(PAPER)
     # 300 km: 2.7x the paper's task density; 490 km: the paper's density (12 tasks / 120 km^2).
     dense = random_scenario(20, 200, seed=0, size=300_000.0)
     sparse = random_scenario(20, 200, seed=0, size=490_000.0)
     rows, vehicles, problems, flights = [], [], [], []
     instances = [("paper", paper, 5), ("random-300km", dense, 1), ("random-490km", sparse, 1)]
-    if "--quick" not in sys.argv:
+    if not quick:
         # The 20x200 density (200 tasks / 300 km square) over 1000 tasks and 30 zones.
         huge = random_scenario(50, 1000, n_zones=30, seed=0, size=670_000.0)
         instances.append(("random-670km", huge, 1))
@@ -245,10 +247,49 @@ def main() -> None:
         problems += bad
         flights.append(flight_row)
     flights.append(random_set(range(20)))
-    cli, cli_cpu = time_cli(["plan", str(PAPER), "--out", "{out}"])
-    startup, _ = time_cli(["--version"])
+    return rows, vehicles, problems, flights, failures
+
+
+SUMMARY_HEADERS = [
+    "instance",
+    "size",
+    "paths s",
+    "assign s",
+    "smooth s",
+    "total s",
+    "waypoints (min-max)",
+    "track/predicted",
+    "flown/predicted obj",
+    "worst vehicle flown/pred",
+    "violations",
+    "wp clearance m",
+]
+FLIGHT_HEADERS = [
+    "instance",
+    "size",
+    "tasks within radius %",
+    "worst miss m",
+    "radius m",
+    "flown clearance m",
+    "flown/predicted obj",
+    "compute s (wall, CPU)",
+]
+VEHICLE_HEADERS = [
+    "instance",
+    "vehicle",
+    "tasks",
+    "waypoints",
+    "predicted km",
+    "track km",
+    "track/pred",
+    "flown/pred obj",
+]
+
+
+def compute_text(rows: list, cli: float, cli_cpu: float, startup: float) -> list[str]:
+    """The compute part of the section: what was timed, the table, the whole command."""
     load = os.getloadavg()[0]
-    body = [
+    return [
         "Compute times are `timings_s` of `plan_scenario` (median of 5 for the paper, 1 run "
         "for the others); the random instances are "
         "`planner.synthetic.random_scenario(20, 200, seed=0, size=...)` (12 convex zones, paper "
@@ -259,23 +300,7 @@ def main() -> None:
         "`planner.track.check_track` finds on every track; clearance is the smallest distance "
         "of any waypoint polyline to a raw zone (m; safety distance 3000 m).",
         "",
-        table(
-            [
-                "instance",
-                "size",
-                "paths s",
-                "assign s",
-                "smooth s",
-                "total s",
-                "waypoints (min-max)",
-                "track/predicted",
-                "flown/predicted obj",
-                "worst vehicle flown/pred",
-                "violations",
-                "wp clearance m",
-            ],
-            rows,
-        ),
+        table(SUMMARY_HEADERS, rows),
         "",
         f"Whole `mavplan plan missions/paper-4x12.yaml --out DIR` (subprocess, median of 3): "
         f"**{cli:.2f} s** wall, {cli_cpu:.2f} s CPU (target <= 3 s; load average {load:.1f} on "
@@ -286,7 +311,12 @@ def main() -> None:
         "",
         "Targets: paper total <= 0.3 s, 20x200 total <= 10 s, flown/predicted >= 0.98, "
         "zero violations.",
-        "",
+    ]
+
+
+def flight_text(flights: list, vehicles: list) -> list[str]:
+    """The as-flown part of the section and the per-vehicle table of the paper scenario."""
+    return [
         "As flown by the vehicles' guidance (`planner.flight.fly`: ArduPlane L1, period 20 s, "
         "damping 0.75, roll time constant 0.5 s; task items with param2 = acceptance radius, "
         "others WP_RADIUS 90 m). Miss = closest approach to a task; clearance = the flown "
@@ -295,38 +325,21 @@ def main() -> None:
         "The random missions are `planner.synthetic.random_mission(seed)`: 20 to 250 m/s, "
         "3 to 20 deg/s, 0-3 zones.",
         "",
-        table(
-            [
-                "instance",
-                "size",
-                "tasks within radius %",
-                "worst miss m",
-                "radius m",
-                "flown clearance m",
-                "flown/predicted obj",
-                "compute s (wall, CPU)",
-            ],
-            flights,
-        ),
+        table(FLIGHT_HEADERS, flights),
         "",
         "Targets: 100 % within radius, worst miss <= radius, flown/predicted >= 0.99.",
         "",
         "Per vehicle, paper scenario:",
         "",
-        table(
-            [
-                "instance",
-                "vehicle",
-                "tasks",
-                "waypoints",
-                "predicted km",
-                "track km",
-                "track/pred",
-                "flown/pred obj",
-            ],
-            [v for v in vehicles if v[0] == "paper"],
-        ),
+        table(VEHICLE_HEADERS, [v for v in vehicles if v[0] == "paper"]),
     ]
+
+
+def main() -> None:
+    rows, vehicles, problems, flights, failures = run_instances("--quick" in sys.argv)
+    cli, cli_cpu = time_cli(["plan", str(PAPER), "--out", "{out}"])
+    startup, _ = time_cli(["--version"])
+    body = [*compute_text(rows, cli, cli_cpu, startup), "", *flight_text(flights, vehicles)]
     if failures:
         body += ["", "Instances that could not be planned:", "", *failures]
     if problems:
