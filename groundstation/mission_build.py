@@ -1,4 +1,4 @@
-"""A vehicle's sampled track as MAVLink mission items (SPEC "Outputs").
+"""A vehicle's sampled track as MAVLink mission items (docs/outputs.md).
 
 Order: seq 0 home (the vehicle's start, frame 0, altitude AMSL, current 1);
 NAV_TAKEOFF when ``mission.takeoff``; one NAV_WAYPOINT (frame 3, altitude relative

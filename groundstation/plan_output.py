@@ -1,4 +1,4 @@
-"""The files of `mavplan plan` (SPEC "Outputs"), written all or nothing.
+"""The files of `mavplan plan` (docs/outputs.md), written all or nothing.
 
 For each vehicle with tasks: ``vehicle-<id>.waypoints`` (QGC WPL 110) and
 ``vehicle-<id>.plan`` (QGroundControl, no-fly zones as exclusion polygons in the
@@ -75,9 +75,9 @@ def zones_latlon(scenario: Scenario) -> list[tuple[tuple[float, float], ...]]:
 def plan_json(
     result: PlanResult, scenario: Scenario, missions: dict[str, list[MissionItem]]
 ) -> dict[str, Any]:
-    """The plan.json document: SPEC's schema plus a few keys an operator wants.
+    """The plan.json document: docs/outputs.md's schema plus a few keys an operator wants.
 
-    SPEC keys: scenario, objective {predicted, flown}, vehicles [{id, tasks,
+    Keys: scenario, objective {predicted, flown}, vehicles [{id, tasks,
     predicted_length_m, track_length_m, waypoints, file}], unassigned, solver
     {name, seed}, timings_s {paths, assign, smooth, total}; per vehicle ``flight``, the
     plan-time flight check (null without tasks). Extra: per vehicle plan_file,

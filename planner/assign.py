@@ -20,7 +20,7 @@ exact on it) and their plans are then evaluated, and made profitable, on the tur
 
 Every solver keeps plans *profitable*: a task is only assigned where its value
 is > 0 (so no vehicle flies to a task for nothing, e.g. to kill time before a
-window opens: SPEC's vehicles do not wait), and ``exact`` is optimal over
+window opens: vehicles do not wait, docs/objective.md), and ``exact`` is optimal over
 such plans; a task left out gets a reason in :attr:`Assignment.unassigned`.
 """
 
@@ -43,7 +43,7 @@ class UnknownSolverError(MavplanError):
 @dataclass(frozen=True)
 class Assignment:
     routes: tuple[tuple[int, ...], ...]  # per vehicle (scenario order), task indices in order
-    objective: float  # predicted objective (SPEC.md), from planner.objective
+    objective: float  # predicted objective (docs/objective.md), from planner.objective
     solver: str
     seed: int
     unassigned: dict[int, str] = field(default_factory=dict)  # task index -> reason

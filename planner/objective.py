@@ -1,4 +1,4 @@
-"""The mission objective of SPEC.md ("Objective"), exactly; the one evaluator every solver trusts.
+"""The mission objective of docs/objective.md, exactly; the one evaluator every solver trusts.
 
 For vehicle i with ordered tasks j_1..j_k, d_m is the length flown from the
 start to j_m along the route and
@@ -46,7 +46,7 @@ def task_value(score, discount, cost_weight, t):
 
 
 def value_at(problem: Problem, vehicle, tasks, t) -> np.ndarray:
-    """SPEC value of ``vehicle`` doing ``tasks`` at times ``t``, ignoring the route:
+    """Value (docs/objective.md) of ``vehicle`` doing ``tasks`` at times ``t``, ignoring the route:
     ``Theta * task_value`` with Theta from capability and window (both ends included).
 
     ``vehicle`` is an index or an index array; ``vehicle``, ``tasks`` and ``t`` broadcast
@@ -125,7 +125,7 @@ def objective_from_legs(
 
 
 def route_values(problem: Problem, vehicle: int, route: Sequence[int]) -> np.ndarray:
-    """Value of each task of ``route`` in visiting order (SPEC.md), along the matrix legs."""
+    """Value of each task of ``route`` in visiting order (docs/objective.md), by the matrix legs."""
     return values_from_legs(problem, vehicle, route, leg_lengths(problem, vehicle, route))
 
 
@@ -167,6 +167,6 @@ def check_plan(problem: Problem, routes: Sequence[Sequence[int]]) -> None:
 
 
 def objective(problem: Problem, routes: Sequence[Sequence[int]]) -> float:
-    """The SPEC objective of a plan; raises :class:`InvalidPlanError` if the plan is invalid."""
+    """A plan's objective (docs/objective.md); raises :class:`InvalidPlanError` if invalid."""
     check_plan(problem, routes)
     return float(sum(np.sum(route_values(problem, i, r)) for i, r in enumerate(routes)))

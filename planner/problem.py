@@ -40,7 +40,7 @@ class Problem:
     home_dist: np.ndarray  # (M, N) m, task -> vehicle i's start (return_home and range)
     return_home: bool
     # What flying the legs costs beyond their length (turns at the start and at each task,
-    # planner.turn_cost); None: the legs are the route (the SPEC's pairwise model).
+    # planner.turn_cost); None: the legs are the route (docs/objective.md's pairwise model).
     turns: TurnModel | None = None
 
     def __post_init__(self) -> None:

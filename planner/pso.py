@@ -22,7 +22,7 @@ Decoding (the paper leaves it open; this is ours):
 - *repair*: walking each route in that order, a task is skipped (left
   unassigned) when its value at the arrival time would be <= 0 or when flying
   there (and home, with ``return_home``) would exceed the range. The decoded
-  plan is therefore always valid, and the fitness of a particle is the SPEC
+  plan is therefore always valid, and the fitness of a particle is the docs/objective.md
   objective of its repaired plan.
 
 The walk is vectorised over particles and vehicles at once (a loop over the
@@ -99,7 +99,7 @@ def _walk(problem: Problem, plan: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _values(problem: Problem, tasks: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """SPEC value of vehicle i (the axis-1 index) doing ``tasks`` (Q, N) at ``t`` (Q, N)."""
+    """Value (docs/objective.md) of vehicle i (axis 1) doing ``tasks`` (Q, N) at ``t`` (Q, N)."""
     return value_at(problem, np.arange(tasks.shape[1])[None, :], tasks, t)
 
 

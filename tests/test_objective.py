@@ -1,4 +1,4 @@
-"""The SPEC.md objective, term by term, against values computed by hand."""
+"""The docs/objective.md objective, term by term, against values computed by hand."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""`mavplan plan`: the files SPEC.md lists, their schema, and nothing written on failure."""
+"""`mavplan plan`: the files docs/outputs.md lists, their schema, and nothing written on failure."""
 
 from __future__ import annotations
 

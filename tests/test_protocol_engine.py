@@ -1,4 +1,4 @@
-"""The ground-station mission protocol engine over every fault in PEERS.md's list.
+"""The ground-station mission protocol engine over every fault docs/protocol.md lists.
 
 No sockets: the vehicle's messages are built by hand, time is a number.
 """

@@ -1,7 +1,7 @@
 """mavplan's uploader against a real third-party vehicle side: MAVSDK's MissionRawServer.
 
 MAVSDK (system 1, MAV_AUTOPILOT_GENERIC) dials ``udpout`` to our ``udpin``
-link, as PEERS.md describes. Everything runs on 127.0.0.1 with fresh ports.
+link, as docs/protocol.md describes. Everything runs on 127.0.0.1 with fresh ports.
 """
 
 from __future__ import annotations
