@@ -170,3 +170,18 @@ def test_paper_assignment_is_deterministic_for_a_seed(paper_scenario, paper_plan
         first = solve(problem, solver="auto", seed=seed)
         assert solve(problem, solver="auto", seed=seed) == first
     assert solve(problem, solver="auto", seed=0).routes == paper_plan.assignment.routes
+
+
+@pytest.mark.parametrize("name", ["tiny_scenario", "paper_scenario"])
+def test_where_exact_applies_the_default_solver_reaches_the_proven_optimum(name, request):
+    # A property, not a number: on the model exact searches (pairwise legs), the default
+    # solver's plan is worth exactly the optimum exact proves, whatever solver finds it.
+    from planner.exact import fast_enough
+
+    scenario = request.getfixturevalue(name)
+    pairwise = Problem.from_scenario(scenario, cost_matrix(scenario)).pairwise()
+    assert fast_enough(pairwise)
+    optimum = objective(pairwise, solve_exact(pairwise))
+    found = solve(pairwise, solver="auto", seed=0)
+    assert found.objective == pytest.approx(optimum, rel=1e-9)
+    assert found.objective >= solve(pairwise, solver="greedy").objective - 1e-9
