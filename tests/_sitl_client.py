@@ -65,6 +65,17 @@ class Gcs:
                 out.append(msg)
         return out
 
+    def collect_until(self, types, done, timeout: float = 30.0) -> list:
+        """Messages of these types until ``done(messages)`` holds (or ``timeout`` s pass: the
+        caller's asserts then say what is missing). Bounded generously, it waits for an
+        outcome, not for a speed: a busy machine makes it slower, never wrong."""
+        out, deadline = [], time.monotonic() + timeout
+        while not done(out) and (left := deadline - time.monotonic()) > 0:
+            msg = self.m.recv_match(type=types, blocking=True, timeout=min(left, 0.5))
+            if msg is not None:
+                out.append(msg)
+        return out
+
     def send_item(self, it: MissionItem) -> None:
         self.m.mav.send(item_to_message(it, self.target, 1))
 

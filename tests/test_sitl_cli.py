@@ -39,7 +39,7 @@ def run_sitl(*args: str) -> subprocess.Popen:
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def wait_listening(port: int, timeout: float = 10.0) -> None:
+def wait_listening(port: int, timeout: float = 60.0) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -57,7 +57,7 @@ def test_sitl_serves_vehicles_and_prints_events():
     try:
         wait_listening(port + 1)
         with Gcs(f"udpout:127.0.0.1:{port + 1}", target=2) as gcs:
-            assert gcs.hello(timeout=3) is not None
+            assert gcs.hello(timeout=30) is not None
             assert gcs.upload(waypoints(7)).type == 0
         proc.send_signal(signal.SIGINT)  # Ctrl-C
         out, err = proc.communicate(timeout=15)
@@ -75,7 +75,7 @@ def test_sitl_fault_flag_nack_reaches_the_client():
     try:
         wait_listening(port)
         with Gcs(f"udpout:127.0.0.1:{port}") as gcs:
-            assert gcs.hello(timeout=3) is not None
+            assert gcs.hello(timeout=30) is not None
             assert gcs.upload(waypoints(5)).type == 14
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=15)
@@ -101,7 +101,7 @@ def test_sitl_and_upload_read_one_key_file_the_same_way(tmp_path):
     try:
         wait_listening(port)
         with Gcs(f"udpout:127.0.0.1:{port}", signing_key=key) as gcs:
-            assert gcs.hello(timeout=3) is not None
+            assert gcs.hello(timeout=30) is not None
             assert gcs.upload(waypoints(4)).type == 0
         other = hashlib.sha256(key_file.read_bytes()).digest()  # the old sitl reading
         with Gcs(f"udpout:127.0.0.1:{port}", signing_key=other) as gcs:

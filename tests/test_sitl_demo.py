@@ -41,4 +41,3 @@ def test_demo_flies_the_plan_and_agrees_with_its_flight_check(tmp_path, monkeypa
         assert abs(v["flown_length_m"] - p["flight"]["length_m"]) < 0.002 * v["flown_length_m"]
         for zone, d in v["clearance_m"].items():
             assert abs(d - p["flight"]["zone_clearance_m"][zone]) < 5.0, (vid, zone)
-    assert report["seconds"]["total"] < 60

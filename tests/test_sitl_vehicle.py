@@ -26,10 +26,10 @@ def test_autopilot_version_on_request_and_unknown_command_unsupported():
     with Fleet(1, base_port=None) as fleet, Gcs(fleet.connection(1)) as gcs:
         assert gcs.hello() is not None
         assert gcs.command(520, 1).result == 0
-        version = gcs.recv("AUTOPILOT_VERSION", 2.0)
+        version = gcs.recv("AUTOPILOT_VERSION", 30.0)
         assert version is not None and version.capabilities & 4  # MISSION_INT
         assert gcs.command(512, 148).result == 0  # REQUEST_MESSAGE(AUTOPILOT_VERSION)
-        assert gcs.recv("AUTOPILOT_VERSION", 2.0) is not None
+        assert gcs.recv("AUTOPILOT_VERSION", 30.0) is not None
         assert gcs.command(183, 1, 1500).result == 3  # DO_SET_SERVO: MAV_RESULT_UNSUPPORTED
         # ArduPlane ACKs MISSION_START even without a mission (mode AUTO, nothing flown)
         assert gcs.command(300).result == 0
@@ -77,14 +77,16 @@ def test_heartbeat_and_telemetry_a_ground_station_relies_on():
         assert (hb.type, hb.autopilot, hb.custom_mode) == (1, 3, 0)  # fixed wing, ArduPilot, MANUAL
         assert hb.base_mode & 1 and not hb.base_mode & 128  # custom mode, disarmed
         kinds = ["SYS_STATUS", "GPS_RAW_INT", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD"]
-        got = {m.get_type(): m for m in gcs.collect([*kinds, "MISSION_CURRENT"], 1.5)}
+        wanted = {*kinds, "MISSION_CURRENT"}
+        seen = gcs.collect_until(list(wanted), lambda ms: {m.get_type() for m in ms} >= wanted)
+        got = {m.get_type(): m for m in seen}
         assert set(got) == set(kinds) | {"MISSION_CURRENT"}
         assert got["GPS_RAW_INT"].fix_type == 3
         assert got["GLOBAL_POSITION_INT"].lat == round(-35.363261 * 1e7)
         current = got["MISSION_CURRENT"]
         assert (current.total, current.mission_state) == (0, 1)  # no mission
         assert gcs.command(512, 242).result == 0  # REQUEST_MESSAGE(HOME_POSITION)
-        home = gcs.recv("HOME_POSITION", 2.0)
+        home = gcs.recv("HOME_POSITION", 30.0)
         assert home is not None and home.altitude == 584000
         assert gcs.command(512, 9999).result == 4  # no such message: FAILED
 
@@ -97,7 +99,7 @@ def test_px4_heartbeat_and_seq0_is_the_first_item():
         items = [replace(it, seq=i - 1, param2=0.0) for i, it in enumerate(waypoints(3))][1:]
         assert gcs.upload(items).type == 0
         gcs.collect("MISSION_CURRENT", 0.1)
-        current = gcs.recv("MISSION_CURRENT", 2.0)
+        current = gcs.recv("MISSION_CURRENT", 30.0)
         assert current is not None and current.total == 2  # no home in PX4's count
 
 
@@ -105,16 +107,17 @@ def test_parameters_list_read_and_set():
     with Fleet(1, base_port=None) as fleet, Gcs(fleet.connection(1)) as gcs:
         assert gcs.hello() is not None
         gcs.m.mav.param_request_list_send(1, 1)
-        values = {m.param_id: m for m in gcs.collect("PARAM_VALUE", 1.0)}
+        listed = gcs.collect_until("PARAM_VALUE", lambda ms: ms and len(ms) >= ms[0].param_count)
+        values = {m.param_id: m for m in listed}
         assert {"NAVL1_PERIOD", "NAVL1_DAMPING", "WP_RADIUS"} <= set(values)
         assert values["NAVL1_PERIOD"].param_value == 20.0
         assert values["NAVL1_DAMPING"].param_value == 0.75
         assert len(values) == values["WP_RADIUS"].param_count
         gcs.m.mav.param_set_send(1, 1, b"NAVL1_PERIOD", 17.0, 9)
-        echo = gcs.recv("PARAM_VALUE", 2.0)
+        echo = gcs.recv("PARAM_VALUE", 30.0)
         assert (echo.param_id, echo.param_value) == ("NAVL1_PERIOD", 17.0)
         gcs.m.mav.param_request_read_send(1, 1, b"NAVL1_PERIOD", -1)
-        assert gcs.recv("PARAM_VALUE", 2.0).param_value == 17.0
+        assert gcs.recv("PARAM_VALUE", 30.0).param_value == 17.0
         gcs.m.mav.param_set_send(1, 1, b"NO_SUCH_PARAM", 1.0, 9)
         assert gcs.collect("PARAM_VALUE", 0.5) == []  # unknown names are ignored
         assert fleet.vehicle(1).params["NAVL1_PERIOD"].value == 17.0
@@ -128,7 +131,7 @@ def test_auto_flies_only_when_armed_and_modes_are_acked():
         assert gcs.command(176, 1, 10).result == 0  # DO_SET_MODE AUTO, disarmed
         time.sleep(0.5)
         assert not fleet.vehicle(1).flying  # AUTO but not armed: on the ground
-        hb = gcs.recv("HEARTBEAT", 2.0)
+        hb = gcs.recv("HEARTBEAT", 30.0)
         assert hb.custom_mode == 10 and not hb.base_mode & 128
         assert gcs.command(176, 0, 10).result == 2  # no CUSTOM_MODE flag: DENIED
         assert gcs.command(176, 1, 77).result == 4  # no such mode: FAILED
@@ -139,10 +142,11 @@ def test_auto_flies_only_when_armed_and_modes_are_acked():
         assert gcs.command(400, 0).result == 4  # disarm in flight refused
         reached = gcs.recv("MISSION_ITEM_REACHED", 20.0)
         assert reached is not None and reached.seq == 2  # started at the current item
-        armed = [m for m in gcs.collect("HEARTBEAT", 1.2) if m.base_mode & 128]
+        beats = gcs.collect_until("HEARTBEAT", lambda ms: ms and ms[-1].base_mode & 128)
+        armed = [m for m in beats if m.base_mode & 128]
         assert armed and armed[-1].system_status == 4  # ACTIVE
         gcs.m.mav.set_mode_send(1, 1, 11)  # SET_MODE RTL: ArduPilot ACKs command 11
-        ack = gcs.recv("COMMAND_ACK", 2.0)
+        ack = gcs.recv("COMMAND_ACK", 30.0)
         assert (ack.command, ack.result) == (11, 0)
         assert fleet.vehicle(1).mode == "rtl"
 
@@ -153,7 +157,7 @@ def test_mission_set_current_is_answered_with_that_seq():
         assert gcs.upload(waypoints(5)).type == 0
         gcs.collect("MISSION_CURRENT", 0.2)
         gcs.m.mav.mission_set_current_send(1, 1, 3)
-        current = gcs.recv("MISSION_CURRENT", 2.0)
+        current = gcs.recv("MISSION_CURRENT", 30.0)
         assert current.seq == 3 and current.total == 4  # total excludes home
 
 

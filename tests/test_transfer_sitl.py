@@ -75,7 +75,7 @@ def test_20_percent_loss_with_duplicates_still_ends_verified():
 
 def test_no_space_ends_rejected_at_once():
     # "at once": long before a patient link's timeout could have ended it
-    patient = Timeouts(ack=15.0, item=1.0, retries=3)
+    patient = Timeouts(ack=60.0, item=1.0, retries=3)
     with fleet(capacity=10) as f, Link(f.connection(1)) as link:
         link.wait_heartbeat(timeout=30)
         t0 = time.perf_counter()
