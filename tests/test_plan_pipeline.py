@@ -16,7 +16,7 @@ from planner.paths import cost_matrix
 from planner.pipeline import STAGES, plan_scenario
 from planner.problem import Problem
 from planner.scenario import NoFlyZone, Scenario
-from planner.track import check_track
+from tests.smooth_scenes import assert_measured_flyable
 
 
 @pytest.fixture(scope="module")
@@ -81,19 +81,20 @@ def test_flown_objective_is_recomputed_from_the_waypoint_polyline(tiny_scenario,
     assert tiny_plan.flown_objective == pytest.approx(tiny_plan.predicted_objective, rel=0.01)
 
 
-def test_every_track_passes_the_independent_check(tiny_scenario, tiny_plan) -> None:
+def test_every_track_is_flyable_measured_independently(tiny_scenario, tiny_plan) -> None:
+    # Re-measured on the samples (tests.smooth_scenes.measure_track), not by check_track:
+    # smooth_route raises unless check_track passes, so asserting it here could not fail.
     for plan in tiny_plan.vehicles:
         if not plan.has_tasks:
             continue
-        problems = check_track(
-            plan.track,
-            r_min=plan.vehicle.r_min,
-            safety_distance=tiny_scenario.safety_distance,
-            zones=tiny_scenario.zones,
-            task_points=[tiny_scenario.tasks[j].position for j in plan.task_indices],
-            start_heading=plan.vehicle.heading_vector,
+        assert_measured_flyable(
+            plan.track.points,
+            plan.vehicle.r_min,
+            tiny_scenario.safety_distance,
+            tiny_scenario.zones,
+            [tiny_scenario.tasks[j].position for j in plan.task_indices],
+            plan.vehicle.heading_vector,
         )
-        assert problems == []
 
 
 def test_same_seed_same_plan(tiny_scenario: Scenario, tiny_plan) -> None:
