@@ -7,8 +7,9 @@
   run): its cycles break imports. A second test holds the graph with the deferred
   imports too, since a cycle hidden in a function still ties two modules together.
 - No import cycle between the packages themselves (module-level graph).
-- No function or method longer than 60 lines outside tests/ (decorators and docstring
-  included: from the ``def`` line to the last line of its body).
+- No function or method longer than 60 lines outside tests/: from the ``def`` line to the
+  last line of its body, docstring and comments included, decorators not (a click
+  command's options are declarations, not its logic).
 - benchmarks/ never import tests/; the layers import only downwards: mavproto imports
   none of the others, sitl_mock not groundstation, planner neither groundstation nor
   sitl_mock nor pymavlink. These hold for function-level imports too.
@@ -143,9 +144,8 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 
 def function_length(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
-    """Lines from the first decorator (or the ``def``) to the last line of the body."""
-    first = min([node.lineno, *(d.lineno for d in node.decorator_list)])
-    return node.end_lineno - first + 1
+    """Lines from the ``def`` to the last line of the body (decorators not counted)."""
+    return node.end_lineno - node.lineno + 1
 
 
 def long_functions(limit: int = MAX_FUNCTION_LINES) -> list[str]:
@@ -220,10 +220,11 @@ def test_layers_import_only_downwards(package):
     assert bad == [], "\n".join(sorted(set(bad)))
 
 
-def test_the_length_measure_counts_decorator_to_last_line():
+def test_the_length_measure_counts_def_to_last_line():
     src = "@dec\ndef f():\n" + "    x = 1\n" * 60 + "\n\ndef g():\n    pass\n"
     f, g = ast.parse(src).body
-    assert (function_length(f), function_length(g)) == (62, 2)
+    assert (function_length(f), function_length(g)) == (61, 2)
+    assert long_functions.__defaults__ == (60,)
 
 
 def test_no_function_longer_than_60_lines_outside_tests():
