@@ -5,6 +5,7 @@
   options run ``python -m tests.test_docs --write`` to rewrite the tables);
 - every ``Class::method`` of an autopilot that docs/profiles.md or docs/protocol.md cites
   is cited in the code that models it (mavproto/, sitl_mock/, groundstation/, planner/);
+- the example in docs/scenario.md loads, and every key the loader knows is in its tables;
 - README links to every docs/ page and every relative link in docs/ points at a file;
 - nothing in the repository points at SPEC.md or PEERS.md, which a clone does not have.
 """
@@ -160,6 +161,51 @@ def test_every_autopilot_function_cited_is_cited_in_the_code(page):
     # the code names a function as Class::method, or by its name in a module docstring
     missing = sorted(c for c in cited if c not in code and c.split("::")[1] not in code)
     assert missing == [], f"docs/{page} cites what no code models: {missing}"
+
+
+def _yaml_example(page: str) -> str:
+    return re.search(r"```yaml\n(.*?)```", (DOCS / page).read_text(encoding="utf-8"), re.S).group(1)
+
+
+def _table_keys(page: str) -> set[str]:
+    return set(re.findall(r"^\| `([a-z_]+)` \|", (DOCS / page).read_text(encoding="utf-8"), re.M))
+
+
+def test_the_scenario_example_loads_and_uses_every_documented_key(tmp_path):
+    import yaml
+
+    from planner.load import load_scenario
+
+    path = tmp_path / "example.yaml"
+    path.write_text(_yaml_example("scenario.md"), encoding="utf-8")
+    load_scenario(path)  # a key the docs invented would be an "unknown key" error
+
+    def keys(node) -> set[str]:
+        if isinstance(node, dict):
+            return set(node) | {k for v in node.values() for k in keys(v)}
+        if isinstance(node, list):
+            return {k for v in node for k in keys(v)}
+        return set()
+
+    used = keys(yaml.safe_load(path.read_text(encoding="utf-8")))
+    assert used == _table_keys("scenario.md")
+
+
+def test_every_key_the_loader_knows_is_documented():
+    # The loader's shape is pydantic models (planner.load); walk them from the root.
+    from pydantic import BaseModel
+
+    import planner.load as load
+
+    models = [
+        v
+        for v in vars(load).values()
+        if isinstance(v, type) and issubclass(v, BaseModel) and v is not BaseModel
+    ]
+    roots = [m for m in models if {"vehicles", "origin"} <= set(m.model_fields)]
+    assert roots, "planner.load declares no scenario model with vehicles and origin"
+    known = {name for m in models for name in m.model_fields}
+    assert known - _table_keys("scenario.md") == set()
 
 
 def test_readme_links_every_docs_page_and_docs_links_resolve():
