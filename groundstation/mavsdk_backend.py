@@ -58,6 +58,7 @@ def mavsdk_url(connection: str) -> str:
 
 
 def items_to_mavsdk(items: Sequence[MissionItem]):
+    """Mission items as MAVSDK MissionRaw items (x, y as int32, as the wire carries them)."""
     from mavsdk.plugins.mission_raw import MissionItem as RawItem
 
     return [
