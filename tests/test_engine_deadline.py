@@ -226,23 +226,26 @@ def _download_cli(port: int, out, *extra: str):
 
 
 def test_download_from_a_trickling_vehicle_over_udp_ends_at_its_deadline(tmp_path):
-    # --timeout 0.3 --retries 2: 0.9 s stall, 0.15 s per item; one item every 0.8 s
-    # comes well inside the stall timeout but far behind the schedule (item 2 due by 1.2 s)
+    # --timeout 1 --retries 2: 3 s stall, 0.5 s per item; one item every 2 s comes 1 s
+    # inside the stall timeout (room for a busy machine) but behind the schedule (item 3 is
+    # due by 4.5 s and comes at 6 s)
     import time
 
     out = tmp_path / "got.waypoints"
-    with LyingVehicle(count=400, period=0.8) as v:
+    with LyingVehicle(count=400, period=2.0) as v:
         t0 = time.monotonic()
-        res = _download_cli(v.port, out, "--timeout", "0.3", "--retries", "2")
+        res = _download_cli(v.port, out, "--timeout", "1", "--retries", "2")
         elapsed = time.monotonic() - t0
-        time.sleep(0.1)
+        deadline = time.monotonic() + 30  # the vehicle's thread reads the cancel when it can
+        while not v.cancelled and time.monotonic() < deadline:
+            time.sleep(0.01)
         cancelled = v.cancelled
     assert res.exit_code == 1, res.output
     assert "behind the deadline" in res.output and "for all 400" in res.output, res.output
     assert "Traceback" not in res.output and len(res.output.strip().splitlines()) == 1
     assert not out.exists()
     assert cancelled  # the vehicle was told (OPERATION_CANCELLED)
-    assert elapsed < 30  # bounded: without the schedule this ran for 400 x 0.8 s
+    assert elapsed < 60  # bounded: without the schedule this ran for 400 x 2 s
 
 
 def test_download_of_a_count_beyond_every_autopilot_over_udp_is_refused(tmp_path):
