@@ -33,7 +33,7 @@ def test_loss_forces_retries_but_a_robust_client_finishes():
 
 def test_delay_holds_every_answer():
     with fleet_with(delay=0.3) as fleet, Gcs(fleet.connection(1)) as gcs:
-        assert gcs.hello(timeout=5) is not None
+        assert gcs.hello() is not None
         gcs.collect(["MISSION_REQUEST"], 0.4)  # drain
         t0 = time.monotonic()
         gcs.m.mav.mission_count_send(1, 1, 2, 0)
