@@ -23,74 +23,15 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._results import table, write_section
+from planner.synthetic import PATHS_PROBE, zone_grid
 
 ROOT = Path(__file__).resolve().parents[1]
-
-CHILD = r"""
-import json, resource, sys, time
-from planner.load import load_scenario
-from planner.errors import MavplanError
-from planner.paths import scenario_planner
-s = load_scenario(sys.argv[1])
-t0 = time.perf_counter()
-try:
-    p = scenario_planner(s)
-    p.cost_matrix(s.points)
-    nodes, outcome = len(p.obstacles.nodes), "planned"
-except MavplanError as exc:
-    nodes, outcome = None, "refused: " + str(exc).split(" (")[0]
-dt = time.perf_counter() - t0
-rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-print(json.dumps({"nodes": nodes, "s": dt, "mb": rss, "outcome": outcome}))
-"""
-
-
-def scenario(n: int, n_tasks: int = 10) -> dict:
-    """``n`` square zones on a grid, tasks in the gaps (valid for clearance 100 m)."""
-    side = int(n**0.5 + 0.999)
-    zones = []
-    for k in range(n):
-        cx, cy = (k % side) * 2000.0 + 5000, (k // side) * 2000.0 + 5000
-        zones.append(
-            {
-                "id": f"z{k}",
-                "polygon": [
-                    [cx - 300, cy - 300],
-                    [cx + 300, cy - 300],
-                    [cx + 300, cy + 300],
-                    [cx - 300, cy + 300],
-                ],
-            }
-        )
-    tasks = [
-        {
-            "id": f"t{i}",
-            # In the 1200 m gaps between grown zones: rows of three, 150 m apart.
-            "position": [
-                4000.0 + 2000 * (i // 3 % side),
-                4000.0 + 2000 * (i // 3 // side % side) + 150 * (i % 3),
-            ],
-            "score": 10,
-        }
-        for i in range(n_tasks)
-    ]
-    return {
-        "name": f"zones{n}",
-        "origin": {"lat": 47.0, "lon": 8.0},
-        "safety_distance": 100,
-        "vehicles": [
-            {"id": 1, "position": [0, 0], "speed": 25, "max_turn_rate": 15},
-            {"id": 2, "position": [1000, 0], "speed": 25, "max_turn_rate": 15},
-        ],
-        "tasks": tasks,
-        "no_fly_zones": zones,
-    }
 
 
 def measure(tree: Path, path: Path) -> dict:
     env = {**os.environ, "PYTHONPATH": str(tree)}
     out = subprocess.run(
-        [sys.executable, "-c", CHILD, str(path)],
+        [sys.executable, "-c", PATHS_PROBE, str(path)],
         env=env,
         cwd=tree,  # python -c puts the working directory first on sys.path
         capture_output=True,
@@ -117,7 +58,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         for n, n_tasks in ((50, 10), (100, 10), (300, 10), (300, 300), (2000, 10)):
             path = Path(d) / f"z{n}-{n_tasks}.json"
-            path.write_text(json.dumps(scenario(n, n_tasks)))
+            path.write_text(json.dumps(zone_grid(n, n_tasks)))
             now = measure(ROOT, path)
             # The old code needs about 30 x more memory at 2000 zones (24 GB): not run.
             old = measure(before, path) if n <= 300 else None

@@ -6,7 +6,9 @@ a fixed order, so a seed names the same scenario on every run and machine):
 - :func:`random_scenario`: a large instance with the paper's kinematics (the benchmark
   instances 20x200 and 50x1000, and the tests that need many tasks and zones);
 - :func:`random_mission`: a small mission of 1-3 vehicles and 3-7 tasks scaled to its
-  vehicles, for end-to-end flight tests.
+  vehicles, for end-to-end flight tests;
+- :func:`zone_grid`: many square zones on a grid (the memory bound of path prediction),
+  with :data:`PATHS_PROBE`, the script that measures a scenario's planner in a fresh process.
 
 Shared by tests/ and benchmarks/ through the package, so neither imports the other.
 """
@@ -192,3 +194,69 @@ def random_mission(seed: int) -> Scenario:
         tasks=tasks,
         zones=_no_fly(zones),
     )
+
+
+#: A script, run as ``python -c PATHS_PROBE FILE`` in a fresh process (so that its peak RSS
+#: is the planner's alone): builds FILE's path planner and cost matrix and prints one JSON
+#: line ``{"nodes", "s", "mb", "outcome"}`` (graph nodes or null, seconds, peak RSS in MB,
+#: "planned" or "refused: ..."). Plain text on purpose: it runs on older checkouts too.
+PATHS_PROBE = r"""
+import json, resource, sys, time
+from planner.load import load_scenario
+from planner.errors import MavplanError
+from planner.paths import scenario_planner
+s = load_scenario(sys.argv[1])
+t0 = time.perf_counter()
+try:
+    p = scenario_planner(s)
+    p.cost_matrix(s.points)
+    nodes, outcome = len(p.obstacles.nodes), "planned"
+except MavplanError as exc:
+    nodes, outcome = None, "refused: " + str(exc).split(" (")[0]
+dt = time.perf_counter() - t0
+rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(json.dumps({"nodes": nodes, "s": dt, "mb": rss, "outcome": outcome}))
+"""
+
+
+def zone_grid(n: int, n_tasks: int = 10) -> dict:
+    """A scenario document (the YAML/JSON structure): ``n`` square zones of 600 m on a 2 km
+    grid, clearance 100 m, 2 vehicles and ``n_tasks`` tasks in the gaps between the zones."""
+    side = int(n**0.5 + 0.999)
+    zones = []
+    for k in range(n):
+        cx, cy = (k % side) * 2000.0 + 5000, (k // side) * 2000.0 + 5000
+        zones.append(
+            {
+                "id": f"z{k}",
+                "polygon": [
+                    [cx - 300, cy - 300],
+                    [cx + 300, cy - 300],
+                    [cx + 300, cy + 300],
+                    [cx - 300, cy + 300],
+                ],
+            }
+        )
+    tasks = [
+        {
+            "id": f"t{i}",
+            # In the 1200 m gaps between grown zones: rows of three, 150 m apart.
+            "position": [
+                4000.0 + 2000 * (i // 3 % side),
+                4000.0 + 2000 * (i // 3 // side % side) + 150 * (i % 3),
+            ],
+            "score": 10,
+        }
+        for i in range(n_tasks)
+    ]
+    return {
+        "name": f"zones{n}",
+        "origin": {"lat": 47.0, "lon": 8.0},
+        "safety_distance": 100,
+        "vehicles": [
+            {"id": 1, "position": [0, 0], "speed": 25, "max_turn_rate": 15},
+            {"id": 2, "position": [1000, 0], "speed": 25, "max_turn_rate": 15},
+        ],
+        "tasks": tasks,
+        "no_fly_zones": zones,
+    }

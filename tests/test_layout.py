@@ -10,9 +10,11 @@
 - No function or method longer than 60 lines outside tests/: from the ``def`` line to the
   last line of its body, docstring and comments included, decorators not (a click
   command's options are declarations, not its logic).
-- benchmarks/ never import tests/; the layers import only downwards: mavproto imports
-  none of the others, sitl_mock not groundstation, planner neither groundstation nor
-  sitl_mock nor pymavlink. These hold for function-level imports too.
+- benchmarks/ never import tests/ nor tests benchmarks/ (they share through the package:
+  planner.synthetic, mavproto.synthetic, sitl_mock.relay, sitl_mock.peers); the layers
+  import only downwards: mavproto imports none of the others, sitl_mock not
+  groundstation, planner neither groundstation nor sitl_mock nor pymavlink. These hold
+  for function-level imports too.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ FORBIDDEN = {
     "planner": ("groundstation", "sitl_mock", "pymavlink", "benchmarks", "tests"),  # pure
     "groundstation": ("benchmarks", "tests"),
     "benchmarks": ("tests",),  # share through the package
+    "tests": ("benchmarks",),  # likewise
 }
 
 

@@ -16,9 +16,9 @@ import pytest
 from rich.console import Console
 
 import planner.paths
-from benchmarks.paths_memory import CHILD, scenario
 from groundstation.commands.plan import _Progress
 from planner.load import MAX_TOTAL_ZONE_VERTICES, MAX_ZONE_VERTICES
+from planner.synthetic import PATHS_PROBE, zone_grid
 from tests._robust import TINY, assert_one_line_error, run, tiny, write_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,9 +74,9 @@ def test_graph_beyond_the_node_limit_is_refused_before_it_is_built(tmp_path, mon
 def test_300_zones_fit_well_under_1_gb(tmp_path: Path) -> None:
     # Before the bound this scene peaked at 2.7 GB (3.4 GB in the issue's `plan`).
     path = tmp_path / "z300.json"
-    path.write_text(json.dumps(scenario(300)))
+    path.write_text(json.dumps(zone_grid(300)))
     out = subprocess.run(
-        [sys.executable, "-c", CHILD, str(path)],
+        [sys.executable, "-c", PATHS_PROBE, str(path)],
         env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
         cwd=ROOT,
         capture_output=True,
@@ -125,10 +125,9 @@ def test_batched_graph_work_equals_one_pass(monkeypatch) -> None:
     from scipy.sparse.csgraph import dijkstra
 
     import planner.visibility
-    from benchmarks.paths_memory import scenario as grid
     from planner.load import parse_scenario
 
-    s = parse_scenario(grid(9, 12))
+    s = parse_scenario(zone_grid(9, 12))
     big = planner.paths.scenario_planner(s)
     full = big.cost_matrix(s.points).lengths
     edges = planner.visibility.graph_edges(big.obstacles)
