@@ -36,10 +36,10 @@ sys.path.insert(0, str(ROOT))
 os.environ["MAVLINK20"] = "1"
 
 from benchmarks._results import table, write_section  # noqa: E402
+from groundstation.formats.waypoints import read_waypoints, write_waypoints  # noqa: E402
 from groundstation.link import Link  # noqa: E402
 from groundstation.transfer import items_for_autopilot, upload_mission  # noqa: E402
 from groundstation.upload import UploadOptions, UploadTarget, upload_all  # noqa: E402
-from groundstation.waypoints_file import read_waypoints, write_waypoints  # noqa: E402
 from tests.transfer_helpers import LossyProxy, file_items  # noqa: E402
 
 BIN = Path(sys.executable).parent

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from groundstation.waypoints_file import MissionFileError
+from groundstation.formats.waypoints import MissionFileError
 from mavproto.items import Command, Frame, MissionItem, MissionType
 
 LatLon = tuple[float, float]

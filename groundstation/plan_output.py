@@ -16,21 +16,25 @@ from __future__ import annotations
 
 import errno
 import json
-import math
 import os
 import shutil
 import tempfile
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
-from groundstation.geojson import plan_geojson
+from groundstation.formats.geojson import plan_geojson
+from groundstation.formats.plan_json import (
+    build_plan_document,
+    plan_json_text,
+    plan_name,
+    waypoints_name,
+)
+from groundstation.formats.qgc_plan import write_plan
+from groundstation.formats.waypoints import write_waypoints
 from groundstation.mission_build import build_mission
-from groundstation.plan_file import write_plan
-from groundstation.waypoints_file import write_waypoints
-from mavproto.items import Command, MissionItem
+from mavproto.items import MissionItem
 from planner.errors import MavplanError
-from planner.plan_result import PlanResult, VehiclePlan
+from planner.plan_result import PlanResult
 from planner.scenario import Scenario
 
 PLAN_JSON = "plan.json"
@@ -40,14 +44,6 @@ PLAN_PNG = "plan.png"
 
 class OutputError(MavplanError):
     """The plan's files cannot be written where asked."""
-
-
-def waypoints_name(vehicle_id: str) -> str:
-    return f"vehicle-{vehicle_id}.waypoints"
-
-
-def plan_name(vehicle_id: str) -> str:
-    return f"vehicle-{vehicle_id}.plan"
 
 
 def vehicle_missions(result: PlanResult, scenario: Scenario) -> dict[str, list[MissionItem]]:
@@ -70,125 +66,6 @@ def zones_latlon(scenario: Scenario) -> list[tuple[tuple[float, float], ...]]:
         lats, lons = scenario.frame.to_geodetic(xs, ys)
         out.append(tuple((float(a), float(b)) for a, b in zip(lats, lons, strict=True)))
     return out
-
-
-def plan_json(
-    result: PlanResult, scenario: Scenario, missions: dict[str, list[MissionItem]]
-) -> dict[str, Any]:
-    """The plan.json document: SPEC's schema plus a few keys an operator wants.
-
-    SPEC keys: scenario, objective {predicted, flown}, vehicles [{id, tasks,
-    predicted_length_m, track_length_m, waypoints, file}], unassigned, solver
-    {name, seed}, timings_s {paths, assign, smooth, total}; per vehicle ``flight``, the
-    plan-time flight check (null without tasks). Extra: per vehicle plan_file,
-    mission_items, waypoint_length_m, r_min_m, objective, notes, connection and system_id
-    (null when the scenario gives none); unassigned_reasons; ``flight_check`` (its summary);
-    mavplan version. A vehicle without tasks is listed with ``tasks: []`` and ``file: null``.
-    """
-    vehicles = []
-    for plan in result.vehicles:
-        vid = plan.vehicle.id
-        items = missions.get(vid, [])
-        vehicles.append(
-            {
-                "id": str(vid),
-                "tasks": [str(t) for t in plan.task_ids],
-                "predicted_length_m": _round(plan.predicted_length),
-                "track_length_m": _round(plan.track_length),
-                "waypoints": sum(1 for item in items[1:] if item.command == Command.NAV_WAYPOINT),
-                "file": waypoints_name(vid) if plan.has_tasks else None,
-                "plan_file": plan_name(vid) if plan.has_tasks else None,
-                "mission_items": len(items),
-                "waypoint_length_m": _round(plan.waypoint_length),
-                "r_min_m": _round(plan.vehicle.r_min),
-                "objective": {
-                    "predicted": plan.predicted_objective,
-                    "flown": plan.flown_objective,
-                },
-                "notes": list(plan.notes),
-                # For `mavplan upload DIR`: where the vehicle is reached, when the scenario says.
-                "connection": plan.vehicle.connection,
-                "system_id": plan.vehicle.system_id,
-                "flight": _flight_json(plan),
-            }
-        )
-    return {
-        "scenario": scenario.name,
-        "objective": {
-            "predicted": result.predicted_objective,
-            "flown": result.flown_objective,
-        },
-        "vehicles": vehicles,
-        "unassigned": [str(t) for t in result.unassigned],
-        "unassigned_reasons": {str(k): v for k, v in result.unassigned_reasons.items()},
-        "solver": {
-            "name": result.assignment.solver,
-            "seed": int(result.assignment.seed),
-            "time_limit_s": result.assignment.time_limit_s,
-            "objective": result.assignment.objective,
-            "bound": result.assignment.bound,
-            "bound_kind": result.assignment.bound_kind,
-        },
-        "timings_s": {
-            k: float(result.timings_s[k]) for k in ("paths", "assign", "smooth", "total")
-        },
-        "flight_check": _flight_check_json(result),
-        "mavplan": _version(),
-    }
-
-
-class PlanIndexError(MavplanError):
-    """A directory's plan.json is missing or not one mavplan wrote."""
-
-
-def read_plan_index(plan_json: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """The ``vehicles`` entries of a plan.json, checked: what `upload DIR` may rely on.
-
-    Each entry is a mapping with an ``id`` (a string or integer), ``file`` (None or a plain
-    file name in the directory, no path), ``connection`` (None or a string) and ``system_id``
-    (None or 1..255). Raises :class:`PlanIndexError` naming the file and the first problem.
-    """
-    from planner.files import FileReadError, read_bounded
-    from planner.load import id_problem
-
-    source = Path(plan_json)
-
-    def bad(why: str) -> PlanIndexError:
-        return PlanIndexError(f"{source}: not a mavplan plan ({why})")
-
-    try:
-        doc = json.loads(read_bounded(source).decode("utf-8"))
-    except FileReadError as exc:
-        raise bad(str(exc)) from None
-    except RecursionError:
-        raise bad("nested too deeply") from None
-    except ValueError as exc:  # JSON syntax, encoding, an integer of thousands of digits
-        raise bad(str(exc)[:80]) from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("vehicles"), list):
-        raise bad("no 'vehicles' list")
-    for k, e in enumerate(doc["vehicles"]):
-        where = f"vehicles[{k}]"
-        if not isinstance(e, dict):
-            raise bad(f"{where} is not an object")
-        vid = e.get("id")
-        if isinstance(vid, bool) or not isinstance(vid, int | str) or len(str(vid)) > 64:
-            raise bad(f"{where}.id must be a string or integer of at most 64 characters")
-        if why := id_problem(str(vid)):
-            raise bad(f"{where}.id {why}")
-        file = e.get("file")
-        if file is not None and (
-            not isinstance(file, str) or Path(file).name != file or file in ("", ".", "..")
-        ):
-            raise bad(f"{where}.file must be a file name in the plan's directory")
-        conn = e.get("connection")
-        if conn is not None and not isinstance(conn, str):
-            raise bad(f"{where}.connection must be a string")
-        sysid = e.get("system_id")
-        if sysid is not None and (
-            isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 255
-        ):
-            raise bad(f"{where}.system_id must be an integer 1..255")
-    return doc["vehicles"]
 
 
 def check_out_dir(out_dir: str | os.PathLike[str]) -> Path:
@@ -255,8 +132,9 @@ def write_plan_outputs(
                 cruise_speed=scenario.vehicle(vid).speed,
             )
             names += [waypoints_name(vid), plan_name(vid)]
-        _write_json(staging / PLAN_JSON, plan_json(result, scenario, missions))
-        _write_json(staging / PLAN_GEOJSON, plan_geojson(scenario, result), indent=None)
+        document = build_plan_document(result, scenario, missions)
+        (staging / PLAN_JSON).write_text(plan_json_text(document), encoding="utf-8")
+        _write_json(staging / PLAN_GEOJSON, plan_geojson(scenario, result))
         write_plan_png(staging / PLAN_PNG, scenario, result)
         names += [PLAN_JSON, PLAN_GEOJSON, PLAN_PNG]
         _swap_into_place(staging, out, names)
@@ -326,70 +204,7 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(err, os.strerror(err))
 
 
-def _write_json(path: Path, document: dict[str, Any], indent: int | None = 2) -> None:
-    # plan.geojson holds thousands of coordinates: write it compact (no indent, no spaces).
-    separators = (",", ": ") if indent else (",", ":")
-    text = json.dumps(document, indent=indent, separators=separators, allow_nan=False)
+def _write_json(path: Path, document: dict[str, Any]) -> None:
+    # plan.geojson holds thousands of coordinates: written compact (no indent, no spaces).
+    text = json.dumps(document, separators=(",", ":"), allow_nan=False)
     path.write_text(text + "\n", encoding="utf-8")
-
-
-def _flight_json(plan: VehiclePlan) -> dict[str, Any] | None:
-    """``vehicles[].flight``: the plan-time flight check (null for a vehicle without tasks)."""
-    flight = plan.flight
-    if flight is None:
-        return None
-    g = plan.vehicle.guidance
-    return {
-        "guidance": {
-            "law": g.law,
-            "period": g.period,
-            "damping": g.damping,
-            "wp_radius": g.wp_radius,
-        },
-        "length_m": _round(flight.length_m),
-        "duration_s": _round(flight.duration_s),
-        "clearance_m": _finite(flight.clearance_m),
-        "zone_clearance_m": {str(k): _finite(v) for k, v in flight.zone_clearance_m.items()},
-        "objective": flight.objective,
-        "completed": flight.completed,
-        "misses": len(flight.misses),
-        "tasks": [
-            {
-                "id": str(t.task_id),
-                "miss_m": _finite(t.miss_m),
-                "time_s": _finite(t.time_s),
-                "radius_m": t.radius_m,
-                "within": t.within,
-                "completed_by": t.completed_by or None,
-            }
-            for t in flight.tasks
-        ],
-    }
-
-
-def _flight_check_json(result: PlanResult) -> dict[str, Any]:
-    """Top-level summary of the flight check (its time is part of ``timings_s.total``)."""
-    tasks = [t for p in result.vehicles if p.flight is not None for t in p.flight.tasks]
-    worst = max((t.miss_m for t in tasks), default=0.0)
-    return {
-        "tasks": len(tasks),
-        "within": sum(1 for t in tasks if t.within),
-        "worst_miss_m": _finite(worst),
-        "compute_s": float(result.timings_s.get("fly", 0.0)),
-    }
-
-
-def _finite(value: float) -> float | None:
-    """A number for JSON: rounded, or null when infinite (never flown to, no zones)."""
-    return _round(value) if math.isfinite(value) else None
-
-
-def _round(value: float) -> float:
-    return round(float(value), 3)
-
-
-def _version() -> str:
-    try:
-        return version("mavplan")
-    except PackageNotFoundError:
-        return "0+unknown"

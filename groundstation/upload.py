@@ -296,73 +296,78 @@ def targets_from_path(
     items. A single ``.waypoints``/``.plan`` file needs one ``--to`` (``""``
     as the id accepts a bare CONNECTION).
     """
-    from groundstation.fence import fence_items
-    from groundstation.plan_file import read_plan
-    from groundstation.waypoints_file import read_waypoints
-
     path = Path(path)
-
-    def load(file: Path) -> tuple[tuple[MissionItem, ...], tuple[MissionItem, ...] | None]:
-        from groundstation.mission_formats import format_for
-
-        if format_for(file).extension == ".plan":  # an unknown extension: refused here
-            plan = read_plan(file)
-            items = tuple(plan.items)
-            zones = plan.exclusion_polygons
-        else:
-            items = tuple(read_waypoints(file))
-            beside = file.with_suffix(".plan")
-            zones = read_plan(beside).exclusion_polygons if fence and beside.exists() else None
-            if fence and zones is None:
-                raise UploadInputError(f"{file}: --fence needs {beside.name} beside it")
-        if len(items) <= 1:  # line 0 is home: without another line there is no mission
-            what = "no items" if not items else "only the home line"
-            raise UploadInputError(
-                f"{file}: the mission is empty ({what}), nothing to upload; "
-                "use `mavplan clear` to clear a vehicle"
-            )
-        return items, (tuple(fence_items(zones)) if fence else None)
-
     if path.is_dir():
-        plan_json = path / "plan.json"
-        from groundstation.plan_output import read_plan_index
-
-        entries = read_plan_index(plan_json)  # checked: ids, plain file names, system ids
-        unknown = sorted(set(to) - {str(e.get("id")) for e in entries})
-        if unknown:
-            raise UploadInputError(
-                f"--to names vehicle {unknown[0]}, not in {plan_json} "
-                f"(vehicles: {', '.join(str(e.get('id')) for e in entries)})"
-            )
-        entries = [e for e in entries if e.get("file")]  # vehicles without tasks fly nothing
-        if not entries:
-            raise UploadInputError(f"{plan_json}: nothing to upload, no vehicle has a mission")
-        targets = []
-        for e in entries:
-            vid = str(e["id"])
-            conn = to.get(vid) or e.get("connection")
-            if not conn:
-                raise UploadInputError(
-                    f"vehicle {vid} has no connection: pass --to {vid}=CONNECTION "
-                    "(e.g. udpout:127.0.0.1:14550)"
-                )
-            items, zones = load(path / e["file"])
-            sysid = e.get("system_id")
-            targets.append(
-                UploadTarget(
-                    vid, conn, items, None if sysid is None else int(sysid), zones, e["file"]
-                )
-            )
-        _shared_links_need_ids(targets)
-        return targets
+        return _targets_from_dir(path, to, fence)
     if not path.exists():
         raise UploadInputError(f"{path}: no such file or directory")
     if len(to) != 1:
         raise UploadInputError(f"{path}: one file needs exactly one --to ID=CONNECTION")
     ((vid, conn),) = to.items()
-    items, zones = load(path)
+    items, zones = _load_mission_file(path, fence)
     sysid = planned_system_id(path)
     return [UploadTarget(vid or path.stem, conn, items, sysid, zones, path.name)]
+
+
+def _targets_from_dir(directory: Path, to: Mapping[str, str], fence: bool) -> list[UploadTarget]:
+    """One target per vehicle with a file in the directory's plan.json."""
+    from groundstation.formats.plan_json import read_plan_index
+
+    plan_json = directory / "plan.json"
+    entries = read_plan_index(plan_json)  # checked: ids, plain file names, system ids
+    unknown = sorted(set(to) - {e.id for e in entries})
+    if unknown:
+        raise UploadInputError(
+            f"--to names vehicle {unknown[0]}, not in {plan_json} "
+            f"(vehicles: {', '.join(e.id for e in entries)})"
+        )
+    with_files = [(e, e.file) for e in entries if e.file]  # vehicles without tasks fly nothing
+    if not with_files:
+        raise UploadInputError(f"{plan_json}: nothing to upload, no vehicle has a mission")
+    targets = []
+    for e, file in with_files:
+        conn = to.get(e.id) or e.connection
+        if not conn:
+            raise UploadInputError(
+                f"vehicle {e.id} has no connection: pass --to {e.id}=CONNECTION "
+                "(e.g. udpout:127.0.0.1:14550)"
+            )
+        items, zones = _load_mission_file(directory / file, fence)
+        targets.append(UploadTarget(e.id, conn, items, e.system_id, zones, file))
+    _shared_links_need_ids(targets)
+    return targets
+
+
+def _load_mission_file(
+    file: Path, fence: bool
+) -> tuple[tuple[MissionItem, ...], tuple[MissionItem, ...] | None]:
+    """A file's items (line 0 home) and, with ``fence``, its exclusion zones as FENCE items.
+
+    A ``.waypoints`` file takes its zones from the ``.plan`` beside it. Refuses an unknown
+    extension and a mission with nothing after home.
+    """
+    from groundstation.fence import fence_items
+    from groundstation.formats.qgc_plan import read_plan
+    from groundstation.formats.registry import format_for
+    from groundstation.formats.waypoints import read_waypoints
+
+    if format_for(file).extension == ".plan":  # an unknown extension: refused here
+        plan = read_plan(file)
+        items = tuple(plan.items)
+        zones = plan.exclusion_polygons
+    else:
+        items = tuple(read_waypoints(file))
+        beside = file.with_suffix(".plan")
+        zones = read_plan(beside).exclusion_polygons if fence and beside.exists() else None
+        if fence and zones is None:
+            raise UploadInputError(f"{file}: --fence needs {beside.name} beside it")
+    if len(items) <= 1:  # line 0 is home: without another line there is no mission
+        what = "no items" if not items else "only the home line"
+        raise UploadInputError(
+            f"{file}: the mission is empty ({what}), nothing to upload; "
+            "use `mavplan clear` to clear a vehicle"
+        )
+    return items, (tuple(fence_items(zones)) if fence and zones is not None else None)
 
 
 def planned_system_id(file: Path) -> int | None:
@@ -372,20 +377,20 @@ def planned_system_id(file: Path) -> int | None:
     else a ``vehicle-<N>`` file name. The upload then talks only to that system,
     so a wrong port fails naming who answered instead of loading the wrong vehicle.
     """
-    from groundstation.plan_output import PlanIndexError, read_plan_index
+    from groundstation.formats.plan_json import PlanIndexError, read_plan_index
 
     plan_json = file.parent / "plan.json"
     if plan_json.exists():
         try:
             entries = read_plan_index(plan_json)
         except PlanIndexError:
-            entries = []
+            entries = ()
         for e in entries:
-            if e.get("file") == file.name:
-                if e.get("system_id") is not None:
-                    return int(e["system_id"])
-                if str(e.get("id", "")).isdigit():
-                    return int(e["id"])
+            if e.file == file.name:
+                if e.system_id is not None:
+                    return e.system_id
+                if e.id.isdigit():
+                    return int(e.id)
     stem = file.stem
     if stem.startswith("vehicle-") and stem[len("vehicle-") :].isdigit():
         return int(stem[len("vehicle-") :])

@@ -8,8 +8,8 @@ from pathlib import Path
 from click.testing import CliRunner
 
 from groundstation.cli import main
-from groundstation.plan_file import read_plan, write_plan
-from groundstation.waypoints_file import read_waypoints, write_waypoints
+from groundstation.formats.qgc_plan import read_plan, write_plan
+from groundstation.formats.waypoints import read_waypoints, write_waypoints
 from mavproto.items import Command, Frame, MissionItem
 from tests.mavwp_load import mavwp_items
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, shape
 
-from groundstation.geojson import plan_geojson
+from groundstation.formats.geojson import plan_geojson
 from planner.assign import Assignment
 from planner.plan_result import PlanResult, VehiclePlan
 from planner.scenario import Scenario

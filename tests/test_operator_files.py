@@ -9,9 +9,9 @@ import pytest
 from click.testing import CliRunner
 
 from groundstation.cli import main
-from groundstation.mission_formats import FORMATS, read_mission
-from groundstation.plan_file import read_plan
-from groundstation.waypoints_file import read_waypoints, write_waypoints
+from groundstation.formats.qgc_plan import read_plan
+from groundstation.formats.registry import FORMATS, read_mission
+from groundstation.formats.waypoints import read_waypoints, write_waypoints
 from sitl_mock.faults import Faults
 from sitl_mock.fleet import Fleet
 from sitl_mock.vehicle import VehicleConfig
@@ -70,7 +70,7 @@ def test_download_of_a_fence_to_a_plan_is_refused_before_any_transfer(tmp_path):
 
 
 def test_every_registered_format_reads_back_what_it_writes(tmp_path):
-    from groundstation.mission_formats import MissionDocument, write_mission
+    from groundstation.formats.registry import MissionDocument, write_mission
 
     items = tuple(file_items(4))
     for ext in FORMATS:

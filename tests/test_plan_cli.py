@@ -12,8 +12,8 @@ from click.testing import CliRunner
 from shapely.geometry import shape
 
 from groundstation.cli import main
-from groundstation.plan_file import read_plan
-from groundstation.waypoints_file import read_waypoints
+from groundstation.formats.qgc_plan import read_plan
+from groundstation.formats.waypoints import read_waypoints
 from mavproto.items import Command
 from planner.load import load_scenario
 from tests.conftest import MISSIONS

@@ -9,14 +9,14 @@ from pathlib import Path
 import pytest
 
 from groundstation.fence import fence_items, zones_from_fence_items
-from groundstation.plan_file import (
+from groundstation.formats.qgc_plan import (
     FenceCircle,
     FencePolygon,
     plan_document,
     read_plan,
     write_plan,
 )
-from groundstation.waypoints_file import MissionFileError
+from groundstation.formats.waypoints import MissionFileError
 from mavproto.items import Command, Frame, MissionItem, MissionType
 
 ZONE = ((45.80, 126.70), (45.80, 126.80), (45.90, 126.75))

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.plan_file import read_plan
-from groundstation.waypoints_file import format_waypoints, read_waypoints
+from groundstation.formats.qgc_plan import read_plan
+from groundstation.formats.waypoints import format_waypoints, read_waypoints
 from mavproto.items import Command, Frame, MissionItem
 from mavproto.signing import SigningKeyError, load_signing_key
 from planner.files import MAX_FILE_BYTES

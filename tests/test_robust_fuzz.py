@@ -15,7 +15,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from groundstation.waypoints_file import format_waypoints
+from groundstation.formats.waypoints import format_waypoints
 from mavproto.items import Command, Frame, MissionItem
 from tests._robust import TINY, run
 

@@ -17,12 +17,12 @@ from click.testing import CliRunner
 
 from groundstation.cli import main
 from groundstation.fence import fence_items
+from groundstation.formats.qgc_plan import write_plan
+from groundstation.formats.waypoints import write_waypoints
 from groundstation.link import Link
-from groundstation.plan_file import write_plan
 from groundstation.protocol.timing import Timeouts
 from groundstation.transaction import UploadInterrupted, upload_transactionally
 from groundstation.transfer import download_mission
-from groundstation.waypoints_file import write_waypoints
 from mavproto.items import MissionItem, MissionType
 from mavproto.results import MissionResult
 from sitl_mock.faults import Faults

@@ -16,8 +16,8 @@ import pytest
 from click.testing import CliRunner
 
 from groundstation.cli import main
+from groundstation.formats.qgc_plan import write_plan
 from groundstation.link import Link
-from groundstation.plan_file import write_plan
 from groundstation.transfer import upload_mission
 from mavproto.items import Command, Frame, MissionItem, MissionType
 from sitl_mock.faults import Faults
@@ -139,7 +139,7 @@ def test_a_lost_final_ack_is_settled_by_the_verifying_download():
 
 def test_start_sets_the_item_mode_arms_and_the_vehicle_flies(tmp_path):
     path = tmp_path / "m.waypoints"
-    from groundstation.waypoints_file import write_waypoints
+    from groundstation.formats.waypoints import write_waypoints
 
     write_waypoints(path, with_rtl(5))
     with plane() as f:

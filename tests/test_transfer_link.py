@@ -13,8 +13,9 @@ from click.testing import CliRunner
 
 from groundstation.cli import main
 from groundstation.fence import fence_items
+from groundstation.formats.qgc_plan import write_plan
+from groundstation.formats.waypoints import write_waypoints
 from groundstation.link import Link
-from groundstation.plan_file import write_plan
 from groundstation.protocol.engine import Download
 from groundstation.protocol.results import TransferBusy, TransferCancelled
 from groundstation.transfer import upload_mission
@@ -26,7 +27,6 @@ from groundstation.upload import (
     targets_from_path,
     upload_all,
 )
-from groundstation.waypoints_file import write_waypoints
 from mavproto.items import MissionType
 from mavproto.profiles import ARDUPILOT_PLANE
 from mavproto.signing import load_signing_key

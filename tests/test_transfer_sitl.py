@@ -10,6 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from groundstation.cli import main
+from groundstation.formats.waypoints import read_waypoints, write_waypoints
 from groundstation.link import Link
 from groundstation.protocol.results import (
     TransferRejected,
@@ -25,7 +26,6 @@ from groundstation.transfer import (
     upload_mission,
 )
 from groundstation.upload import UploadOptions, UploadTarget, upload_all
-from groundstation.waypoints_file import read_waypoints, write_waypoints
 from mavproto.items import Command, MissionType
 from mavproto.profiles import ARDUPILOT_PLANE, get_profile
 from mavproto.results import MissionResult

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from groundstation.waypoints_file import (
+from groundstation.formats.waypoints import (
     MissionFileError,
     format_waypoints,
     read_waypoints,
@@ -238,7 +238,7 @@ def test_failed_write_keeps_the_old_file_and_leaves_no_temp(tmp_path: Path, monk
     def disk_full(fd: int) -> None:
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr("groundstation.atomic_file.os.fsync", disk_full)
+    monkeypatch.setattr("groundstation.formats.atomic_file.os.fsync", disk_full)
     with pytest.raises(OSError):
         write_waypoints(path, sample_mission()[:2])
     assert path.read_text() == before

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from groundstation.mission_convert import convert_mission
+from groundstation.formats.convert import convert_mission
 
 
 @click.command("convert")

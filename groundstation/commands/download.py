@@ -4,18 +4,18 @@ from __future__ import annotations
 
 import click
 
-from groundstation.atomic_file import check_output_file
 from groundstation.commands._options import autopilot_option, heartbeat_wait, link_options
-from groundstation.link import Link
-from groundstation.mission_formats import (
+from groundstation.formats.atomic_file import check_output_file
+from groundstation.formats.registry import (
     MissionDocument,
     format_for,
     known_extensions,
     write_mission,
 )
+from groundstation.formats.waypoints import MissionFileError
+from groundstation.link import Link
 from groundstation.protocol.timing import Timeouts
 from groundstation.transfer import as_file_items, download_mission, resolve_profile
-from groundstation.waypoints_file import MissionFileError
 from mavproto.items import MissionType
 from mavproto.signing import load_signing_key
 

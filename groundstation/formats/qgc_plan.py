@@ -25,8 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from groundstation.atomic_file import write_text_atomic
-from groundstation.waypoints_file import MissionFileError, read_text
+from groundstation.formats.atomic_file import write_text_atomic
+from groundstation.formats.waypoints import MissionFileError, read_text
 from mavproto.items import Command, Frame, MissionItem
 
 LatLon = tuple[float, float]

@@ -14,9 +14,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from groundstation.atomic_file import check_output_file, write_text_atomic
-from groundstation.plan_file import FenceCircle, FencePolygon, format_plan, parse_plan, read_plan
-from groundstation.waypoints_file import (
+from groundstation.formats.atomic_file import check_output_file, write_text_atomic
+from groundstation.formats.qgc_plan import (
+    FenceCircle,
+    FencePolygon,
+    format_plan,
+    parse_plan,
+    read_plan,
+)
+from groundstation.formats.waypoints import (
     MissionFileError,
     format_waypoints,
     parse_waypoints,

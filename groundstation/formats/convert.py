@@ -1,4 +1,4 @@
-"""Convert a mission between the formats of :mod:`groundstation.mission_formats`.
+"""Convert a mission between the formats of :mod:`groundstation.formats.registry`.
 
 The format is chosen by the file extension. A ``.waypoints`` file carries the
 mission only; converting a ``.plan`` to it drops the geofence and rally points
@@ -11,8 +11,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from groundstation.mission_formats import dropped_by, format_for, read_mission, write_mission
-from groundstation.waypoints_file import MissionFileError
+from groundstation.formats.registry import dropped_by, format_for, read_mission, write_mission
+from groundstation.formats.waypoints import MissionFileError
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from groundstation.atomic_file import write_text_atomic
+from groundstation.formats.atomic_file import write_text_atomic
 from mavproto.items import Command, MissionItem, MissionType
 from planner.errors import MavplanError
 from planner.files import FileReadError, read_bounded
