@@ -237,11 +237,6 @@ class Flight:
         return self.vehicle.heading_deg
 
     @property
-    def returning(self) -> bool:
-        """Flying home (RTL), not yet there."""
-        return self._returning and self._loiter is None
-
-    @property
     def loitering(self) -> bool:
         return self._loiter is not None
 
