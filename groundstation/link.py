@@ -8,6 +8,12 @@ vehicles (system ids) can share one link; a transfer per vehicle at a time
 (a second is refused with TransferBusy). Callers block in :meth:`Link.run`
 until their transfer ends.
 
+The decisions are the sans-IO layer's (:mod:`groundstation.protocol`): the
+transfers (:mod:`~groundstation.protocol.engine`), a command's resends until
+its COMMAND_ACK (:mod:`~groundstation.protocol.command`) and which vehicles
+are heard and how long to wait for one (:mod:`~groundstation.protocol.discovery`).
+This module reads, writes, waits and feeds them the messages and the time.
+
 A UDP link is read a datagram at a time and decoded by
 :mod:`mavproto.wire` (pymavlink's messages, without its stream
 parser); every link packs what it sends there too. While the only transfer
@@ -32,6 +38,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from groundstation.protocol.command import CommandLong
+from groundstation.protocol.discovery import (
+    ARDUPILOT,
+    AUTOPILOT_NAMES,
+    Discovery,
+    HeartbeatWait,
+    VehicleInfo,
+)
 from groundstation.protocol.engine import (
     GCS_COMPONENT_ID,
     GCS_SYSTEM_ID,
@@ -39,11 +53,7 @@ from groundstation.protocol.engine import (
     VehicleSession,
     mavlink,
 )
-from groundstation.protocol.results import (
-    CommandNotAcked,
-    LinkError,
-    VehicleNotFound,
-)
+from groundstation.protocol.results import LinkError
 from mavproto import wire as mavlink_wire
 from mavproto.mavlink2 import mavutil
 from mavproto.signing import enable_signing, load_signing_key
@@ -58,14 +68,7 @@ __all__ = [
     "load_signing_key",  # re-exported from mavproto.signing
 ]
 
-ARDUPILOT = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA  # 3
-AUTOPILOT_NAMES = {
-    mavlink.MAV_AUTOPILOT_GENERIC: "generic",
-    ARDUPILOT: "ArduPilot",
-    mavlink.MAV_AUTOPILOT_PX4: "PX4",
-}
 _KEPT = frozenset({"MISSION_CURRENT"})  # kept per vehicle for --start
-_NOT_A_VEHICLE = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER}
 
 ProgressCallback = Callable[[int, int], None]
 
@@ -96,35 +99,15 @@ class _Running:
             cls.count += n
 
 
-@dataclass(frozen=True)
-class VehicleInfo:
-    """What a vehicle's HEARTBEAT told us."""
-
-    system_id: int
-    component_id: int
-    autopilot: int
-    vehicle_type: int
-
-    @property
-    def is_ardupilot(self) -> bool:
-        return self.autopilot == ARDUPILOT
-
-    @property
-    def autopilot_name(self) -> str:
-        return AUTOPILOT_NAMES.get(self.autopilot, f"autopilot {self.autopilot}")
-
-
 @dataclass
 class _Vehicle:
     session: VehicleSession
-    info: VehicleInfo | None = None
-    heard: threading.Event = field(default_factory=threading.Event)
     transfer: Transfer | None = None
     finished: threading.Event = field(default_factory=threading.Event)
     on_progress: ProgressCallback | None = None
     progress_at: float = -math.inf  # when on_progress was last called
-    command_acks: dict[int, Any] = field(default_factory=dict)
-    command_event: threading.Event = field(default_factory=threading.Event)
+    # the commands waiting for their COMMAND_ACK, and the event that wakes each one's caller
+    commands: dict[CommandLong, threading.Event] = field(default_factory=dict)
     latest: dict[str, Any] = field(default_factory=dict)  # last HEARTBEAT, MISSION_CURRENT
 
 
@@ -159,6 +142,7 @@ class Link:
         if signing_key is not None:
             enable_signing(self.conn, signing_key)
         self._vehicles: dict[int, _Vehicle] = {}
+        self._discovery = Discovery(source_system)
         self._lock = threading.Lock()  # guards _vehicles and sends
         self._heard_any = threading.Event()
         self._interrupted: str | None = None
@@ -198,35 +182,27 @@ class Link:
     # -- vehicles --------------------------------------------------------------
 
     def wait_heartbeat(self, system_id: int | None = None, timeout: float = 10.0) -> VehicleInfo:
-        """Block until a vehicle (``system_id``, or the first one heard) sends HEARTBEAT."""
-        deadline = time.monotonic() + timeout
+        """Block until a vehicle (``system_id``, or the first one heard) sends HEARTBEAT.
+
+        Raises VehicleNotFound after ``timeout`` seconds (see :class:`HeartbeatWait`).
+        """
+        with self._lock:
+            wait = HeartbeatWait(
+                self._discovery,
+                system_id,
+                timeout,
+                time.monotonic(),
+                connection=self.connection,
+                signed=bool(self.conn.mav.signing.secret_key),
+            )
         while True:
             with self._lock:
-                heard = [
-                    v.info
-                    for sid, v in self._vehicles.items()
-                    if v.info is not None and (system_id is None or sid == system_id)
-                ]
-            if heard:
-                return heard[0]
+                info = wait.poll(time.monotonic())
+            if info is not None:
+                return info
             if self._interrupted:
                 raise LinkError(f"{self.connection}: stopped {self._interrupted}")
-            left = deadline - time.monotonic()
-            if left <= 0:
-                who = "any vehicle" if system_id is None else f"system {system_id}"
-                others = [f"system {i.system_id} ({i.autopilot_name})" for i in self.vehicles()]
-                if others:  # a wrong port or a wrong file: say who did answer
-                    raise VehicleNotFound(
-                        f"no HEARTBEAT from {who} on {self.connection} within {timeout:g} s; "
-                        f"{', '.join(others)} answered there instead (wrong port, or a "
-                        "mission planned for another vehicle?)"
-                    )
-                raise VehicleNotFound(
-                    f"no HEARTBEAT from {who} on {self.connection} within {timeout:g} s "
-                    "(is the vehicle running, is the connection string right"
-                    f"{', is the signing key right' if self.conn.mav.signing.secret_key else ''}?)"
-                )
-            self._heard_any.wait(min(left, 0.05))
+            self._heard_any.wait(max(0.0, min(wait.deadline - time.monotonic(), 0.05)))
             self._heard_any.clear()
 
     def latest(self, system_id: int, kind: str) -> Any:
@@ -236,8 +212,9 @@ class Link:
             return None if v is None else v.latest.get(kind)
 
     def vehicles(self) -> list[VehicleInfo]:
+        """Every vehicle heard on this link, in the order first heard."""
         with self._lock:
-            return [v.info for v in self._vehicles.values() if v.info is not None]
+            return self._discovery.vehicles()
 
     def _vehicle(self, system_id: int) -> _Vehicle:
         v = self._vehicles.get(system_id)
@@ -316,31 +293,30 @@ class Link:
         timeout: float = 1.5,
         retries: int = 3,
     ) -> int:
-        """Send COMMAND_LONG and wait for its COMMAND_ACK; returns MAV_RESULT, raises if none."""
-        p = (list(params) + [0.0] * 7)[:7]
-        v = self._vehicles[info.system_id]
-        for attempt in range(retries + 1):
-            with self._lock:
-                v.command_acks.pop(command, None)
-                v.command_event.clear()
-                self._send_all(
-                    [
-                        mavlink.MAVLink_command_long_message(
-                            info.system_id, info.component_id, command, attempt, *p
-                        )
-                    ]
-                )
-            deadline = time.monotonic() + timeout
-            while time.monotonic() < deadline:
-                v.command_event.wait(0.02)
-                with self._lock:
-                    ack = v.command_acks.get(command)
-                if ack is not None:
-                    return int(ack.result)
-        raise CommandNotAcked(
-            f"vehicle {info.system_id}: no COMMAND_ACK for command {command} "
-            f"after {retries + 1} tries"
+        """Send COMMAND_LONG and wait for its COMMAND_ACK; returns MAV_RESULT, raises if none.
+
+        The resends and the giving up are :class:`CommandLong`'s; this only does the I/O.
+        """
+        cmd = CommandLong(
+            info.system_id, info.component_id, command, params, timeout=timeout, retries=retries
         )
+        acked = threading.Event()
+        with self._lock:
+            v = self._vehicle(info.system_id)
+            v.commands[cmd] = acked
+            self._send_all(cmd.start(time.monotonic()))
+        try:
+            while True:
+                with self._lock:
+                    self._send_all(cmd.poll(time.monotonic()))
+                    if cmd.done:
+                        break
+                    left = (cmd.deadline or 0.0) - time.monotonic()
+                acked.wait(max(0.0, min(left, 0.05)))
+        finally:
+            with self._lock:
+                v.commands.pop(cmd, None)
+        return cmd.outcome()
 
     def send(self, msg: Any) -> None:
         """Send one message now (signed if the link signs)."""
@@ -502,20 +478,19 @@ class Link:
         sid = msg.get_srcSystem()
         with self._lock:
             if kind == "HEARTBEAT":
-                if msg.type in _NOT_A_VEHICLE or sid == self.source_system:
-                    return
-                v = self._vehicle(sid)
-                v.latest[kind] = msg
-                if v.info is None:
-                    v.info = VehicleInfo(sid, msg.get_srcComponent(), msg.autopilot, msg.type)
-                    self._heard_any.set()
+                if self._discovery.is_vehicle(msg):
+                    self._vehicle(sid).latest[kind] = msg
+                    if self._discovery.receive(msg) is not None:
+                        self._heard_any.set()
                 return
             v = self._vehicles.get(sid)
             if v is None:
                 return
             if kind == "COMMAND_ACK":
-                v.command_acks[msg.command] = msg
-                v.command_event.set()
+                for cmd, acked in v.commands.items():
+                    cmd.receive(msg, now)
+                    if cmd.done:
+                        acked.set()
                 return
             if kind in _KEPT:
                 v.latest[kind] = msg
