@@ -28,7 +28,7 @@ import itertools
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from groundstation.link import Link, VehicleInfo
@@ -146,119 +146,149 @@ def upload_transactionally(
     info = link.wait_heartbeat(system_id, heartbeat_timeout)
     label = vehicle if vehicle is not None else str(info.system_id)
     run = _Run(link, info, label, timeouts, on_phase or (lambda *_: None), upload_options)
+    unchanged = {t: "unchanged" for t, _ in lists}
     if precheck is not None:
         try:
             precheck(info)
         except MavplanError as exc:
-            unchanged = {t: "unchanged" for t, _ in lists}
             return run.report(lists, {}, {}, set(), f"{exc}; nothing was sent", unchanged)
-
     previous: dict[int, tuple[MissionItem, ...]] = {}
     if restore:
-        for mission_type, _ in lists:
-            try:
-                previous[mission_type] = run.download(mission_type, "backup")
-            except MavplanError as exc:
-                return run.report(
-                    lists,
-                    previous,
-                    {},
-                    set(),
-                    f"{exc}; this was reading the vehicle's {mission_type_name(mission_type)} "
-                    "to keep it, so nothing was uploaded (--no-restore uploads without it)",
-                    {t: "unchanged" for t, _ in lists},
-                )
+        try:
+            previous = _backup(run, lists)
+        except _BackupFailed as exc:
+            return run.report(lists, exc.previous, {}, set(), exc.why, unchanged)
+    attempt = _upload_new(run, lists, interrupt)
+    if attempt.failure is None:
+        return run.report(lists, previous, attempt.reports, attempt.touched, None, {})
+    holds, notes = _put_back_touched(run, lists, previous if restore else None, attempt)
+    error = "; ".join([attempt.failure, *notes])
+    report = run.report(lists, previous, {}, attempt.touched, error, holds)
+    if attempt.interrupted:
+        raise UploadInterrupted(report)
+    return report
 
-    reports: dict[int, TransferReport] = {}
-    touched: set[int] = set()
-    failure: str | None = None
-    interrupted = False
-    key = interrupt._enter(link, info.system_id) if interrupt is not None else None
+
+class _BackupFailed(Exception):
+    def __init__(self, why: str, previous: dict[int, tuple[MissionItem, ...]]) -> None:
+        self.why, self.previous = why, previous
+
+
+def _backup(
+    run: _Run, lists: Sequence[tuple[int, Sequence[MissionItem]]]
+) -> dict[int, tuple[MissionItem, ...]]:
+    """Step 1: read every list about to be replaced; :class:`_BackupFailed` if one cannot be."""
+    previous: dict[int, tuple[MissionItem, ...]] = {}
+    for mission_type, _ in lists:
+        try:
+            previous[mission_type] = run.download(mission_type, "backup")
+        except MavplanError as exc:
+            raise _BackupFailed(
+                f"{exc}; this was reading the vehicle's {mission_type_name(mission_type)} "
+                "to keep it, so nothing was uploaded (--no-restore uploads without it)",
+                previous,
+            ) from None
+    return previous
+
+
+@dataclass
+class _Attempt:
+    """How the upload of the new lists went."""
+
+    reports: dict[int, TransferReport] = field(default_factory=dict)  # the verified ones
+    touched: set[int] = field(default_factory=set)  # the lists an upload was begun of
+    failure: str | None = None  # None: every new list verified
+    interrupted: bool = False  # by a Ctrl-C (raised as UploadInterrupted at the end)
+
+
+def _upload_new(
+    run: _Run, lists: Sequence[tuple[int, Sequence[MissionItem]]], interrupt: Interrupt | None
+) -> _Attempt:
+    """Step 2: upload and verify each new list in turn, stopping at the first failure."""
+    attempt = _Attempt()
+    who = f"vehicle {run.label} (sysid {run.info.system_id})"
+    key = interrupt._enter(run.link, run.info.system_id) if interrupt is not None else None
     try:
         for mission_type, items in lists:
-            name = mission_type_name(mission_type)
             if interrupt is not None and interrupt.reason:
                 raise _Stopped(interrupt.reason)
-            touched.add(mission_type)
-            reports[mission_type] = upload_mission(
-                link,
-                items,
-                mission_type,
-                system_id=info.system_id,
-                vehicle=label,
-                timeouts=timeouts,
-                on_progress=lambda d, n, name=name: run.phase(name, d, n),
-                on_verify=lambda d, n: run.phase("verify", d, n),
-                **upload_options,
-            )
+            attempt.touched.add(mission_type)
+            attempt.reports[mission_type] = run.upload_new(mission_type, items)
         if interrupt is not None and interrupt.reason:
             raise _Stopped(interrupt.reason)  # it came during the last transfer, too late
     except _Stopped as stop:
-        failure = f"vehicle {label} (sysid {info.system_id}): upload cancelled {stop}"
+        attempt.failure = f"{who}: upload cancelled {stop}"
     except MavplanError as exc:
-        failure = str(exc)
-        interrupted = run.ctrl_c
+        attempt.failure = str(exc)
+        attempt.interrupted = run.ctrl_c
     except KeyboardInterrupt:
-        interrupted = True
-        failure = f"vehicle {label} (sysid {info.system_id}): upload cancelled by Ctrl-C"
+        attempt.interrupted = True
+        attempt.failure = f"{who}: upload cancelled by Ctrl-C"
     finally:
         if key is not None:
             interrupt._leave(key)  # type: ignore[union-attr]
-
     run.settle()
-    if failure is None and run.ctrl_c:  # too late to cancel a transfer: as in _Stopped above
-        interrupted = True
-        failure = f"vehicle {label} (sysid {info.system_id}): upload cancelled by Ctrl-C"
-    if failure is None:
-        return run.report(lists, previous, reports, touched, None, {})
+    if attempt.failure is None and run.ctrl_c:  # too late to cancel a transfer: as _Stopped
+        attempt.interrupted = True
+        attempt.failure = f"{who}: upload cancelled by Ctrl-C"
+    return attempt
+
+
+def _put_back_touched(
+    run: _Run,
+    lists: Sequence[tuple[int, Sequence[MissionItem]]],
+    previous: dict[int, tuple[MissionItem, ...]] | None,
+    attempt: _Attempt,
+) -> tuple[dict[int, str], list[str]]:
+    """Steps 3 and 4: restore every touched list (``previous`` None: --no-restore) and say
+    what the vehicle holds. Sets ``attempt.interrupted`` if a Ctrl-C came meanwhile."""
     holds: dict[int, str] = {}
     notes: list[str] = []
     for mission_type, _ in lists:
         name = mission_type_name(mission_type)
-        if mission_type not in touched:
+        if mission_type not in attempt.touched:
             holds[mission_type] = "unchanged"
-            continue
-        if not restore:
-            held = "" if interrupted else run.holds(mission_type)
+        elif previous is None:
+            held = "" if attempt.interrupted else run.holds(mission_type)
             holds[mission_type] = held or "unknown"
             notes.append(
                 f"{name} not restored (--no-restore)"
                 + (f": the vehicle holds {held}" if held else ": it may be partial")
             )
-            continue
-        run.ctrl_c = False
-        try:
-            run.put_back(mission_type, previous[mission_type])
-        except KeyboardInterrupt:
-            pass  # abandoned: below
-        except MavplanError as exc:
-            run.settle()
-            if not run.ctrl_c:
-                held = run.holds(mission_type)
-                holds[mission_type] = held or "unknown"
-                what = f"the vehicle holds {held}" if held else f"the vehicle's {name} is unknown"
-                notes.append(f"restore of the previous {name} failed ({_detail(exc)}): {what}")
-                continue
         else:
-            interrupted = interrupted or run.ctrl_c  # a Ctrl-C too late to stop the restore
-            holds[mission_type] = RESTORED
-            notes.append(
-                f"previous {name} ({_count(previous[mission_type], mission_type, info)}) "
-                "restored and verified"
-            )
-            continue
-        interrupted = True
-        holds[mission_type] = "unknown"
-        notes.append(
-            f"restore of the previous {name} abandoned by a second Ctrl-C: "
-            f"the vehicle's {name} is unknown and may be partial"
-        )
-        break
-    error = "; ".join([failure, *notes])
-    report = run.report(lists, previous, {}, touched, error, holds)
-    if interrupted:
-        raise UploadInterrupted(report)
-    return report
+            holds[mission_type], note, abandoned = _restore(run, mission_type, previous)
+            notes.append(note)
+            attempt.interrupted = attempt.interrupted or run.ctrl_c or abandoned
+            if abandoned:
+                break
+    return holds, notes
+
+
+def _restore(
+    run: _Run, mission_type: int, previous: dict[int, tuple[MissionItem, ...]]
+) -> tuple[str, str, bool]:
+    """Put one list back: (what the vehicle holds, a note, whether a second Ctrl-C abandoned it)."""
+    name = mission_type_name(mission_type)
+    run.ctrl_c = False
+    try:
+        run.put_back(mission_type, previous[mission_type])
+    except KeyboardInterrupt:
+        pass  # abandoned: below
+    except MavplanError as exc:
+        run.settle()
+        if not run.ctrl_c:
+            held = run.holds(mission_type)
+            what = f"the vehicle holds {held}" if held else f"the vehicle's {name} is unknown"
+            note = f"restore of the previous {name} failed ({_detail(exc)}): {what}"
+            return held or "unknown", note, False
+    else:
+        count = _count(previous[mission_type], mission_type, run.info)
+        return RESTORED, f"previous {name} ({count}) restored and verified", False
+    note = (
+        f"restore of the previous {name} abandoned by a second Ctrl-C: "
+        f"the vehicle's {name} is unknown and may be partial"
+    )
+    return "unknown", note, True
 
 
 class _Run:
@@ -330,6 +360,21 @@ class _Run:
         how long an answer may take.
         """
         time.sleep((self.timeouts or Timeouts()).item)
+
+    def upload_new(self, mission_type: int, items: Sequence[MissionItem]) -> TransferReport:
+        """Upload and verify a new list (the home rule applied); raises if not verified."""
+        name = mission_type_name(mission_type)
+        return upload_mission(
+            self.link,
+            items,
+            mission_type,
+            system_id=self.info.system_id,
+            vehicle=self.label,
+            timeouts=self.timeouts,
+            on_progress=lambda d, n: self.phase(name, d, n),
+            on_verify=lambda d, n: self.phase("verify", d, n),
+            **self.upload_options,
+        )
 
     def put_back(self, mission_type: int, items: Sequence[MissionItem]) -> None:
         """Upload ``items`` as the vehicle numbered them and verify; raises if not verified."""
