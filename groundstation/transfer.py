@@ -165,50 +165,16 @@ def upload_mission(
     info = link.wait_heartbeat(system_id, heartbeat_timeout)
     profile = resolve_profile(info, autopilot)
     label = vehicle if vehicle is not None else str(info.system_id)
-    if apply_home_rule:
-        to_send, rule = items_for_autopilot(items, profile, mission_type)
-    else:
-        to_send = [replace(it, seq=i, mission_type=int(mission_type)) for i, it in enumerate(items)]
-        rule = "as given"
+    to_send, rule = _items_to_send(items, profile, mission_type, apply_home_rule)
     t0 = time.perf_counter()
-    up = Upload(
-        to_send,
-        target_system=info.system_id,
-        target_component=info.component_id,
-        mission_type=mission_type,
-        timeouts=timeouts,
-        vehicle=label,
-        # PX4 ends an upload on an early item; ArduPilot and MAVSDK drop it
-        send_ahead=profile.name != "px4",
-        profile=profile,
-    )
-    link.run(up, on_progress)
+    up = _upload(link, info, to_send, mission_type, profile, label, timeouts, on_progress)
     t_up = time.perf_counter() - t0
     resent = up.stats.resent
-    notes: list[str] = []
-    if up.unconfirmed:
-        notes.append(f"{up.unconfirmed}; settled by the verifying download")
+    notes = [f"{up.unconfirmed}; settled by the verifying download"] if up.unconfirmed else []
     if verify or up.unconfirmed:
-        down = Download(
-            target_system=info.system_id,
-            target_component=info.component_id,
-            mission_type=mission_type,
-            timeouts=timeouts,
-            vehicle=label,
-        )
-        got = link.run(down, on_verify)
+        got, down = _download(link, info, mission_type, label, timeouts, on_verify)
         resent += down.stats.resent
-        home = compare_items(
-            to_send,
-            got,
-            skip_home=mission_type == MissionType.MISSION and profile.home_at_seq0,
-            vehicle=label,
-            system_id=info.system_id,
-            mission_type=mission_type,
-            profile=profile,
-        )
-        if home:
-            notes.append(home)
+        notes += _verified(to_send, got, profile, mission_type, label, info.system_id)
     return TransferReport(
         vehicle=label,
         system_id=info.system_id,
@@ -224,6 +190,63 @@ def upload_mission(
         invalid_sequence=up.stats.invalid_sequence,
         notes=tuple(notes),
     )
+
+
+def _upload(
+    link: Link,
+    info: VehicleInfo,
+    items: list[MissionItem],
+    mission_type: int,
+    profile: AutopilotProfile,
+    vehicle: str,
+    timeouts: Timeouts | None,
+    on_progress: ProgressCallback | None,
+) -> Upload:
+    """Run one upload of ``items`` as they are to be sent; the finished transfer."""
+    up = Upload(
+        items,
+        target_system=info.system_id,
+        target_component=info.component_id,
+        mission_type=mission_type,
+        timeouts=timeouts,
+        vehicle=vehicle,
+        # PX4 ends an upload on an early item; ArduPilot and MAVSDK drop it
+        send_ahead=profile.name != "px4",
+        profile=profile,
+    )
+    link.run(up, on_progress)
+    return up
+
+
+def _items_to_send(
+    items: Sequence[MissionItem], profile: AutopilotProfile, mission_type: int, home_rule: bool
+) -> tuple[list[MissionItem], str]:
+    """The home rule applied (:func:`items_for_autopilot`), or the items renumbered as given."""
+    if home_rule:
+        return items_for_autopilot(items, profile, mission_type)
+    as_given = [replace(it, seq=i, mission_type=int(mission_type)) for i, it in enumerate(items)]
+    return as_given, "as given"
+
+
+def _verified(
+    sent: Sequence[MissionItem],
+    got: Sequence[MissionItem],
+    profile: AutopilotProfile,
+    mission_type: int,
+    vehicle: str,
+    system_id: int,
+) -> list[str]:
+    """Compare the download with what was sent (raises if they differ); the notes to add."""
+    home = compare_items(
+        sent,
+        got,
+        skip_home=mission_type == MissionType.MISSION and profile.home_at_seq0,
+        vehicle=vehicle,
+        system_id=system_id,
+        mission_type=mission_type,
+        profile=profile,
+    )
+    return [home] if home else []
 
 
 # -- starting a mission --------------------------------------------------------------
@@ -253,99 +276,146 @@ def start_mission(
     one line per step saying what it did (also passed to ``say``).
     """
     info = link.wait_heartbeat(system_id, 2.0)
-    profile = resolve_profile(info, autopilot)
-    label = vehicle or str(system_id)
-    who = f"vehicle {label} (sysid {system_id})"
+    start = _MissionStart(
+        link,
+        info,
+        resolve_profile(info, autopilot),
+        f"vehicle {vehicle or system_id} (sysid {system_id})",
+        say,
+        (command_timeout, command_retries),
+    )
     first = 1 if report.home_rule.startswith(HOME_KEPT) else 0
-    last = max(report.items - 1, first)
-    steps: list[str] = []
+    start.set_current(first)
+    start.set_auto()
+    start.arm()
+    start.start(first, max(report.items - 1, first))
+    return start.steps
 
-    def done(text: str) -> None:
-        steps.append(text)
-        if say is not None:
-            say(f"{who}: {text}")
 
-    def command(cmd: int, params: tuple[float, ...]) -> int | None:
+_UNANSWERED = (None, mavlink.MAV_RESULT_UNSUPPORTED)  # a command's fallback is tried
+
+
+class _MissionStart:
+    """The steps of :func:`start_mission`, each a command with its fallback."""
+
+    def __init__(
+        self,
+        link: Link,
+        info: VehicleInfo,
+        profile: AutopilotProfile,
+        who: str,
+        say: Callable[[str], None] | None,
+        timing: tuple[float, int],
+    ) -> None:
+        self.link, self.info, self.profile, self.who = link, info, profile, who
+        self.sysid = info.system_id
+        self.say = say
+        self.timing = timing
+        self.steps: list[str] = []
+
+    def done(self, text: str) -> None:
+        self.steps.append(text)
+        if self.say is not None:
+            self.say(f"{self.who}: {text}")
+
+    def command(self, cmd: int, params: tuple[float, ...]) -> int | None:
+        """The command's MAV_RESULT; None if the vehicle never acknowledged it."""
         try:
-            return link.command_long(info, cmd, params, command_timeout, command_retries)
+            return self.link.command_long(self.info, cmd, params, *self.timing)
         except CommandNotAcked:
             return None
 
-    def refused(what: str, result: int) -> CommandFailed:
-        return CommandFailed(f"{who}: {what} refused: {_mav_result(result)}")
+    def refused(self, what: str, result: int) -> CommandFailed:
+        return CommandFailed(f"{self.who}: {what} refused: {_mav_result(result)}")
 
-    # 1. the first real item
-    result = command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (first,))
-    if result == mavlink.MAV_RESULT_ACCEPTED:
-        done(f"current item {first} (MAV_CMD_DO_SET_MISSION_CURRENT accepted)")
-    elif result in (None, mavlink.MAV_RESULT_UNSUPPORTED):
-        why = "not acknowledged" if result is None else "unsupported"
-        link.send(mavlink.MAVLink_mission_set_current_message(system_id, info.component_id, first))
+    def set_current(self, first: int) -> None:
+        """1. The first real item current (MISSION_SET_CURRENT if the command is not taken)."""
+        result = self.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (first,))
+        if result == mavlink.MAV_RESULT_ACCEPTED:
+            self.done(f"current item {first} (MAV_CMD_DO_SET_MISSION_CURRENT accepted)")
+            return
+        if result not in _UNANSWERED:
+            raise self.refused(f"MAV_CMD_DO_SET_MISSION_CURRENT {first}", result)
+        why = _why(result)
+        self.link.send(
+            mavlink.MAVLink_mission_set_current_message(self.sysid, self.info.component_id, first)
+        )
         seen = _wait_for(
-            lambda: (m := link.latest(system_id, "MISSION_CURRENT")) is not None and m.seq == first,
+            lambda: (
+                (m := self.link.latest(self.sysid, "MISSION_CURRENT")) is not None
+                and m.seq == first
+            ),
             2.0,
         )
-        done(
+        self.done(
             f"current item {first} (MAV_CMD_DO_SET_MISSION_CURRENT {why}; sent MISSION_SET_CURRENT"
             f"{', MISSION_CURRENT confirms' if seen else ', not confirmed by MISSION_CURRENT'})"
         )
-    else:
-        raise refused(f"MAV_CMD_DO_SET_MISSION_CURRENT {first}", result)
 
-    # 2. mode AUTO
-    mode_params = profile.set_mode_params()
-    if mode_params is None:
-        done(f"mode not changed ({profile.label}: no known AUTO mode)")
-    else:
-        auto = profile.auto_custom_mode
-        result = command(mavlink.MAV_CMD_DO_SET_MODE, mode_params)
+    def set_auto(self) -> None:
+        """2. Mode AUTO (SET_MODE, confirmed by HEARTBEAT, if the command is not taken)."""
+        mode_params = self.profile.set_mode_params()
+        if mode_params is None:
+            self.done(f"mode not changed ({self.profile.label}: no known AUTO mode)")
+            return
+        auto = self.profile.auto_custom_mode
+        result = self.command(mavlink.MAV_CMD_DO_SET_MODE, mode_params)
         if result == mavlink.MAV_RESULT_ACCEPTED:
-            done("mode AUTO (MAV_CMD_DO_SET_MODE accepted)")
-        elif result in (None, mavlink.MAV_RESULT_UNSUPPORTED):
-            why = "not acknowledged" if result is None else "unsupported"
-            link.send(mavlink.MAVLink_set_mode_message(system_id, 1, auto))
-            if not _wait_for(lambda: _heartbeat_mode(link, system_id) == auto, 3.0):
-                raise CommandFailed(
-                    f"{who}: mode AUTO not taken: MAV_CMD_DO_SET_MODE {why}, and after "
-                    "SET_MODE the HEARTBEAT still shows custom mode "
-                    f"{_heartbeat_mode(link, system_id)}"
-                )
-            done(f"mode AUTO (MAV_CMD_DO_SET_MODE {why}; SET_MODE, HEARTBEAT confirms)")
-        else:
-            raise refused("MAV_CMD_DO_SET_MODE AUTO", result)
-
-    # 3. arm if needed
-    hb = link.latest(system_id, "HEARTBEAT")
-    if hb is not None and hb.base_mode & _ARMED:
-        done("already armed")
-    else:
-        result = command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
-        if result == mavlink.MAV_RESULT_ACCEPTED:
-            done("armed (MAV_CMD_COMPONENT_ARM_DISARM accepted)")
-        elif result is None:
-            if not _wait_for(lambda: _armed(link, system_id), 3.0):
-                raise CommandFailed(f"{who}: arming not acknowledged and HEARTBEAT says disarmed")
-            done("armed (MAV_CMD_COMPONENT_ARM_DISARM not acknowledged; HEARTBEAT confirms)")
-        else:
-            raise refused("MAV_CMD_COMPONENT_ARM_DISARM (arm)", result)
-
-    # 4. start
-    result = command(mavlink.MAV_CMD_MISSION_START, (first, last))
-    if result == mavlink.MAV_RESULT_ACCEPTED:
-        done(f"mission started at item {first} (MAV_CMD_MISSION_START accepted)")
-    elif result is None or result == mavlink.MAV_RESULT_UNSUPPORTED:
-        why = "not acknowledged" if result is None else "unsupported"
-        in_auto = (
-            mode_params is None or _heartbeat_mode(link, system_id) == profile.auto_custom_mode
-        )
-        if not (in_auto and _armed(link, system_id)):
+            self.done("mode AUTO (MAV_CMD_DO_SET_MODE accepted)")
+            return
+        if result not in _UNANSWERED:
+            raise self.refused("MAV_CMD_DO_SET_MODE AUTO", result)
+        why = _why(result)
+        self.link.send(mavlink.MAVLink_set_mode_message(self.sysid, 1, auto))
+        if not _wait_for(lambda: _heartbeat_mode(self.link, self.sysid) == auto, 3.0):
             raise CommandFailed(
-                f"{who}: MAV_CMD_MISSION_START {why} and the vehicle is not armed in AUTO"
+                f"{self.who}: mode AUTO not taken: MAV_CMD_DO_SET_MODE {why}, and after "
+                "SET_MODE the HEARTBEAT still shows custom mode "
+                f"{_heartbeat_mode(self.link, self.sysid)}"
             )
-        done(f"mission running (MAV_CMD_MISSION_START {why}; armed in AUTO, it flies the mission)")
-    else:
-        raise refused("MAV_CMD_MISSION_START", result)
-    return steps
+        self.done(f"mode AUTO (MAV_CMD_DO_SET_MODE {why}; SET_MODE, HEARTBEAT confirms)")
+
+    def arm(self) -> None:
+        """3. Arm, unless the HEARTBEAT says armed already."""
+        if _armed(self.link, self.sysid):
+            self.done("already armed")
+            return
+        result = self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
+        if result == mavlink.MAV_RESULT_ACCEPTED:
+            self.done("armed (MAV_CMD_COMPONENT_ARM_DISARM accepted)")
+        elif result is None:
+            if not _wait_for(lambda: _armed(self.link, self.sysid), 3.0):
+                raise CommandFailed(
+                    f"{self.who}: arming not acknowledged and HEARTBEAT says disarmed"
+                )
+            self.done("armed (MAV_CMD_COMPONENT_ARM_DISARM not acknowledged; HEARTBEAT confirms)")
+        else:
+            raise self.refused("MAV_CMD_COMPONENT_ARM_DISARM (arm)", result)
+
+    def start(self, first: int, last: int) -> None:
+        """4. MAV_CMD_MISSION_START; not taken, the vehicle must be armed in AUTO already."""
+        result = self.command(mavlink.MAV_CMD_MISSION_START, (first, last))
+        if result == mavlink.MAV_RESULT_ACCEPTED:
+            self.done(f"mission started at item {first} (MAV_CMD_MISSION_START accepted)")
+            return
+        if result not in _UNANSWERED:
+            raise self.refused("MAV_CMD_MISSION_START", result)
+        why = _why(result)
+        in_auto = (
+            self.profile.set_mode_params() is None
+            or _heartbeat_mode(self.link, self.sysid) == self.profile.auto_custom_mode
+        )
+        if not (in_auto and _armed(self.link, self.sysid)):
+            raise CommandFailed(
+                f"{self.who}: MAV_CMD_MISSION_START {why} and the vehicle is not armed in AUTO"
+            )
+        self.done(
+            f"mission running (MAV_CMD_MISSION_START {why}; armed in AUTO, it flies the mission)"
+        )
+
+
+def _why(result: int | None) -> str:
+    return "not acknowledged" if result is None else "unsupported"
 
 
 def _wait_for(condition: Callable[[], bool], seconds: float) -> bool:
@@ -385,14 +455,28 @@ def download_mission(
 ) -> tuple[list[MissionItem], VehicleInfo]:
     """The vehicle's list of ``mission_type``, as it numbers it, and who it came from."""
     info = link.wait_heartbeat(system_id, heartbeat_timeout)
+    label = vehicle if vehicle is not None else str(info.system_id)
+    items, _ = _download(link, info, mission_type, label, timeouts, on_progress)
+    return items, info
+
+
+def _download(
+    link: Link,
+    info: VehicleInfo,
+    mission_type: int,
+    vehicle: str,
+    timeouts: Timeouts | None,
+    on_progress: ProgressCallback | None,
+) -> tuple[list[MissionItem], Download]:
+    """Run one download; its items and the transfer (for its stats)."""
     down = Download(
         target_system=info.system_id,
         target_component=info.component_id,
         mission_type=mission_type,
         timeouts=timeouts,
-        vehicle=vehicle if vehicle is not None else str(info.system_id),
+        vehicle=vehicle,
     )
-    return link.run(down, on_progress), info
+    return link.run(down, on_progress), down
 
 
 def clear_mission(
