@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from groundstation.link import VehicleInfo
+from groundstation.protocol.engine import mavlink
 from groundstation.protocol.results import (
     LinkError,
     TransferCancelled,
@@ -31,6 +32,7 @@ from groundstation.transfer import (
     resolve_profile,
 )
 from mavproto.items import MissionItem, MissionType
+from mavproto.profiles import AutopilotProfile
 from mavproto.results import MissionResult
 
 if TYPE_CHECKING:
@@ -102,7 +104,8 @@ def items_from_mavsdk(raw) -> list[MissionItem]:
     ]
 
 
-_AUTOPILOT = {1: 12, 2: 3}  # mavsdk Autopilot PX4 / ARDUPILOT -> MAV_AUTOPILOT
+# mavsdk's Autopilot enum (PX4 1, ARDUPILOT 2) as MAV_AUTOPILOT
+_AUTOPILOT = {1: mavlink.MAV_AUTOPILOT_PX4, 2: mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA}
 
 
 def upload_target_mavsdk(
@@ -112,107 +115,129 @@ def upload_target_mavsdk(
 ) -> tuple[TransferReport, TransferReport | None]:
     """Upload (and verify) one target's mission, and fence if any, with MAVSDK."""
     from mavsdk import ComponentType, Configuration, Mavsdk
-    from mavsdk.plugins.mission_raw import MissionRaw, MissionRawError
+    from mavsdk.plugins.mission_raw import MissionRaw
 
     if options.signing_key is not None:
         raise LinkError("--backend mavsdk does not support --signing-key here; use --backend ours")
     drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     try:
-        url = mavsdk_url(target.connection)
-        result = drone.add_any_connection(url)
-        if int(getattr(result, "value", result)) not in (0, 1):  # SUCCESS
-            raise LinkError(f"MAVSDK cannot open {url}: {result}")
-        system = drone.first_autopilot(options.heartbeat_timeout)
-        if system is None:
-            raise VehicleNotFound(
-                f"vehicle {target.vehicle}: MAVSDK found no autopilot on {url} "
-                f"within {options.heartbeat_timeout:g} s"
-            )
-        sysid = int(system.get_system_id())
-        # MAVSDK does not hand us the MAV_TYPE; mavplan plans fixed-wing missions, so an
-        # ArduPilot vehicle is taken as ArduPlane unless --autopilot says otherwise.
-        info = VehicleInfo(sysid, 1, _AUTOPILOT.get(int(system.autopilot_type().value), 0), 1)
+        system = _first_autopilot(drone, target, options.heartbeat_timeout)
+        info = _vehicle_info(system)
         profile = resolve_profile(info, options.autopilot)
         mission_raw = MissionRaw(system)
-        reports = []
         lists = [(MissionType.MISSION, target.items)]
         if target.fence is not None:
             lists.append((MissionType.FENCE, target.fence))
         for mission_type, file_items in lists:  # every list is checked before any is sent
             check_upload(file_items, info, mission_type, vehicle=target.vehicle, autopilot=profile)
-        for mission_type, file_items in lists:
-            to_send, rule = items_for_autopilot(file_items, profile, mission_type)
-            phase = "mission" if mission_type == MissionType.MISSION else "fence"
-            where = {
-                "vehicle": target.vehicle,
-                "system_id": sysid,
-                "mission_type": mission_type,
-            }
-            t0 = time.perf_counter()
-            report(phase, 0, len(to_send))
-            try:
-                if mission_type == MissionType.MISSION:
-                    mission_raw.upload_mission(_to_mavsdk(to_send))
-                else:
-                    mission_raw.upload_geofence(_to_mavsdk(to_send))
-            except MissionRawError as exc:
-                raise _error(exc, operation="upload", **where) from None
-            t_up = time.perf_counter() - t0
-            report(phase, len(to_send), len(to_send))
-            try:
-                raw = (
-                    mission_raw.download_mission()
-                    if mission_type == MissionType.MISSION
-                    else mission_raw.download_geofence()
-                )
-            except MissionRawError as exc:
-                raise _error(exc, operation="download", **where) from None
-            compare_items(
-                to_send,
-                items_from_mavsdk(raw),
-                skip_home=mission_type == MissionType.MISSION and profile.home_at_seq0,
-                profile=profile,
-                **where,
-            )
-            reports.append(
-                TransferReport(
-                    vehicle=target.vehicle,
-                    system_id=sysid,
-                    autopilot=f"{info.autopilot_name} (MAVSDK)",
-                    mission_type=int(mission_type),
-                    items=len(to_send),
-                    home_rule=rule,
-                    verified=True,
-                    seconds=time.perf_counter() - t0,
-                    upload_seconds=t_up,
-                    resent=0,
-                    profile=profile.name,
-                )
-            )
+        reports = [
+            _upload_list(mission_raw, target.vehicle, info, profile, mission_type, items, report)
+            for mission_type, items in lists
+        ]
         if options.start:
-            first = 1 if profile.home_at_seq0 else 0
-            report("start", 0, 1)
-            from mavsdk.plugins.action import Action, ActionError
-
-            action = Action(system)
-            try:
-                mission_raw.set_current_mission_item(first)
-                # an autopilot flies AUTO only armed, and MissionRaw.start_mission does not arm
-                action.arm()
-                mission_raw.start_mission()
-            except MissionRawError as exc:
-                raise _error(exc, operation="start", **where_mission(target, sysid)) from None
-            except ActionError as exc:
-                name = getattr(getattr(exc, "result", None), "name", str(exc))
-                raise LinkError(
-                    f"vehicle {target.vehicle} (sysid {sysid}): "
-                    f"arming through MAVSDK failed: {name}"
-                ) from None
-            finally:
-                action.destroy()
+            _start(system, mission_raw, target, info.system_id, profile, report)
         return reports[0], (reports[1] if len(reports) > 1 else None)
     finally:
         drone.destroy()
+
+
+def _first_autopilot(drone, target: UploadTarget, timeout: float):
+    """Connect ``drone`` to the target and wait for an autopilot; its MAVSDK System."""
+    url = mavsdk_url(target.connection)
+    result = drone.add_any_connection(url)
+    if int(getattr(result, "value", result)) not in (0, 1):  # SUCCESS
+        raise LinkError(f"MAVSDK cannot open {url}: {result}")
+    system = drone.first_autopilot(timeout)
+    if system is None:
+        raise VehicleNotFound(
+            f"vehicle {target.vehicle}: MAVSDK found no autopilot on {url} within {timeout:g} s"
+        )
+    return system
+
+
+def _vehicle_info(system) -> VehicleInfo:
+    """What MAVSDK tells of the vehicle, as a HEARTBEAT would."""
+    # MAVSDK does not hand us the MAV_TYPE; mavplan plans fixed-wing missions, so an
+    # ArduPilot vehicle is taken as ArduPlane unless --autopilot says otherwise.
+    autopilot = _AUTOPILOT.get(int(system.autopilot_type().value), 0)
+    return VehicleInfo(int(system.get_system_id()), 1, autopilot, mavlink.MAV_TYPE_FIXED_WING)
+
+
+def _upload_list(
+    mission_raw,
+    vehicle: str,
+    info: VehicleInfo,
+    profile: AutopilotProfile,
+    mission_type: int,
+    file_items: Sequence[MissionItem],
+    report: Callable[[str, int, int], None],
+) -> TransferReport:
+    """Upload one list through MissionRaw, download it again and compare; the report."""
+    from mavsdk.plugins.mission_raw import MissionRawError
+
+    to_send, rule = items_for_autopilot(file_items, profile, mission_type)
+    mission = mission_type == MissionType.MISSION
+    phase = "mission" if mission else "fence"
+    where = {"vehicle": vehicle, "system_id": info.system_id, "mission_type": mission_type}
+    t0 = time.perf_counter()
+    report(phase, 0, len(to_send))
+    try:
+        upload = mission_raw.upload_mission if mission else mission_raw.upload_geofence
+        upload(_to_mavsdk(to_send))
+    except MissionRawError as exc:
+        raise _error(exc, operation="upload", **where) from None
+    t_up = time.perf_counter() - t0
+    report(phase, len(to_send), len(to_send))
+    try:
+        raw = mission_raw.download_mission() if mission else mission_raw.download_geofence()
+    except MissionRawError as exc:
+        raise _error(exc, operation="download", **where) from None
+    skip_home = mission and profile.home_at_seq0
+    compare_items(to_send, items_from_mavsdk(raw), skip_home=skip_home, profile=profile, **where)
+    return TransferReport(
+        vehicle=vehicle,
+        system_id=info.system_id,
+        autopilot=f"{info.autopilot_name} (MAVSDK)",
+        mission_type=int(mission_type),
+        items=len(to_send),
+        home_rule=rule,
+        verified=True,
+        seconds=time.perf_counter() - t0,
+        upload_seconds=t_up,
+        resent=0,
+        profile=profile.name,
+    )
+
+
+def _start(
+    system,
+    mission_raw,
+    target: UploadTarget,
+    sysid: int,
+    profile: AutopilotProfile,
+    report: Callable[[str, int, int], None],
+) -> None:
+    """Make the first real item current, arm and start the mission through MAVSDK."""
+    from mavsdk.plugins.action import Action, ActionError
+    from mavsdk.plugins.mission_raw import MissionRawError
+
+    first = 1 if profile.home_at_seq0 else 0
+    report("start", 0, 1)
+    action = Action(system)
+    try:
+        mission_raw.set_current_mission_item(first)
+        # an autopilot flies AUTO only armed, and MissionRaw.start_mission does not arm
+        action.arm()
+        mission_raw.start_mission()
+    except MissionRawError as exc:
+        raise _error(exc, operation="start", **where_mission(target, sysid)) from None
+    except ActionError as exc:
+        name = getattr(getattr(exc, "result", None), "name", str(exc))
+        raise LinkError(
+            f"vehicle {target.vehicle} (sysid {sysid}): arming through MAVSDK failed: {name}"
+        ) from None
+    finally:
+        action.destroy()
 
 
 def where_mission(target: UploadTarget, sysid: int) -> dict:
