@@ -95,58 +95,18 @@ def plan_document(
     polygons = [
         p if isinstance(p, FencePolygon) else FencePolygon(tuple(p)) for p in fence_polygons
     ]
-    mission_items = [
-        {
-            "autoContinue": bool(item.autocontinue),
-            "command": int(item.command),
-            "doJumpId": jump_id,
-            "frame": int(item.frame),
-            "params": [
-                _json_num(v)
-                for v in (
-                    item.param1,
-                    item.param2,
-                    item.param3,
-                    item.param4,
-                    item.x,
-                    item.y,
-                    item.z,
-                )
-            ],
-            "type": "SimpleItem",
-        }
-        for jump_id, item in enumerate(items[1:], start=1)
-    ]
     mission: dict[str, Any] = {
         "cruiseSpeed": cruise_speed if cruise_speed is not None else 15,
         "firmwareType": int(firmware_type),
         "hoverSpeed": hover_speed if hover_speed is not None else 5,
-        "items": mission_items,
+        "items": [_simple_item(item, jump_id) for jump_id, item in enumerate(items[1:], start=1)],
         "plannedHomePosition": [float(home[0]), float(home[1]), float(home[2])],
         "vehicleType": int(vehicle_type),
         "version": 2,
     }
     return {
         "fileType": "Plan",
-        "geoFence": {
-            "circles": [
-                {
-                    "circle": {"center": [c.center[0], c.center[1]], "radius": float(c.radius)},
-                    "inclusion": bool(c.inclusion),
-                    "version": 1,
-                }
-                for c in fence_circles
-            ],
-            "polygons": [
-                {
-                    "inclusion": bool(p.inclusion),
-                    "polygon": [[float(lat), float(lon)] for lat, lon in p.vertices],
-                    "version": 1,
-                }
-                for p in polygons
-            ],
-            "version": 2,
-        },
+        "geoFence": _geofence_document(polygons, fence_circles),
         "groundStation": GROUND_STATION,
         "mission": mission,
         "rallyPoints": {
@@ -154,6 +114,43 @@ def plan_document(
             "version": 2,
         },
         "version": 1,
+    }
+
+
+def _simple_item(item: MissionItem, jump_id: int) -> dict[str, Any]:
+    """One mission item as QGroundControl's SimpleItem (params 5..7 are x, y, z)."""
+    params = (item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z)
+    return {
+        "autoContinue": bool(item.autocontinue),
+        "command": int(item.command),
+        "doJumpId": jump_id,
+        "frame": int(item.frame),
+        "params": [_json_num(v) for v in params],
+        "type": "SimpleItem",
+    }
+
+
+def _geofence_document(
+    polygons: Sequence[FencePolygon], circles: Sequence[FenceCircle]
+) -> dict[str, Any]:
+    return {
+        "circles": [
+            {
+                "circle": {"center": [c.center[0], c.center[1]], "radius": float(c.radius)},
+                "inclusion": bool(c.inclusion),
+                "version": 1,
+            }
+            for c in circles
+        ],
+        "polygons": [
+            {
+                "inclusion": bool(p.inclusion),
+                "polygon": [[float(lat), float(lon)] for lat, lon in p.vertices],
+                "version": 1,
+            }
+            for p in polygons
+        ],
+        "version": 2,
     }
 
 
@@ -226,54 +223,11 @@ def parse_plan(document: Any) -> PlanFile:
     mission = _obj(_need(doc, "mission", "top level"), "mission")
     home_raw = _need(mission, "plannedHomePosition", "mission")
     home = tuple(_numbers(home_raw, "mission.plannedHomePosition", 3))
+    raw_items = _list(_need(mission, "items", "mission"), "mission.items")
     items = [home_item(*home)]
-    for i, raw in enumerate(_list(_need(mission, "items", "mission"), "mission.items")):
-        where = f"mission.items[{i}]"
-        entry = _obj(raw, where)
-        if entry.get("type") != "SimpleItem":
-            raise _PlanKeyError(
-                f"{where}: type {_clip(entry.get('type'))} is not supported (only SimpleItem)"
-            )
-        params = _numbers(_need(entry, "params", where), f"{where}.params", 7, allow_null=True)
-        items.append(
-            MissionItem(
-                seq=len(items),
-                command=_integer(_need(entry, "command", where), f"{where}.command"),
-                frame=_integer(_need(entry, "frame", where), f"{where}.frame"),
-                autocontinue=int(bool(entry.get("autoContinue", True))),
-                param1=params[0],
-                param2=params[1],
-                param3=params[2],
-                param4=params[3],
-                x=params[4],
-                y=params[5],
-                z=params[6],
-            )
-        )
+    items += [_parse_item(raw, f"mission.items[{i}]", i + 1) for i, raw in enumerate(raw_items)]
     fence = _obj(doc.get("geoFence", {}), "geoFence")
-    polygons = []
-    for i, raw in enumerate(_list(fence.get("polygons", []), "geoFence.polygons")):
-        where = f"geoFence.polygons[{i}]"
-        entry = _obj(raw, where)
-        vertices = _list(_need(entry, "polygon", where), f"{where}.polygon")
-        if len(vertices) < 3:
-            raise _PlanKeyError(f"{where}.polygon: {len(vertices)} vertices, need at least 3")
-        polygons.append(
-            FencePolygon(
-                tuple(
-                    tuple(_numbers(v, f"{where}.polygon[{k}]", 2)) for k, v in enumerate(vertices)
-                ),
-                inclusion=bool(entry.get("inclusion", True)),
-            )
-        )
-    circles = []
-    for i, raw in enumerate(_list(fence.get("circles", []), "geoFence.circles")):
-        where = f"geoFence.circles[{i}]"
-        entry = _obj(raw, where)
-        circle = _obj(_need(entry, "circle", where), f"{where}.circle")
-        center = tuple(_numbers(_need(circle, "center", where), f"{where}.circle.center", 2))
-        radius = _numbers([_need(circle, "radius", where)], f"{where}.circle.radius", 1)[0]
-        circles.append(FenceCircle(center, radius, inclusion=bool(entry.get("inclusion", True))))
+    polygons, circles = _parse_polygons(fence), _parse_circles(fence)
     rally = _obj(doc.get("rallyPoints", {}), "rallyPoints")
     points = tuple(
         tuple(_numbers(p, f"rallyPoints.points[{i}]", 3))
@@ -282,14 +236,64 @@ def parse_plan(document: Any) -> PlanFile:
     return PlanFile(
         items=tuple(items),
         home=home,
-        fence_polygons=tuple(polygons),
-        fence_circles=tuple(circles),
+        fence_polygons=polygons,
+        fence_circles=circles,
         rally_points=points,
         cruise_speed=_optional_number(mission.get("cruiseSpeed"), "mission.cruiseSpeed"),
         hover_speed=_optional_number(mission.get("hoverSpeed"), "mission.hoverSpeed"),
         firmware_type=_integer(mission.get("firmwareType", FIRMWARE_ARDUPILOT), "firmwareType"),
         vehicle_type=_integer(mission.get("vehicleType", VEHICLE_FIXED_WING), "vehicleType"),
     )
+
+
+def _parse_item(raw: Any, where: str, seq: int) -> MissionItem:
+    """One SimpleItem of ``mission.items`` as mission item ``seq``."""
+    entry = _obj(raw, where)
+    if entry.get("type") != "SimpleItem":
+        raise _PlanKeyError(
+            f"{where}: type {_clip(entry.get('type'))} is not supported (only SimpleItem)"
+        )
+    params = _numbers(_need(entry, "params", where), f"{where}.params", 7, allow_null=True)
+    return MissionItem(
+        seq=seq,
+        command=_integer(_need(entry, "command", where), f"{where}.command"),
+        frame=_integer(_need(entry, "frame", where), f"{where}.frame"),
+        autocontinue=int(bool(entry.get("autoContinue", True))),
+        param1=params[0],
+        param2=params[1],
+        param3=params[2],
+        param4=params[3],
+        x=params[4],
+        y=params[5],
+        z=params[6],
+    )
+
+
+def _parse_polygons(fence: dict[str, Any]) -> tuple[FencePolygon, ...]:
+    polygons = []
+    for i, raw in enumerate(_list(fence.get("polygons", []), "geoFence.polygons")):
+        where = f"geoFence.polygons[{i}]"
+        entry = _obj(raw, where)
+        vertices = _list(_need(entry, "polygon", where), f"{where}.polygon")
+        if len(vertices) < 3:
+            raise _PlanKeyError(f"{where}.polygon: {len(vertices)} vertices, need at least 3")
+        points = tuple(
+            tuple(_numbers(v, f"{where}.polygon[{k}]", 2)) for k, v in enumerate(vertices)
+        )
+        polygons.append(FencePolygon(points, inclusion=bool(entry.get("inclusion", True))))
+    return tuple(polygons)
+
+
+def _parse_circles(fence: dict[str, Any]) -> tuple[FenceCircle, ...]:
+    circles = []
+    for i, raw in enumerate(_list(fence.get("circles", []), "geoFence.circles")):
+        where = f"geoFence.circles[{i}]"
+        entry = _obj(raw, where)
+        circle = _obj(_need(entry, "circle", where), f"{where}.circle")
+        center = tuple(_numbers(_need(circle, "center", where), f"{where}.circle.center", 2))
+        radius = _numbers([_need(circle, "radius", where)], f"{where}.circle.radius", 1)[0]
+        circles.append(FenceCircle(center, radius, inclusion=bool(entry.get("inclusion", True))))
+    return tuple(circles)
 
 
 def _json_num(value: float) -> float | int | None:
