@@ -38,35 +38,26 @@ def build_mission(
     on_task = set(int(i) for i in task_waypoint_indices)
     if on_task and (min(on_task) < 0 or max(on_task) >= len(wps)):
         raise ValueError(f"task waypoint index out of range 0..{len(wps) - 1}")
-    sx, sy = vehicle.position
-    xs = np.concatenate([[sx], wps[:, 0]])
-    ys = np.concatenate([[sy], wps[:, 1]])
-    lats, lons = scenario.frame.to_geodetic(xs, ys)
-    # Quantise to what MISSION_ITEM_INT carries (degE7, about 1 cm): the .waypoints file, the
-    # .plan file and a download from the vehicle then all hold exactly the same numbers.
-    lats = np.round(np.atleast_1d(lats) * 1e7) / 1e7
-    lons = np.round(np.atleast_1d(lons) * 1e7) / 1e7
+    lats, lons = _quantised_geodetic(scenario, vehicle.position, wps)
     alt = float(mission.altitude)
-
-    items = [
-        MissionItem(
-            seq=0,
-            command=Command.NAV_WAYPOINT,
-            frame=Frame.GLOBAL,
-            current=1,
-            x=float(lats[0]),
-            y=float(lons[0]),
-            z=float(scenario.origin.alt),
-        )
-    ]
+    home = MissionItem(
+        seq=0,
+        command=Command.NAV_WAYPOINT,
+        frame=Frame.GLOBAL,
+        current=1,
+        x=float(lats[0]),
+        y=float(lons[0]),
+        z=float(scenario.origin.alt),
+    )
+    items = [home]
     if mission.takeoff:
         items.append(
             MissionItem(
                 seq=len(items),
                 command=Command.NAV_TAKEOFF,
                 param1=TAKEOFF_MIN_PITCH_DEG,
-                x=float(lats[0]),
-                y=float(lons[0]),
+                x=home.x,
+                y=home.y,
                 z=alt,
             )
         )
@@ -81,21 +72,37 @@ def build_mission(
                 z=alt,
             )
         )
-    if mission.end == "rtl":
-        items.append(
-            MissionItem(seq=len(items), command=Command.NAV_RETURN_TO_LAUNCH, x=0.0, y=0.0, z=0.0)
-        )
-    elif mission.end == "loiter":
+    end = _end_item(mission.end, vehicle, len(items), float(lats[-1]), float(lons[-1]), alt)
+    return items if end is None else [*items, end]
+
+
+def _quantised_geodetic(
+    scenario: Scenario, start: tuple[float, float], wps: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Latitudes and longitudes of the start and then every waypoint, rounded to 1e-7 deg."""
+    xs = np.concatenate([[start[0]], wps[:, 0]])
+    ys = np.concatenate([[start[1]], wps[:, 1]])
+    lats, lons = scenario.frame.to_geodetic(xs, ys)
+    # Quantise to what MISSION_ITEM_INT carries (degE7, about 1 cm): the .waypoints file, the
+    # .plan file and a download from the vehicle then all hold exactly the same numbers.
+    return np.round(np.atleast_1d(lats) * 1e7) / 1e7, np.round(np.atleast_1d(lons) * 1e7) / 1e7
+
+
+def _end_item(
+    end: str, vehicle: Vehicle, seq: int, lat: float, lon: float, alt: float
+) -> MissionItem | None:
+    """The item after the last waypoint: RTL, LOITER_UNLIM at (lat, lon), or None."""
+    if end == "rtl":
+        return MissionItem(seq=seq, command=Command.NAV_RETURN_TO_LAUNCH, x=0.0, y=0.0, z=0.0)
+    if end == "loiter":
         # A loiter circle tighter than r_min cannot be flown: ask for r_min (param3 > 0
         # is clockwise); ArduPilot would otherwise use its WP_LOITER_RAD.
-        items.append(
-            MissionItem(
-                seq=len(items),
-                command=Command.NAV_LOITER_UNLIM,
-                param3=float(math.ceil(vehicle.r_min)),
-                x=float(lats[-1]),
-                y=float(lons[-1]),
-                z=alt,
-            )
+        return MissionItem(
+            seq=seq,
+            command=Command.NAV_LOITER_UNLIM,
+            param3=float(math.ceil(vehicle.r_min)),
+            x=lat,
+            y=lon,
+            z=alt,
         )
-    return items
+    return None
