@@ -374,127 +374,126 @@ def _sign(value: float) -> float:
     return -1.0 if value < 0 else 1.0
 
 
+# NAV_WAYPOINT, ArduPlane: acceptance radius (param2) and pass-by distance (param3)
+# as whole metres, each MIN(0xFF, ...) into one uint16 p1; param1, param4 not kept.
+_AP_PLANE_WAYPOINT = _ap_located(
+    lambda it: {
+        "param2": min(255, _trunc_u(it.param2)),
+        "param3": min(255, _trunc_u(it.param3)),
+    },
+    lambda it: (
+        _uint_field(it, "param2", "acceptance radius, m", 255)
+        or _uint_field(it, "param3", "pass-by distance, m", 255)
+    ),
+)
+# NAV_WAYPOINT, other builds: only the delay (param1, whole seconds, uint16 p1).
+_AP_OTHER_WAYPOINT = _ap_located(
+    lambda it: {"param1": _trunc_u(it.param1)},
+    lambda it: _uint_field(it, "param1", "delay, s", 65535),
+)
+
+
+def _do_jump_checks(item: MissionItem) -> Problem | None:
+    """DO_JUMP's target must be an item (not 0) and its repeat count an int16."""
+    if problem := _uint_field(item, "param1", "target item", 65535):
+        return problem
+    if int(item.param1) == 0:
+        return Problem(
+            "param1 (target item) 0 is not allowed (MAV_MISSION_ERROR)", MissionResult.ERROR
+        )
+    if not -32768 <= item.param2 <= 32767:
+        return Problem(f"param2 (repeat count) {item.param2:g} is outside -32768..32767", None)
+    return None
+
+
+# The mission commands ArduPilot stores as mavplan sends them, other than NAV_WAYPOINT
+# (AP_Mission::mavlink_int_to_mission_cmd and back, mission_cmd_to_mavlink_int).
+_AP_MISSION_RULES: dict[int, Rule] = {
+    # NAV_LOITER_UNLIM: p1 = fabsf(param3) (uint16 radius), loiter_ccw = param3 < 0;
+    # back as param3 = +-p1.
+    Command.NAV_LOITER_UNLIM: _ap_located(
+        lambda it: {"param3": _sign(it.param3) * _trunc_u(abs(it.param3))},
+        lambda it: _uint_field(replace(it, param3=abs(it.param3)), "param3", "radius, m", 65535),
+    ),
+    # NAV_LOITER_TURNS: turns in the low byte, |radius| in the high byte of p1;
+    # loiter_xtrack = param4 > 0. Back: param1 turns, param3 +-radius, param4 0/1.
+    NAV_LOITER_TURNS: _ap_located(
+        lambda it: {
+            "param1": _trunc_u(it.param1),
+            "param3": _sign(it.param3) * _trunc_u(abs(it.param3)),
+            "param4": 1.0 if it.param4 > 0 else 0.0,
+        },
+        lambda it: (
+            _uint_field(it, "param1", "turns", 255)
+            or _uint_field(replace(it, param3=abs(it.param3)), "param3", "radius, m", 255)
+        ),
+    ),
+    # NAV_LOITER_TIME: p1 = param1 (uint16 s); ccw = param3 < 0 back as param3 -1/+1;
+    # xtrack = param4 > 0; param2 not kept.
+    NAV_LOITER_TIME: _ap_located(
+        lambda it: {
+            "param1": _trunc_u(it.param1),
+            "param3": _sign(it.param3),
+            "param4": 1.0 if it.param4 > 0 else 0.0,
+        },
+        lambda it: _uint_field(it, "param1", "time, s", 65535),
+    ),
+    # NAV_RETURN_TO_LAUNCH: nothing stored, no location.
+    Command.NAV_RETURN_TO_LAUNCH: _ap_no_location(lambda it: {}),
+    # NAV_LAND: p1 = param1 (abort altitude, uint16 m); param4 back as -1/+1
+    # (loiter_ccw = is_negative(param4)).
+    Command.NAV_LAND: _ap_located(
+        lambda it: {"param1": _trunc_u(it.param1), "param4": _sign(it.param4)},
+        lambda it: _uint_field(it, "param1", "abort altitude, m", 65535),
+    ),
+    # NAV_TAKEOFF: p1 = param1 (minimum pitch, uint16 deg); nothing else.
+    Command.NAV_TAKEOFF: _ap_located(
+        lambda it: {"param1": _trunc_u(it.param1)},
+        lambda it: _uint_field(it, "param1", "minimum pitch, deg", 65535),
+    ),
+    # NAV_LOITER_TO_ALT: p1 = fabsf(param2) radius, ccw = param2 < 0; xtrack param4 > 0.
+    NAV_LOITER_TO_ALT: _ap_located(
+        lambda it: {
+            "param2": _sign(it.param2) * _trunc_u(abs(it.param2)),
+            "param4": 1.0 if it.param4 > 0 else 0.0,
+        },
+        lambda it: _uint_field(replace(it, param2=abs(it.param2)), "param2", "radius, m", 65535),
+    ),
+    # DO_JUMP: target uint16 (param1), num_times int16 (param2); target 0 is an ERROR
+    # (MissionItemProtocol_Waypoints::append_item).
+    DO_JUMP: _ap_no_location(
+        lambda it: {"param1": _trunc_u(it.param1), "param2": float(int(it.param2))},
+        _do_jump_checks,
+    ),
+    # DO_CHANGE_SPEED: speed_type uint8 (param1), target_ms float (param2),
+    # throttle_pct (param3, whole percent).
+    DO_CHANGE_SPEED: _ap_no_location(
+        lambda it: {
+            "param1": _trunc_u(it.param1),
+            "param2": it.param2,
+            "param3": _trunc_u(it.param3),
+        },
+        lambda it: (
+            _uint_field(it, "param1", "speed type", 255)
+            or _uint_field(it, "param3", "throttle, %", 100)
+        ),
+    ),
+    # DO_SET_SERVO: channel uint8 (param1), pwm uint16 (param2).
+    DO_SET_SERVO: _ap_no_location(
+        lambda it: {"param1": _trunc_u(it.param1), "param2": _trunc_u(it.param2)},
+        lambda it: (
+            _uint_field(it, "param1", "servo channel", 255)
+            or _uint_field(it, "param2", "PWM, us", 65535)
+        ),
+    ),
+}
+
+
 def _ap_mission_rules(plane: bool) -> dict[int, Rule]:
-    if plane:
-        # NAV_WAYPOINT, ArduPlane: acceptance radius (param2) and pass-by distance (param3)
-        # as whole metres, each MIN(0xFF, ...) into one uint16 p1; param1, param4 not kept.
-        waypoint = _ap_located(
-            lambda it: {
-                "param2": min(255, _trunc_u(it.param2)),
-                "param3": min(255, _trunc_u(it.param3)),
-            },
-            lambda it: (
-                _uint_field(it, "param2", "acceptance radius, m", 255)
-                or _uint_field(it, "param3", "pass-by distance, m", 255)
-            ),
-        )
-    else:
-        # NAV_WAYPOINT, other builds: only the delay (param1, whole seconds, uint16 p1).
-        waypoint = _ap_located(
-            lambda it: {"param1": _trunc_u(it.param1)},
-            lambda it: _uint_field(it, "param1", "delay, s", 65535),
-        )
-    return {
-        Command.NAV_WAYPOINT: waypoint,
-        # NAV_LOITER_UNLIM: p1 = fabsf(param3) (uint16 radius), loiter_ccw = param3 < 0;
-        # back as param3 = +-p1.
-        Command.NAV_LOITER_UNLIM: _ap_located(
-            lambda it: {"param3": _sign(it.param3) * _trunc_u(abs(it.param3))},
-            lambda it: _uint_field(
-                replace(it, param3=abs(it.param3)), "param3", "radius, m", 65535
-            ),
-        ),
-        # NAV_LOITER_TURNS: turns in the low byte, |radius| in the high byte of p1;
-        # loiter_xtrack = param4 > 0. Back: param1 turns, param3 +-radius, param4 0/1.
-        NAV_LOITER_TURNS: _ap_located(
-            lambda it: {
-                "param1": _trunc_u(it.param1),
-                "param3": _sign(it.param3) * _trunc_u(abs(it.param3)),
-                "param4": 1.0 if it.param4 > 0 else 0.0,
-            },
-            lambda it: (
-                _uint_field(it, "param1", "turns", 255)
-                or _uint_field(replace(it, param3=abs(it.param3)), "param3", "radius, m", 255)
-            ),
-        ),
-        # NAV_LOITER_TIME: p1 = param1 (uint16 s); ccw = param3 < 0 back as param3 -1/+1;
-        # xtrack = param4 > 0; param2 not kept.
-        NAV_LOITER_TIME: _ap_located(
-            lambda it: {
-                "param1": _trunc_u(it.param1),
-                "param3": _sign(it.param3),
-                "param4": 1.0 if it.param4 > 0 else 0.0,
-            },
-            lambda it: _uint_field(it, "param1", "time, s", 65535),
-        ),
-        # NAV_RETURN_TO_LAUNCH: nothing stored, no location.
-        Command.NAV_RETURN_TO_LAUNCH: _ap_no_location(lambda it: {}),
-        # NAV_LAND: p1 = param1 (abort altitude, uint16 m); param4 back as -1/+1
-        # (loiter_ccw = is_negative(param4)).
-        Command.NAV_LAND: _ap_located(
-            lambda it: {"param1": _trunc_u(it.param1), "param4": _sign(it.param4)},
-            lambda it: _uint_field(it, "param1", "abort altitude, m", 65535),
-        ),
-        # NAV_TAKEOFF: p1 = param1 (minimum pitch, uint16 deg); nothing else.
-        Command.NAV_TAKEOFF: _ap_located(
-            lambda it: {"param1": _trunc_u(it.param1)},
-            lambda it: _uint_field(it, "param1", "minimum pitch, deg", 65535),
-        ),
-        # NAV_LOITER_TO_ALT: p1 = fabsf(param2) radius, ccw = param2 < 0; xtrack param4 > 0.
-        NAV_LOITER_TO_ALT: _ap_located(
-            lambda it: {
-                "param2": _sign(it.param2) * _trunc_u(abs(it.param2)),
-                "param4": 1.0 if it.param4 > 0 else 0.0,
-            },
-            lambda it: _uint_field(
-                replace(it, param2=abs(it.param2)), "param2", "radius, m", 65535
-            ),
-        ),
-        # DO_JUMP: target uint16 (param1), num_times int16 (param2); target 0 is an ERROR
-        # (MissionItemProtocol_Waypoints::append_item).
-        DO_JUMP: _ap_no_location(
-            lambda it: {"param1": _trunc_u(it.param1), "param2": float(int(it.param2))},
-            lambda it: (
-                _uint_field(it, "param1", "target item", 65535)
-                or (
-                    Problem(
-                        "param1 (target item) 0 is not allowed (MAV_MISSION_ERROR)",
-                        MissionResult.ERROR,
-                    )
-                    if int(it.param1) == 0
-                    else None
-                )
-                or (
-                    None
-                    if -32768 <= it.param2 <= 32767
-                    else Problem(
-                        f"param2 (repeat count) {it.param2:g} is outside -32768..32767", None
-                    )
-                )
-            ),
-        ),
-        # DO_CHANGE_SPEED: speed_type uint8 (param1), target_ms float (param2),
-        # throttle_pct (param3, whole percent).
-        DO_CHANGE_SPEED: _ap_no_location(
-            lambda it: {
-                "param1": _trunc_u(it.param1),
-                "param2": it.param2,
-                "param3": _trunc_u(it.param3),
-            },
-            lambda it: (
-                _uint_field(it, "param1", "speed type", 255)
-                or _uint_field(it, "param3", "throttle, %", 100)
-            ),
-        ),
-        # DO_SET_SERVO: channel uint8 (param1), pwm uint16 (param2).
-        DO_SET_SERVO: _ap_no_location(
-            lambda it: {"param1": _trunc_u(it.param1), "param2": _trunc_u(it.param2)},
-            lambda it: (
-                _uint_field(it, "param1", "servo channel", 255)
-                or _uint_field(it, "param2", "PWM, us", 65535)
-            ),
-        ),
-    }
+    """Every MISSION command ArduPilot (Plane, or another build) stores, by command."""
+    return {Command.NAV_WAYPOINT: _AP_PLANE_WAYPOINT if plane else _AP_OTHER_WAYPOINT} | (
+        _AP_MISSION_RULES
+    )
 
 
 def _ardupilot_home(item: MissionItem) -> MissionItem:
