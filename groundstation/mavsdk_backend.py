@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING
 
 from groundstation.link import VehicleInfo
 from groundstation.protocol.engine import mavlink
@@ -24,6 +23,7 @@ from groundstation.protocol.results import (
     TransferTimeout,
     VehicleNotFound,
 )
+from groundstation.targets import UploadOptions, UploadTarget
 from groundstation.transfer import (
     TransferReport,
     check_upload,
@@ -34,9 +34,6 @@ from groundstation.transfer import (
 from mavproto.items import MissionItem, MissionType
 from mavproto.profiles import AutopilotProfile
 from mavproto.results import MissionResult
-
-if TYPE_CHECKING:
-    from groundstation.upload import UploadOptions, UploadTarget
 
 
 def mavsdk_url(connection: str) -> str:

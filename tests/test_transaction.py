@@ -307,7 +307,8 @@ def test_a_precheck_refusal_sends_nothing_and_leaves_the_vehicle_as_it_was():
 
 
 def test_ctrl_c_during_a_parallel_upload_restores_every_vehicle():
-    from groundstation.upload import UploadOptions, UploadTarget, upload_all
+    from groundstation.targets import UploadOptions, UploadTarget
+    from groundstation.upload import upload_all
 
     config = VehicleConfig(faults=Faults(delay=0.005))
     with Fleet(2, base_port=None, config=config) as f:

@@ -18,15 +18,15 @@ from groundstation.formats.waypoints import write_waypoints
 from groundstation.link import Link
 from groundstation.protocol.engine import Download
 from groundstation.protocol.results import TransferBusy, TransferCancelled
-from groundstation.transfer import upload_mission
-from groundstation.upload import (
+from groundstation.targets import (
     UploadInputError,
     UploadOptions,
     UploadTarget,
     parse_to,
     targets_from_path,
-    upload_all,
 )
+from groundstation.transfer import upload_mission
+from groundstation.upload import upload_all
 from mavproto.items import MissionType
 from mavproto.profiles import ARDUPILOT_PLANE
 from mavproto.signing import load_signing_key

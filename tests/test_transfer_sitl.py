@@ -18,6 +18,7 @@ from groundstation.protocol.results import (
     VehicleNotFound,
 )
 from groundstation.protocol.timing import Timeouts
+from groundstation.targets import UploadOptions, UploadTarget
 from groundstation.transfer import (
     HOME_DROPPED,
     HOME_KEPT,
@@ -25,7 +26,7 @@ from groundstation.transfer import (
     items_for_autopilot,
     upload_mission,
 )
-from groundstation.upload import UploadOptions, UploadTarget, upload_all
+from groundstation.upload import upload_all
 from mavproto.items import Command, MissionType
 from mavproto.profiles import ARDUPILOT_PLANE, get_profile
 from mavproto.results import MissionResult
