@@ -262,10 +262,6 @@ class SimVehicle:
     def silent(self) -> bool:
         return self._silent
 
-    def set_silent(self, silent: bool = True) -> None:
-        """Stop (or resume) answering anything, heartbeats included."""
-        self._silent = silent
-
     def track_geodetic(self):
         """(lat, lon) arrays of the flown track, degrees."""
         track = self.track

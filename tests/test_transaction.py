@@ -268,9 +268,10 @@ def test_a_reboot_mid_upload_ends_with_the_previous_mission_restored():
 
 
 def test_a_vehicle_gone_silent_mid_upload_is_reported_as_unknown_not_restored():
-    with fleet(Faults(delay=0.005)) as f:
+    # Silent after 120 messages: the backup download takes about 15 and our heartbeats a
+    # few, so the vehicle stops answering about 100 items into the 300-item upload.
+    with fleet(Faults(delay=0.005, silent_after=120)) as f:
         give(f, old_mission(12))
-        _when_uploading(f, lambda v, now: v.set_silent(True))
         with Link(f.connection(1)) as link:
             report = upload_transactionally(
                 link,
