@@ -23,8 +23,6 @@ failed.
 
 from __future__ import annotations
 
-import math
-import struct
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -38,7 +36,7 @@ from groundstation.protocol.results import (
     VerificationMismatch,
 )
 from groundstation.protocol.timing import Timeouts
-from mavproto.items import MissionItem, MissionType
+from mavproto.items import MissionItem, MissionType, same_f32
 from mavproto.profiles import AutopilotProfile, get_profile, profile_for_heartbeat
 from mavproto.results import MissionResult
 
@@ -583,7 +581,7 @@ def compare_items(
     for i, (a, b) in enumerate(zip(sent, got, strict=True)):
         want = profile.stored(a, MissionType(int(mission_type))) if profile else a
         if skip_home and i == 0:
-            if (want.wire_x, want.wire_y) != (b.wire_x, b.wire_y) or _f32(want.z) != _f32(b.z):
+            if (want.wire_x, want.wire_y) != (b.wire_x, b.wire_y) or not same_f32(want.z, b.z):
                 note = (
                     f"home: the vehicle's seq 0 is its own home at {b.x:.7f}, {b.y:.7f}, "
                     f"{b.z:g} m (line 0 said {a.x:.7f}, {a.y:.7f}, {a.z:g} m)"
@@ -591,7 +589,7 @@ def compare_items(
             want = replace(want, x=b.x, y=b.y, z=b.z)
         if want.same_on_wire(b):
             continue
-        name, kept_value, have = first_difference(want, b)
+        name, kept_value, have = want.wire_difference(b) or ("nothing", None, None)
         original = getattr(a, name, kept_value)
         if name in ("command", "frame", "autocontinue", "mission_type"):
             original = int(original)
@@ -605,23 +603,3 @@ def compare_items(
             **where,
         )
     return note
-
-
-def first_difference(a: MissionItem, b: MissionItem) -> tuple[str, object, object]:
-    """The first field (as the wire carries it) where ``a`` and ``b`` differ."""
-    for name in ("command", "frame", "autocontinue", "mission_type"):
-        if int(getattr(a, name)) != int(getattr(b, name)):
-            return name, int(getattr(a, name)), int(getattr(b, name))
-    if a.wire_x != b.wire_x:
-        return "x", a.x, b.x
-    if a.wire_y != b.wire_y:
-        return "y", a.y, b.y
-    for name in ("param1", "param2", "param3", "param4", "z"):
-        fa, fb = _f32(getattr(a, name)), _f32(getattr(b, name))
-        if fa != fb and not (math.isnan(fa) and math.isnan(fb)):
-            return name, getattr(a, name), getattr(b, name)
-    return "nothing", None, None
-
-
-def _f32(value: float) -> float:
-    return struct.unpack("<f", struct.pack("<f", value))[0]

@@ -8,6 +8,8 @@ reports; on the wire MISSION_ITEM_INT carries them as int32 degE7, which
 
 from __future__ import annotations
 
+import math
+import struct
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -151,30 +153,42 @@ class MissionItem:
         The seq and the current flag are not compared: autopilots renumber and
         set current themselves.
         """
-        return (
-            self.command == other.command
-            and self.frame == other.frame
-            and self.autocontinue == other.autocontinue
-            and self.mission_type == other.mission_type
-            and self.wire_x == other.wire_x
-            and self.wire_y == other.wire_y
-            and all(
-                _same_f32(a, b)
-                for a, b in (
-                    (self.param1, other.param1),
-                    (self.param2, other.param2),
-                    (self.param3, other.param3),
-                    (self.param4, other.param4),
-                    (self.z, other.z),
-                )
-            )
-        )
+        return self.wire_difference(other) is None
+
+    def wire_difference(self, other: MissionItem) -> tuple[str, object, object] | None:
+        """The first field where the two differ on the wire: (name, ours, theirs); None if none.
+
+        The fields of :meth:`same_on_wire`, in this order: command, frame, autocontinue,
+        mission_type (as integers), x, y (degrees, compared as int32), param1..4, z
+        (compared as float32, NaN equal to NaN).
+        """
+        for name in _WIRE_INTS:
+            mine, theirs = int(getattr(self, name)), int(getattr(other, name))
+            if mine != theirs:
+                return name, mine, theirs
+        if self.wire_x != other.wire_x:
+            return "x", self.x, other.x
+        if self.wire_y != other.wire_y:
+            return "y", self.y, other.y
+        for name in _WIRE_FLOATS:
+            if not same_f32(getattr(self, name), getattr(other, name)):
+                return name, getattr(self, name), getattr(other, name)
+        return None
 
 
-def _same_f32(a: float, b: float) -> bool:
+_WIRE_INTS = ("command", "frame", "autocontinue", "mission_type")
+_WIRE_FLOATS = ("param1", "param2", "param3", "param4", "z")
+
+
+def f32(value: float) -> float:
+    """``value`` as a float32 holds it (what MISSION_ITEM_INT carries for params and z)."""
+    try:
+        return struct.unpack("<f", struct.pack("<f", value))[0]
+    except OverflowError:
+        return math.copysign(math.inf, value)
+
+
+def same_f32(a: float, b: float) -> bool:
     """Equal after a round trip through float32 (NaN equals NaN)."""
-    import struct
-
-    fa = struct.unpack("<f", struct.pack("<f", a))[0]
-    fb = struct.unpack("<f", struct.pack("<f", b))[0]
-    return fa == fb or (fa != fa and fb != fb)
+    fa, fb = f32(a), f32(b)
+    return fa == fb or (math.isnan(fa) and math.isnan(fb))

@@ -28,12 +28,11 @@ Two kinds of answer:
 from __future__ import annotations
 
 import math
-import struct
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
-from mavproto.items import GLOBAL_FRAMES, Command, Frame, MissionItem, MissionType
+from mavproto.items import GLOBAL_FRAMES, Command, Frame, MissionItem, MissionType, f32
 from mavproto.results import MissionResult
 
 # Commands not in mavproto.items.Command that mavplan accepts in files and the
@@ -58,14 +57,6 @@ _INT32 = (-(2**31), 2**31 - 1)
 _F32_MAX = 3.4028234663852886e38
 
 _PARAMS = ("param1", "param2", "param3", "param4")
-
-
-def f32(value: float) -> float:
-    """``value`` as a float32 holds it (what MISSION_ITEM_INT carries for params and z)."""
-    try:
-        return struct.unpack("<f", struct.pack("<f", value))[0]
-    except OverflowError:
-        return math.copysign(math.inf, value)
 
 
 def _trunc_u(value: float) -> int:

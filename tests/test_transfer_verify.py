@@ -145,3 +145,25 @@ def test_px4_gets_rtl_in_frame_mission_and_verifies_its_int_frames():
     got = [PX4_PROFILE.stored(it, MissionType.MISSION) for it in sent]
     assert got[0].frame == Frame.GLOBAL_RELATIVE_ALT_INT
     compare_items(sent, got, skip_home=False, profile=PX4_PROFILE, **WHERE)
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"command": 17}, "command"),
+        ({"frame": Frame.GLOBAL}, "frame"),
+        ({"x": 45.75 + 1e-7}, "x"),  # one degE7 step: a different int32
+        ({"param2": 100.001}, "param2"),
+        ({"z": float("nan")}, "z"),
+    ],
+)
+def test_the_first_wire_difference_is_named_and_agrees_with_same_on_wire(change, field):
+    item = replace(file_items(1)[1], x=45.75, param2=100.0)
+    other = replace(item, **change)
+    assert not item.same_on_wire(other)
+    assert item.wire_difference(other)[0] == field
+    # below the wire's resolution (float32 params, degE7 positions) nothing differs
+    close = replace(item, x=item.x + 1e-9, param2=item.param2 + 1e-7, seq=9, current=1)
+    assert item.same_on_wire(close) and item.wire_difference(close) is None
+    nan = replace(item, param4=float("nan"))
+    assert nan.same_on_wire(replace(nan)) and nan.wire_difference(replace(nan)) is None
