@@ -1,4 +1,4 @@
-"""MAV_MISSION_RESULT codes and the errors a mission transfer can end with.
+"""The errors a mission transfer can end with (the MAV_MISSION_RESULT codes: mavproto.results).
 
 Every error names the vehicle (its label and MAVLink system id), the mission
 type, the operation and, where one is involved, the item, so one line tells an
@@ -8,14 +8,16 @@ MAV_MISSION_NO_SPACE (vehicle has no space for the mission)".
 
 from __future__ import annotations
 
+from mavproto.items import MissionType
 from planner.errors import MavplanError
-
-MISSION_TYPE_NAMES = {0: "mission", 1: "fence", 2: "rally", 255: "all"}
 
 
 def mission_type_name(mission_type: int) -> str:
-    """``mission``, ``fence``, ``rally`` or ``all`` (``type N`` if unknown)."""
-    return MISSION_TYPE_NAMES.get(int(mission_type), f"type {int(mission_type)}")
+    """``mission``, ``fence``, ``rally`` or ``all`` (``type N`` if unknown): MissionType's name."""
+    try:
+        return MissionType(int(mission_type)).name.lower()
+    except ValueError:
+        return f"type {int(mission_type)}"
 
 
 class TransferError(MavplanError):
