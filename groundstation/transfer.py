@@ -249,7 +249,7 @@ def _verified(
 
 # -- starting a mission --------------------------------------------------------------
 
-_ARMED = 128  # MAV_MODE_FLAG_SAFETY_ARMED
+_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # 128
 
 
 def start_mission(

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
 from mavproto.items import GLOBAL_FRAMES, Command, Frame, MissionItem, MissionType, f32
+from mavproto.modes import COPTER_MODES, PLANE_MODES, PX4_AUTO_MISSION
 from mavproto.results import MissionResult
 
 # Commands not in mavproto.items.Command that mavplan accepts in files and the
@@ -798,7 +799,7 @@ ARDUPILOT_PLANE = AutopilotProfile(
     vehicle_type=1,  # MAV_TYPE_FIXED_WING
     rules=MappingProxyType(_ardupilot_rules(plane=True)),
     label="ArduPlane",
-    auto_custom_mode=10,
+    auto_custom_mode=PLANE_MODES["auto"],
     **_ARDUPILOT_TIMING,
 )
 ARDUPILOT_COPTER = AutopilotProfile(
@@ -809,7 +810,7 @@ ARDUPILOT_COPTER = AutopilotProfile(
     vehicle_type=2,  # MAV_TYPE_QUADROTOR
     rules=MappingProxyType(_ardupilot_rules(plane=False)),
     label="ArduCopter",
-    auto_custom_mode=3,
+    auto_custom_mode=COPTER_MODES["auto"],
     **_ARDUPILOT_TIMING,
 )
 PX4 = AutopilotProfile(
@@ -825,7 +826,7 @@ PX4 = AutopilotProfile(
     vehicle_type=1,
     rules=MappingProxyType(_px4_rules()),
     label="PX4",
-    auto_custom_mode=(4 << 16) | (4 << 24),
+    auto_custom_mode=PX4_AUTO_MISSION,
 )
 # Anything else (MAVSDK's MissionRawServer, MAV_AUTOPILOT_GENERIC): an item store that
 # keeps what the wire carried; seq 0 is the first real item.

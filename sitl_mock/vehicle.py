@@ -33,6 +33,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavproto import wire as mavlink_wire
 from mavproto.items import Command, MissionItem, MissionType
+from mavproto.modes import (
+    COPTER_MODES,
+    PLANE_MODES,
+    PX4_AUTO_SUB,
+    PX4_MAIN_AUTO,
+    PX4_MAIN_MANUAL,
+    px4_custom_mode,
+)
 from mavproto.profiles import AutopilotProfile, get_profile
 from planner.errors import MavplanError
 from planner.flight import NAV_DT, Guidance
@@ -47,13 +55,6 @@ Address = tuple[str, int]
 AUTOPILOT_ALIASES = {"ardupilot": "ardupilot-plane"}
 AUTOPILOTS = ("ardupilot-plane", "ardupilot-copter", "px4")
 
-# ArduPlane Mode::Number and ArduCopter Mode::Number (custom_mode).
-PLANE_MODES = {"manual": 0, "circle": 1, "stabilize": 2, "fbwa": 5, "auto": 10, "rtl": 11}
-PLANE_MODES |= {"loiter": 12, "guided": 15}
-COPTER_MODES = {"stabilize": 0, "auto": 3, "guided": 4, "loiter": 5, "rtl": 6}
-# PX4 custom_mode: main mode << 16 | sub mode << 24 (px4_custom_mode.h).
-PX4_MAIN_MANUAL, PX4_MAIN_AUTO = 1, 4
-PX4_SUB = {"loiter": 3, "auto": 4, "rtl": 5}
 
 # MAVLink 2 signing timestamps count 10 us units since 2015-01-01 00:00:00 UTC.
 _SIGNING_EPOCH = 1420070400
@@ -439,14 +440,14 @@ class SimVehicle:
 
     def _mode_numbers(self) -> dict[str, int]:
         if self.is_px4:
-            return {name: sub for name, sub in PX4_SUB.items()} | {"manual": 0}
+            return {name: sub for name, sub in PX4_AUTO_SUB.items()} | {"manual": 0}
         return PLANE_MODES if self._is_plane else COPTER_MODES
 
     def _custom_mode(self) -> int:
         if self.is_px4:
             if self._mode == "manual":
-                return PX4_MAIN_MANUAL << 16
-            return (PX4_MAIN_AUTO << 16) | (PX4_SUB[self._mode] << 24)
+                return px4_custom_mode(PX4_MAIN_MANUAL)
+            return px4_custom_mode(PX4_MAIN_AUTO, PX4_AUTO_SUB[self._mode])
         return self._mode_numbers()[self._mode]
 
     def _mode_from_custom(self, custom_mode: int, sub_mode: int | None = None) -> str | None:
@@ -456,7 +457,7 @@ class SimVehicle:
             if main == PX4_MAIN_MANUAL:
                 return "manual"
             if main == PX4_MAIN_AUTO:
-                return next((n for n, s in PX4_SUB.items() if s == sub), None)
+                return next((n for n, s in PX4_AUTO_SUB.items() if s == sub), None)
             return None
         return next((n for n, v in self._mode_numbers().items() if v == custom_mode), None)
 
