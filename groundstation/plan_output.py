@@ -19,6 +19,7 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -108,8 +109,6 @@ def write_plan_outputs(
     Creates ``out_dir`` (and its parents) if needed. All or nothing: see the
     module docstring.
     """
-    from groundstation.plot import write_plan_png  # matplotlib is slow to import
-
     shown = Path(out_dir)
     out = check_out_dir(out_dir)
     try:
@@ -121,22 +120,10 @@ def write_plan_outputs(
         ) from None
     try:
         missions = vehicle_missions(result, scenario)
-        fence = zones_latlon(scenario)
-        names: list[str] = []
-        for vid, items in missions.items():
-            write_waypoints(staging / waypoints_name(vid), items)
-            write_plan(
-                staging / plan_name(vid),
-                items,
-                fence,
-                cruise_speed=scenario.vehicle(vid).speed,
-            )
-            names += [waypoints_name(vid), plan_name(vid)]
-        document = build_plan_document(result, scenario, missions)
-        (staging / PLAN_JSON).write_text(plan_json_text(document), encoding="utf-8")
-        _write_json(staging / PLAN_GEOJSON, plan_geojson(scenario, result))
-        write_plan_png(staging / PLAN_PNG, scenario, result)
-        names += [PLAN_JSON, PLAN_GEOJSON, PLAN_PNG]
+        names = _write_vehicle_files(staging, scenario, missions)
+        for name, write in _plan_documents(result, scenario, missions).items():
+            write(staging / name)
+            names.append(name)
         _swap_into_place(staging, out, names)
     except OSError as exc:
         raise OutputError(f"{shown}: cannot write the plan: {exc.strerror or exc}") from None
@@ -147,7 +134,43 @@ def write_plan_outputs(
     return [out / name for name in names]
 
 
-_PLAN_FILES = ("vehicle-*.waypoints", "vehicle-*.plan", PLAN_JSON, PLAN_GEOJSON, PLAN_PNG)
+def _write_vehicle_files(
+    directory: Path, scenario: Scenario, missions: dict[str, list[MissionItem]]
+) -> list[str]:
+    """Each vehicle's ``.waypoints`` and ``.plan`` (the zones as its fence); their names."""
+    fence = zones_latlon(scenario)
+    names: list[str] = []
+    for vid, items in missions.items():
+        write_waypoints(directory / waypoints_name(vid), items)
+        write_plan(
+            directory / plan_name(vid), items, fence, cruise_speed=scenario.vehicle(vid).speed
+        )
+        names += [waypoints_name(vid), plan_name(vid)]
+    return names
+
+
+def _plan_documents(
+    result: PlanResult, scenario: Scenario, missions: dict[str, list[MissionItem]]
+) -> dict[str, Callable[[Path], None]]:
+    """The whole plan's files, in writing order: file name -> how to write it there.
+
+    The one list of them: a new output is one entry here.
+    """
+    from groundstation.plot import write_plan_png  # matplotlib is slow to import
+
+    def plan_json(path: Path) -> None:
+        document = build_plan_document(result, scenario, missions)
+        path.write_text(plan_json_text(document), encoding="utf-8")
+
+    return {
+        PLAN_JSON: plan_json,
+        PLAN_GEOJSON: lambda path: _write_json(path, plan_geojson(scenario, result)),
+        PLAN_PNG: lambda path: write_plan_png(path, scenario, result),
+    }
+
+
+# The files of an earlier plan that a new one replaces (with the new plan's own names).
+_VEHICLE_FILES = ("vehicle-*.waypoints", "vehicle-*.plan")
 
 
 def _swap_into_place(staging: Path, out: Path, names: list[str]) -> None:
@@ -166,7 +189,7 @@ def _swap_into_place(staging: Path, out: Path, names: list[str]) -> None:
     if not out.exists():
         os.replace(staging, out)  # one rename: the directory appears complete
         return
-    ours = {p.name for pattern in _PLAN_FILES for p in out.glob(pattern)} | set(names)
+    ours = {p.name for pattern in _VEHICLE_FILES for p in out.glob(pattern)} | set(names)
     for entry in out.iterdir():
         if entry.name not in ours and entry.is_file() and not entry.is_symlink():
             try:
