@@ -62,17 +62,6 @@ _SIGNING_EPOCH = 1420070400
 _FORCE_ARM_DISARM = 21196
 _G = 9.80665
 
-_CMD_REQUEST_MESSAGE = 512
-_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
-_CMD_SET_MESSAGE_INTERVAL = 511
-_CMD_GET_HOME_POSITION = 410
-_CMD_MISSION_START = 300
-_CMD_DO_SET_MISSION_CURRENT = 224
-_CMD_DO_SET_MODE = 176
-_CMD_ARM_DISARM = 400
-_CMD_RTL = 20
-_CMD_REBOOT = 246
-
 
 class SitlConfigError(MavplanError):
     """A simulated vehicle cannot be configured this way."""
@@ -567,41 +556,41 @@ class SimVehicle:
         p1, p2 = msg.param1, msg.param2
         result = mavlink.MAV_RESULT_ACCEPTED
         extra = []
-        if cmd == _CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+        if cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             # handle_command_request_autopilot_capabilities: param1 must be 1
             if p1 != 1:
                 result = mavlink.MAV_RESULT_FAILED
             else:
                 extra.append(self._autopilot_version())
-        elif cmd == _CMD_REQUEST_MESSAGE:
+        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
             reply = self._requested_message(int(p1))  # handle_command_request_message
             if reply is None:
                 result = mavlink.MAV_RESULT_FAILED
             else:
                 extra.append(reply)
-        elif cmd == _CMD_GET_HOME_POSITION:
+        elif cmd == mavlink.MAV_CMD_GET_HOME_POSITION:
             extra.append(self._home_position())
-        elif cmd == _CMD_SET_MESSAGE_INTERVAL:
+        elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             pass  # accepted; the streams keep their fixed rates
-        elif cmd == _CMD_MISSION_START:
+        elif cmd == mavlink.MAV_CMD_MISSION_START:
             # ArduPlane (GCS_MAVLINK_Plane::handle_command_int_packet): sets mode AUTO and
             # is ACCEPTED whatever happens, flying needs arming too. ArduCopter answers
             # FAILED when AUTO cannot be entered (ModeAuto::init: no mission).
             entered = (self._is_plane or bool(self._targets()[0])) and self.set_mode("auto", now)
             if not entered and not (self._is_plane and not self.is_px4):
                 result = mavlink.MAV_RESULT_FAILED
-        elif cmd == _CMD_DO_SET_MISSION_CURRENT:
+        elif cmd == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
             result = self._do_set_mission_current(p1, p2, now)
             if result == mavlink.MAV_RESULT_ACCEPTED:
                 extra.append(self._mission_current())
-        elif cmd == _CMD_DO_SET_MODE:
+        elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             result = self._do_set_mode(int(p1), int(p2), int(msg.param3), now)
-        elif cmd == _CMD_ARM_DISARM:
+        elif cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             result = self._arm_disarm(p1, p2, now)
-        elif cmd == _CMD_RTL:
+        elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             if not self.set_mode("rtl", now):
                 result = mavlink.MAV_RESULT_FAILED
-        elif cmd == _CMD_REBOOT:
+        elif cmd == mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
             # handle_preflight_reboot: refused when armed; param1 1 reboots
             if self._armed:
                 result = mavlink.MAV_RESULT_FAILED
