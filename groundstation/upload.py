@@ -23,7 +23,14 @@ from rich.table import Table
 
 from groundstation.link import LinkPool
 from groundstation.protocol.results import LinkError, VehicleNotFound
-from groundstation.targets import UploadOptions, UploadTarget
+
+# What to upload lives in groundstation.targets; these names are importable from here too.
+from groundstation.targets import UploadInputError as UploadInputError
+from groundstation.targets import UploadOptions as UploadOptions
+from groundstation.targets import UploadTarget as UploadTarget
+from groundstation.targets import parse_to as parse_to
+from groundstation.targets import planned_system_id as planned_system_id
+from groundstation.targets import targets_from_path as targets_from_path
 from groundstation.transaction import Interrupt, TransactionReport, upload_transactionally
 from groundstation.transfer import (
     HOME_DROPPED,

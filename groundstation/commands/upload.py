@@ -7,8 +7,14 @@ import click
 from groundstation.commands._options import autopilot_option, heartbeat_wait, link_options
 from groundstation.console import console as make_console
 from groundstation.protocol.timing import Timeouts
-from groundstation.targets import UploadOptions, parse_to, targets_from_path
-from groundstation.upload import raise_for_failures, summary_table, upload_all
+from groundstation.upload import (
+    UploadOptions,
+    parse_to,
+    raise_for_failures,
+    summary_table,
+    targets_from_path,
+    upload_all,
+)
 from mavproto.signing import load_signing_key
 
 
