@@ -35,6 +35,7 @@ from pydantic import (
     field_validator,
 )
 
+from groundstation.formats.waypoints import clip
 from mavproto.items import Command, MissionItem
 from planner.errors import MavplanError
 from planner.plan_result import PlanResult, VehicleFlight, VehiclePlan
@@ -357,9 +358,9 @@ def _versioned(source: Path, doc: dict[str, Any]) -> int | None:
         return None
     fmt, ver = doc.get("format"), doc.get("version")
     if fmt != PLAN_FORMAT:
-        raise _bad(source, f"format {_clip(fmt)}, expected {PLAN_FORMAT!r}")
+        raise _bad(source, f"format {clip(fmt)}, expected {PLAN_FORMAT!r}")
     if isinstance(ver, bool) or not isinstance(ver, int) or ver < 1:
-        raise _bad(source, f"version {_clip(ver)} is not a positive integer")
+        raise _bad(source, f"version {clip(ver)} is not a positive integer")
     if ver > PLAN_VERSION:
         raise PlanIndexError(
             f"{source}: plan.json version {ver} was written by a newer mavplan "
@@ -376,8 +377,3 @@ def _validate(source: Path, model: type[_M], doc: dict[str, Any]) -> _M:
         where = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in first["loc"])
         msg = str(first["msg"]).removeprefix("Value error, ")
         raise _bad(source, f"{where.lstrip('.')}: {msg}") from None
-
-
-def _clip(value: Any, limit: int = 30) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."

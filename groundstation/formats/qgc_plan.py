@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from groundstation.formats.atomic_file import write_text_atomic
-from groundstation.formats.waypoints import MissionFileError, read_text
+from groundstation.formats.waypoints import MissionFileError, clip, read_text
 from mavproto.items import Command, Frame, MissionItem
 
 LatLon = tuple[float, float]
@@ -217,9 +217,9 @@ def parse_plan(document: Any) -> PlanFile:
     """Interpret a parsed ``.plan`` document (raises ``ValueError`` naming the key)."""
     doc = _obj(document, "top level")
     if doc.get("fileType") != "Plan":
-        raise _PlanKeyError(f"fileType is {_clip(doc.get('fileType'))}, expected 'Plan'")
+        raise _PlanKeyError(f"fileType is {clip(doc.get('fileType'))}, expected 'Plan'")
     if doc.get("version") != 1:
-        raise _PlanKeyError(f"version is {_clip(doc.get('version'))}, only version 1 is supported")
+        raise _PlanKeyError(f"version is {clip(doc.get('version'))}, only version 1 is supported")
     mission = _obj(_need(doc, "mission", "top level"), "mission")
     home_raw = _need(mission, "plannedHomePosition", "mission")
     home = tuple(_numbers(home_raw, "mission.plannedHomePosition", 3))
@@ -251,7 +251,7 @@ def _parse_item(raw: Any, where: str, seq: int) -> MissionItem:
     entry = _obj(raw, where)
     if entry.get("type") != "SimpleItem":
         raise _PlanKeyError(
-            f"{where}: type {_clip(entry.get('type'))} is not supported (only SimpleItem)"
+            f"{where}: type {clip(entry.get('type'))} is not supported (only SimpleItem)"
         )
     params = _numbers(_need(entry, "params", where), f"{where}.params", 7, allow_null=True)
     return MissionItem(
@@ -303,14 +303,6 @@ def _json_num(value: float) -> float | int | None:
     return int(value) if value.is_integer() and abs(value) < 2**53 else value
 
 
-def _clip(value: Any, limit: int = 30) -> str:
-    """``repr(value)``, cut so an error stays one short line."""
-    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**limit:
-        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
-    text = repr(value)
-    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} chars)"
-
-
 def _obj(value: Any, where: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise _PlanKeyError(f"{where}: expected an object, got {type(value).__name__}")
@@ -338,18 +330,18 @@ def _numbers(value: Any, where: str, count: int, *, allow_null: bool = False) ->
         if v is None and allow_null:
             out.append(math.nan)
         elif isinstance(v, bool) or not isinstance(v, int | float):
-            raise _PlanKeyError(f"{where}: {_clip(v)} is not a number")
+            raise _PlanKeyError(f"{where}: {clip(v)} is not a number")
         else:
             try:
                 out.append(float(v))
             except OverflowError:  # an integer beyond any float
-                raise _PlanKeyError(f"{where}: {_clip(v)} is too large") from None
+                raise _PlanKeyError(f"{where}: {clip(v)} is too large") from None
     return out
 
 
 def _integer(value: Any, where: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise _PlanKeyError(f"{where}: {_clip(value)} is not an integer")
+        raise _PlanKeyError(f"{where}: {clip(value)} is not an integer")
     return value
 
 

@@ -17,6 +17,7 @@ import math
 import os
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 from groundstation.formats.atomic_file import write_text_atomic
 from mavproto.items import Command, MissionItem, MissionType
@@ -207,19 +208,25 @@ def _int(text: str, name: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise ValueError(f"{name} {_clip(text)} is not an integer") from None
+        raise ValueError(f"{name} {clip(text)} is not an integer") from None
 
 
 def _float(text: str, name: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise ValueError(f"{name} {_clip(text)} is not a number") from None
+        raise ValueError(f"{name} {clip(text)} is not a number") from None
 
 
-def _clip(text: str, limit: int = 30) -> str:
-    """``repr(text)``, cut (a message stays one short line whatever the file holds)."""
-    return repr(text) if len(text) <= limit else f"{text[:limit]!r}... ({len(text)} chars)"
+def clip(value: Any, limit: int = 30) -> str:
+    """``repr(value)``, cut so an error stays one short line whatever a file holds.
+
+    The one way every reader of :mod:`groundstation.formats` quotes a bad value.
+    """
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**limit:
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} chars)"
 
 
 def _num(value: float) -> str:
