@@ -2,7 +2,8 @@
 
 For each vehicle with tasks: ``vehicle-<id>.waypoints`` (QGC WPL 110) and
 ``vehicle-<id>.plan`` (QGroundControl, no-fly zones as exclusion polygons in the
-geoFence); for the whole plan: ``plan.json``, ``plan.geojson`` and ``plan.png``.
+geoFence); for the whole plan: ``plan.json``, ``plan.geojson``, ``plan.png`` and ``plan.html``
+(the interactive map, :mod:`groundstation.plan_html`).
 
 Everything is first written into a temporary directory beside the output
 directory and then swapped in as a whole (one rename, or one atomic exchange
@@ -27,6 +28,7 @@ from typing import Any
 from groundstation.geojson import plan_geojson
 from groundstation.mission_build import build_mission
 from groundstation.plan_file import write_plan
+from groundstation.plan_html import PLAN_HTML, write_plan_html
 from groundstation.waypoints_file import write_waypoints
 from mavproto.items import Command, MissionItem
 from planner.errors import MavplanError
@@ -224,12 +226,15 @@ def check_out_dir(out_dir: str | os.PathLike[str]) -> Path:
 
 
 def write_plan_outputs(
-    result: PlanResult, scenario: Scenario, out_dir: str | os.PathLike[str]
+    result: PlanResult,
+    scenario: Scenario,
+    out_dir: str | os.PathLike[str],
+    tiles: str | None = None,
 ) -> list[Path]:
     """Write every output file of the plan into ``out_dir``; return their final paths.
 
     Creates ``out_dir`` (and its parents) if needed. All or nothing: see the
-    module docstring.
+    module docstring. ``tiles``: a tile URL template for plan.html's base map (none: no tiles).
     """
     from groundstation.plot import write_plan_png  # matplotlib is slow to import
 
@@ -258,7 +263,8 @@ def write_plan_outputs(
         _write_json(staging / PLAN_JSON, plan_json(result, scenario, missions))
         _write_json(staging / PLAN_GEOJSON, plan_geojson(scenario, result), indent=None)
         write_plan_png(staging / PLAN_PNG, scenario, result)
-        names += [PLAN_JSON, PLAN_GEOJSON, PLAN_PNG]
+        write_plan_html(staging / PLAN_HTML, scenario, result, tiles)
+        names += [PLAN_JSON, PLAN_GEOJSON, PLAN_PNG, PLAN_HTML]
         _swap_into_place(staging, out, names)
     except OSError as exc:
         raise OutputError(f"{shown}: cannot write the plan: {exc.strerror or exc}") from None
@@ -269,7 +275,14 @@ def write_plan_outputs(
     return [out / name for name in names]
 
 
-_PLAN_FILES = ("vehicle-*.waypoints", "vehicle-*.plan", PLAN_JSON, PLAN_GEOJSON, PLAN_PNG)
+_PLAN_FILES = (
+    "vehicle-*.waypoints",
+    "vehicle-*.plan",
+    PLAN_JSON,
+    PLAN_GEOJSON,
+    PLAN_PNG,
+    PLAN_HTML,
+)
 
 
 def _swap_into_place(staging: Path, out: Path, names: list[str]) -> None:

@@ -20,8 +20,18 @@ STAGE_TEXT = {
     "assign": "task assignment",
     "smooth": "smoothing tracks and sampling waypoints",
     "fly": "flight check: waypoints flown by each vehicle's guidance",
-    "write": "writing mission files, plan.json, plan.geojson, plan.png",
+    "write": "writing mission files, plan.json, plan.geojson, plan.png, plan.html",
 }
+
+
+def _tile_url(ctx: click.Context, param: click.Parameter, value: str | None) -> str | None:
+    """``--tiles``: checked before planning, a bad template is a usage error."""
+    from groundstation.plan_html import TileUrlError, check_tile_url
+
+    try:
+        return None if value is None else check_tile_url(value)
+    except TileUrlError as exc:
+        raise click.BadParameter(str(exc), param_hint="'--tiles'") from None
 
 
 @click.command("plan")
@@ -32,7 +42,7 @@ STAGE_TEXT = {
     required=True,
     metavar="DIR",
     type=click.Path(file_okay=False),
-    help="Directory for the mission files and plan.json/.geojson/.png.",
+    help="Directory for the mission files and plan.json/.geojson/.png/.html.",
 )
 @click.option(
     "--solver",
@@ -54,8 +64,23 @@ STAGE_TEXT = {
     is_flag=True,
     help="Refuse the plan (exit 1, nothing written) if any task is left unassigned.",
 )
+@click.option(
+    "--tiles",
+    metavar="URL",
+    callback=_tile_url,
+    help=(
+        "Base-map tiles for plan.html: a tile URL template such as "
+        "https://tile.openstreetmap.org/{z}/{x}/{y}.png (default: none, no network)."
+    ),
+)
 def command(
-    scenario: str, out_dir: str, solver: str, seed: int, allow_misses: bool, require_all: bool
+    scenario: str,
+    out_dir: str,
+    solver: str,
+    seed: int,
+    allow_misses: bool,
+    require_all: bool,
+    tiles: str | None,
 ) -> None:
     """Plan SCENARIO and write one mission per vehicle with tasks into --out DIR.
 
@@ -92,7 +117,7 @@ def command(
             if refusal is not None:
                 raise FlightCheckError(refusal)
         progress("write")
-        paths = write_plan_outputs(result, loaded, out_dir)
+        paths = write_plan_outputs(result, loaded, out_dir, tiles=tiles)
         progress.done()
     finally:
         progress.close()
