@@ -37,7 +37,7 @@ def tiny_out(tmp_path_factory) -> Path:
 def test_writes_exactly_the_spec_files(tiny_out: Path) -> None:
     doc = json.loads((tiny_out / "plan.json").read_text())
     with_tasks = [v["id"] for v in doc["vehicles"] if v["tasks"]]
-    expected = {"plan.json", "plan.geojson", "plan.png"}
+    expected = {"plan.json", "plan.geojson", "plan.png", "plan.html"}
     expected |= {f"vehicle-{vid}.waypoints" for vid in with_tasks}
     expected |= {f"vehicle-{vid}.plan" for vid in with_tasks}
     assert {p.name for p in tiny_out.iterdir()} == expected

@@ -21,6 +21,8 @@
     });
   }
 
+  function plural(n, word) { return n + " " + word + (n === 1 ? "" : "s"); }
+
   function ll(c) { return [c[1], c[0]]; }  // GeoJSON [lon, lat] -> Leaflet [lat, lon]
 
   function ofKind(kind, vehicle) {
@@ -156,8 +158,7 @@
         group.addLayer(start);
         bounds.extend(at);
       });
-    var n = v.tasks.length;
-    overlays.push(["vehicle " + v.id + ": " + n + " task" + (n === 1 ? "" : "s"), group]);
+    overlays.push(["vehicle " + v.id + ": " + plural(v.tasks.length, "task"), group]);
     return group;
   }
 
@@ -179,7 +180,7 @@
       }
     }
     var c = f.geometry.coordinates;
-    rows.push(["position", c[1].toFixed(6) + ", " + c[0].toFixed(6)]);
+    rows.push(["lat, lon", c[1].toFixed(6) + ", " + c[0].toFixed(6)]);
     rows.push(["local x, y", t.x_m.toFixed(0) + ", " + t.y_m.toFixed(0) + " m"]);
     return rows;
   }
@@ -231,7 +232,8 @@
     var rows = data.vehicles.map(function (v) {
       return [swatch(function (svg, add) {
         add("line", { x1: 1, y1: 7, x2: 27, y2: 7, stroke: v.colour, "stroke-width": 4 });
-      }), "vehicle " + v.id + " (" + v.tasks.length + " tasks, " + v.track_km.toFixed(1) + " km)"];
+      }), "vehicle " + v.id + " (" + plural(v.tasks.length, "task") + ", " +
+        v.track_km.toFixed(1) + " km)"];
     });
     return rows.concat([
       [swatch(line("none", 3)), "smoothed track"],
