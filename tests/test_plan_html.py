@@ -104,14 +104,26 @@ def tab(browser: Browser) -> Iterator[BrowserPage]:
         tab.close()
 
 
-@pytest.fixture(scope="module")
-def paper(tmp_path_factory):
-    """The paper's scenario planned and written (plan.html among the files), with its result."""
-    scenario = load_scenario(MISSIONS / "paper-4x12.yaml")
+def _planned(tmp_path_factory, name: str):
+    """A scenario planned and written (plan.html among the files), with its result."""
+    scenario = load_scenario(MISSIONS / name)
     result = plan_scenario(scenario)
-    out = tmp_path_factory.mktemp("paper") / "out"
+    out = tmp_path_factory.mktemp("plan") / "out"
     write_plan_outputs(result, scenario, out)
     return scenario, result, out
+
+
+@pytest.fixture(scope="module")
+def paper(tmp_path_factory):
+    return _planned(tmp_path_factory, "paper-4x12.yaml")
+
+
+@pytest.fixture(scope="module", params=["paper-4x12.yaml", "zurich-3x6-geodetic.yaml"])
+def planned(request, tmp_path_factory):
+    """The paper's scenario (local metres) and a geodetic one."""
+    if request.param == "paper-4x12.yaml":
+        return request.getfixturevalue("paper")
+    return _planned(tmp_path_factory, request.param)
 
 
 def _plan_doc(out: Path) -> dict:
@@ -122,8 +134,8 @@ def _layer_label(page: Page, text: str):
     return page.locator(".leaflet-control-layers-overlays label", has_text=text)
 
 
-def test_every_vehicle_layer_and_task_marker_is_there_and_nothing_left_the_file(paper, tab):
-    scenario, _result, out = paper
+def test_every_vehicle_layer_and_task_marker_is_there_and_nothing_left_the_file(planned, tab):
+    scenario, _result, out = planned
     page = tab.open(out / "plan.html")
     doc = _plan_doc(out)
     labels = page.locator(".leaflet-control-layers-overlays label").all_inner_texts()
@@ -139,6 +151,7 @@ def test_every_vehicle_layer_and_task_marker_is_there_and_nothing_left_the_file(
     assert shown == sorted(task_ids)
     with_tasks = [v for v in doc["vehicles"] if v["tasks"]]
     assert page.locator("path.mp-track").count() == len(with_tasks)
+    assert page.locator(".mp-arrow").count() == 5 * len(with_tasks)  # the way each is flown
     assert page.locator("path.mp-waypoint").count() == sum(v["waypoints"] + 1 for v in with_tasks)
     assert page.locator(".mp-start").count() == len(doc["vehicles"])
     assert page.locator("path.mp-zone").count() == len(scenario.zones)

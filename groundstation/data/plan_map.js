@@ -114,6 +114,46 @@
     return L.divIcon({ html: svg, className: "mp-start", iconSize: [44, 44], iconAnchor: [22, 22] });
   }
 
+  // Arrowheads along a track, pointing the way it is flown: at every sixth of its length.
+  // Web Mercator is conformal, so the compass bearing is also the rotation on screen.
+  function directionArrows(latlngs, colour, cls) {
+    var arrows = [], along = [0], k;
+    for (k = 1; k < latlngs.length; k++) {
+      along.push(along[k - 1] + L.latLng(latlngs[k - 1]).distanceTo(latlngs[k]));
+    }
+    var total = along[along.length - 1], n = 6;
+    for (var j = 1; j < n && total > 0; j++) {
+      var at = total * j / n;
+      for (k = 1; k < along.length - 1 && along[k] < at; k++) { /* find the segment */ }
+      var a = L.latLng(latlngs[k - 1]), b = L.latLng(latlngs[k]);
+      var f = (at - along[k - 1]) / Math.max(along[k] - along[k - 1], 1e-9);
+      var mid = L.latLng(a.lat + f * (b.lat - a.lat), a.lng + f * (b.lng - a.lng));
+      var east = (b.lng - a.lng) * Math.cos(a.lat * Math.PI / 180), north = b.lat - a.lat;
+      var bearing = Math.atan2(east, north) * 180 / Math.PI;
+      arrows.push(L.marker(mid, {
+        icon: arrowHead(colour, bearing, cls), interactive: false, keyboard: false
+      }));
+    }
+    return arrows;
+  }
+
+  function arrowHead(colour, bearing, cls) {
+    var ns = "http://www.w3.org/2000/svg";
+    var svg = document.createElementNS(ns, "svg");
+    svg.setAttribute("width", "16");
+    svg.setAttribute("height", "16");
+    svg.setAttribute("viewBox", "-8 -8 16 16");
+    var head = document.createElementNS(ns, "path");
+    head.setAttribute("d", "M0,-6 L5,5 L0,2 L-5,5 Z");
+    head.setAttribute("fill", colour);
+    head.setAttribute("stroke", "#000");
+    head.setAttribute("stroke-width", "0.5");
+    head.setAttribute("transform", "rotate(" + bearing + ")");
+    svg.appendChild(head);
+    return L.divIcon({ html: svg, className: "mp-arrow" + cls, iconSize: [16, 16],
+      iconAnchor: [8, 8] });
+  }
+
   function vehicleLayer(v, k) {
     var group = L.layerGroup(), cls = " mp-v" + k;
     ofKind("predicted_route", v.id).forEach(function (f) {
@@ -128,6 +168,9 @@
         ["track", v.track_km.toFixed(1) + " km"], ["predicted", v.predicted_km.toFixed(1) + " km"]
       ]));
       group.addLayer(line);
+      directionArrows(line.getLatLngs(), v.colour, cls).forEach(function (a) {
+        group.addLayer(a);
+      });
       bounds.extend(line.getBounds());
     });
     if (v.flown.length > 1) {
@@ -236,7 +279,10 @@
         v.track_km.toFixed(1) + " km)"];
     });
     return rows.concat([
-      [swatch(line("none", 3)), "smoothed track"],
+      [swatch(function (svg, add) {
+        add("line", { x1: 1, y1: 7, x2: 27, y2: 7, stroke: "#333", "stroke-width": 3 });
+        add("path", { d: "M20,7 L12,3 L14,7 L12,11 Z", fill: "#333" });
+      }), "smoothed track, the way it is flown"],
       [swatch(line("8 5", 1.5)), "predicted route"],
       [swatch(line("2 4", 1.2)), "flown by the guidance model"],
       [swatch(function (svg, add) {
