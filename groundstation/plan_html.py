@@ -34,6 +34,7 @@ import numpy as np
 from shapely.geometry import LineString
 
 from groundstation.geojson import DECIMALS, plan_geojson
+from planner.errors import MavplanError
 from planner.objective import arrival_times
 from planner.plan_result import PlanResult, VehiclePlan
 from planner.scenario import Scenario
@@ -45,7 +46,7 @@ FLOWN_TOLERANCE_M = 1.0
 TILE_PLACEHOLDERS = ("{z}", "{x}", "{y}")
 
 
-class TileUrlError(ValueError):
+class TileUrlError(MavplanError):
     """A ``--tiles`` value that is no Leaflet tile URL template."""
 
 

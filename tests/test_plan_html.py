@@ -23,7 +23,7 @@ from PIL import Image
 from playwright.sync_api import Browser, Page, Route, sync_playwright
 
 from groundstation.cli import main
-from groundstation.plan_html import script_json
+from groundstation.plan_html import TileUrlError, script_json
 from groundstation.plan_output import write_plan_outputs
 from planner.load import load_scenario
 from planner.objective import arrival_times
@@ -322,3 +322,10 @@ def test_script_json_cannot_end_its_script_element():
     text = script_json(doc)
     assert "<" not in text and ">" not in text and "&" not in text
     assert json.loads(text) == doc
+
+
+def test_a_bad_tile_url_from_a_caller_writes_nothing(tmp_path):
+    scenario = load_scenario(MISSIONS / "tiny-2x4.yaml")
+    with pytest.raises(TileUrlError, match="lacks"):
+        write_plan_outputs(plan_scenario(scenario), scenario, tmp_path / "out", tiles="https://t/x")
+    assert list(tmp_path.iterdir()) == []
