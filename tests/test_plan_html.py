@@ -175,7 +175,7 @@ def test_a_vehicle_layer_toggles_off_and_on(paper, tab):
     checkbox = _layer_label(page, f"vehicle {vid}:").locator("input")
     checkbox.uncheck(timeout=WAIT_MS)
     page.wait_for_selector(mine, state="detached", timeout=WAIT_MS)
-    assert page.locator(f".mp-v{k}").count() == 0  # route, track, flown path, waypoints
+    assert page.locator(f".mp-v{k}").count() == 0  # route, track, arrows, waypoints, start
     assert page.locator("path.mp-track").count() == others
     assert page.locator(".mp-task").count() == sum(len(v["tasks"]) for v in doc["vehicles"])
     checkbox.check(timeout=WAIT_MS)
@@ -242,13 +242,15 @@ MARKUP_TASK = "<b onmouseover=alert(3)>b"
 
 def _markup_scenario(tmp_path: Path) -> Path:
     """tiny-2x4 with markup in its name, a vehicle id and a task id; ranges cut so that some
-    tasks are unassigned (their popups give the reason)."""
+    tasks are unassigned (their popups give the reason); one more vehicle that stays home."""
     doc = yaml.safe_load((MISSIONS / "tiny-2x4.yaml").read_text())
     doc["name"] = MARKUP_NAME
     doc["vehicles"][0]["id"] = MARKUP_VEHICLE
     doc["tasks"][1]["id"] = MARKUP_TASK
     for vehicle in doc["vehicles"]:
         vehicle["range"] = 9000
+    # and a vehicle whose cost per second outweighs every task: it stays home (a layer of its own)
+    doc["vehicles"].append({**doc["vehicles"][1], "id": "idle", "cost_weight": 1000.0})
     path = tmp_path / "markup.yaml"
     path.write_text(yaml.safe_dump(doc))
     return path
@@ -263,6 +265,9 @@ def test_markup_in_names_and_ids_shows_as_text(tmp_path, tab):
     assert page.locator("#title").inner_text() == MARKUP_NAME
     assert page.title() == f"{MARKUP_NAME} - mavplan plan"
     assert _layer_label(page, f"vehicle {MARKUP_VEHICLE}:").count() == 1
+    assert _layer_label(page, "vehicle idle: 0 tasks").count() == 1
+    assert page.locator(".mp-start").count() == 3
+    assert page.locator(".mp-v2").count() == 1  # its start, no track, no waypoints
     assert page.locator("script").count() == 3  # data, Leaflet, the map: nothing injected
     assert page.locator("img[src='x'], b[onmouseover]").count() == 0
     text = _popup_text(page, MARKUP_TASK)

@@ -88,7 +88,7 @@
     overlays.push(["safety margins (" + km + " km)", margins]);
   }
 
-  function arrowIcon(colour, heading) {
+  function arrowIcon(colour, heading, cls) {
     var ns = "http://www.w3.org/2000/svg";
     var svg = document.createElementNS(ns, "svg");
     svg.setAttribute("width", "44");
@@ -111,7 +111,8 @@
     dot.setAttribute("stroke-width", "1");
     g.appendChild(dot);
     svg.appendChild(g);
-    return L.divIcon({ html: svg, className: "mp-start", iconSize: [44, 44], iconAnchor: [22, 22] });
+    return L.divIcon({ html: svg, className: "mp-start" + cls, iconSize: [44, 44],
+      iconAnchor: [22, 22] });
   }
 
   // Arrowheads along a track, pointing the way it is flown: at every sixth of its length.
@@ -189,7 +190,7 @@
     ofKind("vehicle_start").filter(function (f) { return f.properties.id === v.id; })
       .forEach(function (f) {
         var at = ll(f.geometry.coordinates);
-        var start = L.marker(at, { icon: arrowIcon(v.colour, v.heading_deg), keyboard: false });
+        var start = L.marker(at, { icon: arrowIcon(v.colour, v.heading_deg, cls), keyboard: false });
         start.bindPopup(popupTable("vehicle " + v.id + " start", [
           ["heading", v.heading_deg === null ? "free" : v.heading_deg + "\u00b0"],
           ["tasks", v.tasks.length ? v.tasks.join(", ") : "none"],
