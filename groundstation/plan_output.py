@@ -2,7 +2,8 @@
 
 For each vehicle with tasks: ``vehicle-<id>.waypoints`` (QGC WPL 110) and
 ``vehicle-<id>.plan`` (QGroundControl, no-fly zones as exclusion polygons in the
-geoFence); for the whole plan: ``plan.json``, ``plan.geojson`` and ``plan.png``.
+geoFence); for the whole plan: ``plan.json``, ``plan.geojson``, ``plan.png`` and ``plan.html``
+(the interactive map, :mod:`groundstation.plan_html`).
 
 Everything is first written into a temporary directory beside the output
 directory and then swapped in as a whole (one rename, or one atomic exchange
@@ -33,6 +34,7 @@ from groundstation.formats.plan_json import (
 from groundstation.formats.qgc_plan import write_plan
 from groundstation.formats.waypoints import write_waypoints
 from groundstation.mission_build import build_mission
+from groundstation.plan_html import PLAN_HTML, write_plan_html
 from mavproto.items import MissionItem
 from planner.errors import MavplanError
 from planner.plan_result import PlanResult
@@ -102,12 +104,15 @@ def check_out_dir(out_dir: str | os.PathLike[str]) -> Path:
 
 
 def write_plan_outputs(
-    result: PlanResult, scenario: Scenario, out_dir: str | os.PathLike[str]
+    result: PlanResult,
+    scenario: Scenario,
+    out_dir: str | os.PathLike[str],
+    tiles: str | None = None,
 ) -> list[Path]:
     """Write every output file of the plan into ``out_dir``; return their final paths.
 
     Creates ``out_dir`` (and its parents) if needed. All or nothing: see the
-    module docstring.
+    module docstring. ``tiles``: a tile URL template for plan.html's base map (none: no tiles).
     """
     shown = Path(out_dir)
     out = check_out_dir(out_dir)
@@ -121,7 +126,7 @@ def write_plan_outputs(
     try:
         missions = vehicle_missions(result, scenario)
         names = _write_vehicle_files(staging, scenario, missions)
-        for name, write in _plan_documents(result, scenario, missions).items():
+        for name, write in _plan_documents(result, scenario, missions, tiles).items():
             write(staging / name)
             names.append(name)
         _swap_into_place(staging, out, names)
@@ -150,7 +155,10 @@ def _write_vehicle_files(
 
 
 def _plan_documents(
-    result: PlanResult, scenario: Scenario, missions: dict[str, list[MissionItem]]
+    result: PlanResult,
+    scenario: Scenario,
+    missions: dict[str, list[MissionItem]],
+    tiles: str | None = None,
 ) -> dict[str, Callable[[Path], None]]:
     """The whole plan's files, in writing order: file name -> how to write it there.
 
@@ -166,6 +174,7 @@ def _plan_documents(
         PLAN_JSON: plan_json,
         PLAN_GEOJSON: lambda path: _write_json(path, plan_geojson(scenario, result)),
         PLAN_PNG: lambda path: write_plan_png(path, scenario, result),
+        PLAN_HTML: lambda path: write_plan_html(path, scenario, result, tiles),
     }
 
 
