@@ -33,9 +33,9 @@ sys.path.insert(0, str(ROOT))
 os.environ["MAVLINK20"] = "1"
 
 from benchmarks._results import table, write_section  # noqa: E402
+from groundstation.formats.waypoints import read_waypoints, write_waypoints  # noqa: E402
 from groundstation.link import Link  # noqa: E402
 from groundstation.transfer import items_for_autopilot, upload_mission  # noqa: E402
-from groundstation.waypoints_file import read_waypoints, write_waypoints  # noqa: E402
 from mavproto.synthetic import file_items  # noqa: E402
 from sitl_mock.peers import MavProxy  # noqa: E402
 from sitl_mock.relay import LossyProxy  # noqa: E402

@@ -33,6 +33,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavproto import wire as mavlink_wire
 from mavproto.items import Command, MissionItem, MissionType
+from mavproto.modes import (
+    COPTER_MODES,
+    PLANE_MODES,
+    PX4_AUTO_SUB,
+    PX4_MAIN_AUTO,
+    PX4_MAIN_MANUAL,
+    px4_custom_mode,
+)
 from mavproto.profiles import AutopilotProfile, get_profile
 from planner.errors import MavplanError
 from planner.flight import NAV_DT, Guidance
@@ -47,30 +55,12 @@ Address = tuple[str, int]
 AUTOPILOT_ALIASES = {"ardupilot": "ardupilot-plane"}
 AUTOPILOTS = ("ardupilot-plane", "ardupilot-copter", "px4")
 
-# ArduPlane Mode::Number and ArduCopter Mode::Number (custom_mode).
-PLANE_MODES = {"manual": 0, "circle": 1, "stabilize": 2, "fbwa": 5, "auto": 10, "rtl": 11}
-PLANE_MODES |= {"loiter": 12, "guided": 15}
-COPTER_MODES = {"stabilize": 0, "auto": 3, "guided": 4, "loiter": 5, "rtl": 6}
-# PX4 custom_mode: main mode << 16 | sub mode << 24 (px4_custom_mode.h).
-PX4_MAIN_MANUAL, PX4_MAIN_AUTO = 1, 4
-PX4_SUB = {"loiter": 3, "auto": 4, "rtl": 5}
 
 # MAVLink 2 signing timestamps count 10 us units since 2015-01-01 00:00:00 UTC.
 _SIGNING_EPOCH = 1420070400
 # AP_Arming: param2 magic that forces arming/disarming past the checks.
 _FORCE_ARM_DISARM = 21196
 _G = 9.80665
-
-_CMD_REQUEST_MESSAGE = 512
-_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
-_CMD_SET_MESSAGE_INTERVAL = 511
-_CMD_GET_HOME_POSITION = 410
-_CMD_MISSION_START = 300
-_CMD_DO_SET_MISSION_CURRENT = 224
-_CMD_DO_SET_MODE = 176
-_CMD_ARM_DISARM = 400
-_CMD_RTL = 20
-_CMD_REBOOT = 246
 
 
 class SitlConfigError(MavplanError):
@@ -262,10 +252,6 @@ class SimVehicle:
     def silent(self) -> bool:
         return self._silent
 
-    def set_silent(self, silent: bool = True) -> None:
-        """Stop (or resume) answering anything, heartbeats included."""
-        self._silent = silent
-
     def track_geodetic(self):
         """(lat, lon) arrays of the flown track, degrees."""
         track = self.track
@@ -443,14 +429,14 @@ class SimVehicle:
 
     def _mode_numbers(self) -> dict[str, int]:
         if self.is_px4:
-            return {name: sub for name, sub in PX4_SUB.items()} | {"manual": 0}
+            return {name: sub for name, sub in PX4_AUTO_SUB.items()} | {"manual": 0}
         return PLANE_MODES if self._is_plane else COPTER_MODES
 
     def _custom_mode(self) -> int:
         if self.is_px4:
             if self._mode == "manual":
-                return PX4_MAIN_MANUAL << 16
-            return (PX4_MAIN_AUTO << 16) | (PX4_SUB[self._mode] << 24)
+                return px4_custom_mode(PX4_MAIN_MANUAL)
+            return px4_custom_mode(PX4_MAIN_AUTO, PX4_AUTO_SUB[self._mode])
         return self._mode_numbers()[self._mode]
 
     def _mode_from_custom(self, custom_mode: int, sub_mode: int | None = None) -> str | None:
@@ -460,7 +446,7 @@ class SimVehicle:
             if main == PX4_MAIN_MANUAL:
                 return "manual"
             if main == PX4_MAIN_AUTO:
-                return next((n for n, s in PX4_SUB.items() if s == sub), None)
+                return next((n for n, s in PX4_AUTO_SUB.items() if s == sub), None)
             return None
         return next((n for n, v in self._mode_numbers().items() if v == custom_mode), None)
 
@@ -570,41 +556,41 @@ class SimVehicle:
         p1, p2 = msg.param1, msg.param2
         result = mavlink.MAV_RESULT_ACCEPTED
         extra = []
-        if cmd == _CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+        if cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             # handle_command_request_autopilot_capabilities: param1 must be 1
             if p1 != 1:
                 result = mavlink.MAV_RESULT_FAILED
             else:
                 extra.append(self._autopilot_version())
-        elif cmd == _CMD_REQUEST_MESSAGE:
+        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
             reply = self._requested_message(int(p1))  # handle_command_request_message
             if reply is None:
                 result = mavlink.MAV_RESULT_FAILED
             else:
                 extra.append(reply)
-        elif cmd == _CMD_GET_HOME_POSITION:
+        elif cmd == mavlink.MAV_CMD_GET_HOME_POSITION:
             extra.append(self._home_position())
-        elif cmd == _CMD_SET_MESSAGE_INTERVAL:
+        elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             pass  # accepted; the streams keep their fixed rates
-        elif cmd == _CMD_MISSION_START:
+        elif cmd == mavlink.MAV_CMD_MISSION_START:
             # ArduPlane (GCS_MAVLINK_Plane::handle_command_int_packet): sets mode AUTO and
             # is ACCEPTED whatever happens, flying needs arming too. ArduCopter answers
             # FAILED when AUTO cannot be entered (ModeAuto::init: no mission).
             entered = (self._is_plane or bool(self._targets()[0])) and self.set_mode("auto", now)
             if not entered and not (self._is_plane and not self.is_px4):
                 result = mavlink.MAV_RESULT_FAILED
-        elif cmd == _CMD_DO_SET_MISSION_CURRENT:
+        elif cmd == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
             result = self._do_set_mission_current(p1, p2, now)
             if result == mavlink.MAV_RESULT_ACCEPTED:
                 extra.append(self._mission_current())
-        elif cmd == _CMD_DO_SET_MODE:
+        elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             result = self._do_set_mode(int(p1), int(p2), int(msg.param3), now)
-        elif cmd == _CMD_ARM_DISARM:
+        elif cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             result = self._arm_disarm(p1, p2, now)
-        elif cmd == _CMD_RTL:
+        elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             if not self.set_mode("rtl", now):
                 result = mavlink.MAV_RESULT_FAILED
-        elif cmd == _CMD_REBOOT:
+        elif cmd == mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
             # handle_preflight_reboot: refused when armed; param1 1 reboots
             if self._armed:
                 result = mavlink.MAV_RESULT_FAILED

@@ -9,8 +9,8 @@ from dataclasses import replace
 
 import pytest
 
+from groundstation.formats.waypoints import write_waypoints
 from groundstation.mavsdk_backend import items_from_mavsdk
-from groundstation.waypoints_file import write_waypoints
 from mavproto.items import MissionItem, MissionType
 from mavproto.profiles import ARDUPILOT_PLANE
 from sitl_mock.fleet import Fleet

@@ -17,12 +17,12 @@ from click.testing import CliRunner
 
 from groundstation.cli import main
 from groundstation.fence import fence_items
+from groundstation.formats.qgc_plan import write_plan
+from groundstation.formats.waypoints import write_waypoints
 from groundstation.link import Link
-from groundstation.plan_file import write_plan
 from groundstation.protocol.timing import Timeouts
 from groundstation.transaction import UploadInterrupted, upload_transactionally
 from groundstation.transfer import download_mission
-from groundstation.waypoints_file import write_waypoints
 from mavproto.items import MissionItem, MissionType
 from mavproto.results import MissionResult
 from sitl_mock.faults import Faults
@@ -268,9 +268,10 @@ def test_a_reboot_mid_upload_ends_with_the_previous_mission_restored():
 
 
 def test_a_vehicle_gone_silent_mid_upload_is_reported_as_unknown_not_restored():
-    with fleet(Faults(delay=0.005)) as f:
+    # Silent after 120 messages: the backup download takes about 15 and our heartbeats a
+    # few, so the vehicle stops answering about 100 items into the 300-item upload.
+    with fleet(Faults(delay=0.005, silent_after=120)) as f:
         give(f, old_mission(12))
-        _when_uploading(f, lambda v, now: v.set_silent(True))
         with Link(f.connection(1)) as link:
             report = upload_transactionally(
                 link,
@@ -307,7 +308,8 @@ def test_a_precheck_refusal_sends_nothing_and_leaves_the_vehicle_as_it_was():
 
 
 def test_ctrl_c_during_a_parallel_upload_restores_every_vehicle():
-    from groundstation.upload import UploadOptions, UploadTarget, upload_all
+    from groundstation.targets import UploadOptions, UploadTarget
+    from groundstation.upload import upload_all
 
     config = VehicleConfig(faults=Faults(delay=0.005))
     with Fleet(2, base_port=None, config=config) as f:

@@ -10,6 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from groundstation.cli import main
+from groundstation.formats.waypoints import read_waypoints, write_waypoints
 from groundstation.link import Link
 from groundstation.protocol.results import (
     TransferRejected,
@@ -17,6 +18,7 @@ from groundstation.protocol.results import (
     VehicleNotFound,
 )
 from groundstation.protocol.timing import Timeouts
+from groundstation.targets import UploadOptions, UploadTarget
 from groundstation.transfer import (
     HOME_DROPPED,
     HOME_KEPT,
@@ -24,8 +26,7 @@ from groundstation.transfer import (
     items_for_autopilot,
     upload_mission,
 )
-from groundstation.upload import UploadOptions, UploadTarget, upload_all
-from groundstation.waypoints_file import read_waypoints, write_waypoints
+from groundstation.upload import upload_all
 from mavproto.items import Command, MissionType
 from mavproto.profiles import ARDUPILOT_PLANE, get_profile
 from mavproto.results import MissionResult
