@@ -6,6 +6,7 @@
 - every ``Class::method`` of an autopilot that docs/profiles.md or docs/protocol.md cites
   is cited in the code that models it (mavproto/, sitl_mock/, groundstation/, planner/);
 - the example in docs/scenario.md loads, and every key the loader knows is in its tables;
+  every key of plan.json's schema is in docs/outputs.md;
 - README links to every docs/ page and every relative link in docs/ points at a file;
 - nothing in the repository points at SPEC.md or PEERS.md, which a clone does not have.
 """
@@ -206,6 +207,19 @@ def test_every_key_the_loader_knows_is_documented():
     assert roots, "planner.load declares no scenario model with vehicles and origin"
     known = {name for m in models for name in m.model_fields}
     assert known - _table_keys("scenario.md") == set()
+
+
+def test_every_plan_json_key_is_documented():
+    # plan.json's schema is pydantic models (groundstation.formats.plan_json).
+    from pydantic import BaseModel
+
+    import groundstation.formats.plan_json as schema
+
+    text = (DOCS / "outputs.md").read_text(encoding="utf-8")
+    models = [v for v in vars(schema).values() if isinstance(v, type) and issubclass(v, BaseModel)]
+    keys = {name for m in models for name in m.model_fields}
+    assert {"format", "version", "vehicles", "solver"} <= keys
+    assert sorted(k for k in keys if f"`{k}`" not in text) == []
 
 
 def test_readme_links_every_docs_page_and_docs_links_resolve():
