@@ -7,6 +7,7 @@
   is cited in the code that models it (mavproto/, sitl_mock/, groundstation/, planner/);
 - the example in docs/scenario.md loads, and every key the loader knows is in its tables;
   every key of plan.json's schema is in docs/outputs.md;
+- every module, function and file the docs name (`groundstation.transfer`, ...) exists;
 - README links to every docs/ page and every relative link in docs/ points at a file;
 - nothing in the repository points at SPEC.md or PEERS.md, which a clone does not have.
 """
@@ -220,6 +221,38 @@ def test_every_plan_json_key_is_documented():
     keys = {name for m in models for name in m.model_fields}
     assert {"format", "version", "vehicles", "solver"} <= keys
     assert sorted(k for k in keys if f"`{k}`" not in text) == []
+
+
+NAMED = re.compile(r"`((?:planner|groundstation|mavproto|sitl_mock)(?:\.\w+)+)`")
+FILED = re.compile(
+    r"`((?:planner|groundstation|mavproto|sitl_mock|tests|benchmarks|missions)/[\w./-]+)`"
+)
+
+
+def _resolves(dotted: str) -> bool:
+    """Whether ``dotted`` is a module, or a module's attribute (a class's too)."""
+    import importlib
+
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for name in parts[cut:]:
+            if not hasattr(obj, name):
+                return False
+            obj = getattr(obj, name)
+        return True
+    return False
+
+
+@pytest.mark.parametrize("page", sorted(p.name for p in DOCS.glob("*.md")))
+def test_every_module_function_and_file_the_docs_name_exists(page):
+    text = (DOCS / page).read_text(encoding="utf-8")
+    missing = sorted({n for n in NAMED.findall(text) if not _resolves(n)})
+    missing += sorted({f for f in FILED.findall(text) if not (ROOT / f).exists()})
+    assert missing == [], f"docs/{page} names what the code does not have: {missing}"
 
 
 def test_readme_links_every_docs_page_and_docs_links_resolve():
