@@ -13,7 +13,7 @@ import random
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 #: ``drop(datagram, toward_target)``: True to lose this datagram.
 DropRule = Callable[[bytes, bool], bool]
@@ -44,7 +44,9 @@ class LossyProxy:
 
     Either way round: a ground station listening on ``target_port`` (udpin) with a
     vehicle dialling ``port``, or a vehicle listening on ``target_port`` with a ground
-    station dialling ``port`` (udpout). Datagrams are dropped with probability ``loss``,
+    station dialling ``port`` (udpout). Given several target ports it is a hub: what the
+    peer sends goes to every target, what any target sends goes to the peer (several
+    vehicles on one ground-station link). Datagrams are dropped with probability ``loss``,
     duplicated with ``duplicate`` and held for ``delay`` seconds, independently each way,
     from a seeded RNG; ``drop`` loses the datagrams it chooses besides. ``dropped``
     and ``passed`` count datagrams lost and sent on. The attributes may be changed while
@@ -53,7 +55,7 @@ class LossyProxy:
 
     def __init__(
         self,
-        target_port: int,
+        target_port: int | Sequence[int],
         *,
         loss: float = 0.0,
         duplicate: float = 0.0,
@@ -61,7 +63,8 @@ class LossyProxy:
         seed: int = 0,
         drop: DropRule | None = None,
     ) -> None:
-        self.target = ("127.0.0.1", target_port)
+        ports = [target_port] if isinstance(target_port, int) else list(target_port)
+        self.targets = [("127.0.0.1", int(p)) for p in ports]
         self.loss, self.duplicate, self.delay, self.drop = loss, duplicate, delay, drop
         self.rng = random.Random(seed)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -70,7 +73,7 @@ class LossyProxy:
         self.port = self.sock.getsockname()[1]
         self.peer: tuple[str, int] | None = None
         self.dropped = self.passed = 0
-        self._queue: list[tuple[float, int, bytes, tuple[str, int]]] = []
+        self._queue: list[tuple[float, int, bytes, list[tuple[str, int]]]] = []
         self._n = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -86,25 +89,26 @@ class LossyProxy:
             if data is not None:
                 self._take(data, addr, now)
             while self._queue and self._queue[0][0] <= now:
-                _, _, payload, dest = heapq.heappop(self._queue)
-                with contextlib.suppress(OSError):
-                    self.sock.sendto(payload, dest)
-                    self.passed += 1
+                _, _, payload, dests = heapq.heappop(self._queue)
+                for dest in dests:
+                    with contextlib.suppress(OSError):
+                        self.sock.sendto(payload, dest)
+                        self.passed += 1
 
     def _take(self, data: bytes, addr: tuple[str, int], now: float) -> None:
         """Queue ``data`` from ``addr`` for the other side, or lose it."""
-        toward = addr != self.target
+        toward = addr not in self.targets
         if toward:
             self.peer = addr
-        dest = self.target if toward else self.peer
-        if dest is None:
+        dests = self.targets if toward else [self.peer] if self.peer is not None else []
+        if not dests:
             return
         if self.rng.random() < self.loss or (self.drop is not None and self.drop(data, toward)):
             self.dropped += 1
             return
         for _ in range(2 if self.rng.random() < self.duplicate else 1):
             self._n += 1
-            heapq.heappush(self._queue, (now + self.delay, self._n, data, dest))
+            heapq.heappush(self._queue, (now + self.delay, self._n, data, dests))
 
     def close(self) -> None:
         self._stop.set()

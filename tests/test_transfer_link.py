@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import socket
 import threading
 import time
 
@@ -32,6 +31,7 @@ from mavproto.profiles import ARDUPILOT_PLANE
 from mavproto.signing import load_signing_key
 from sitl_mock.faults import Faults
 from sitl_mock.fleet import Fleet
+from sitl_mock.relay import LossyProxy
 from sitl_mock.vehicle import VehicleConfig
 from tests.transfer_helpers import file_items
 
@@ -88,43 +88,9 @@ def test_a_second_operation_on_a_busy_vehicle_is_refused():
         worker.join(10)
 
 
-class Hub:
-    """One UDP endpoint in front of several vehicles: every system id on one link."""
-
-    def __init__(self, ports: list[int]) -> None:
-        self.ports = [("127.0.0.1", p) for p in ports]
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.01)
-        self.port = self.sock.getsockname()[1]
-        self.gcs = None
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self.run, daemon=True)
-        self.thread.start()
-
-    def run(self) -> None:
-        while not self.stop.is_set():
-            try:
-                data, addr = self.sock.recvfrom(65536)
-            except (TimeoutError, OSError):
-                continue
-            if addr in self.ports:
-                if self.gcs:
-                    self.sock.sendto(data, self.gcs)
-            else:
-                self.gcs = addr
-                for p in self.ports:
-                    self.sock.sendto(data, p)
-
-    def close(self) -> None:
-        self.stop.set()
-        self.thread.join(2)
-        self.sock.close()
-
-
 def test_several_system_ids_on_one_link_upload_in_parallel(tmp_path):
     with Fleet(3, base_port=None) as f:
-        hub = Hub(f.ports)
+        hub = LossyProxy(f.ports)  # one endpoint in front of every vehicle
         try:
             plan = tmp_path / "plan"
             plan.mkdir()
