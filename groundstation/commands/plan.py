@@ -105,7 +105,7 @@ class UnassignedError(MavplanError):
 
 
 def _require_all_message(result, scenario) -> str:
-    from groundstation.commands._unassigned import explain_unassigned
+    from groundstation.unassigned import explain_unassigned
 
     why = explain_unassigned(result, scenario)
     n, total = len(result.unassigned), len(scenario.tasks)
@@ -117,7 +117,7 @@ def _print_unassigned(console: Console, result, scenario) -> None:
     """The last lines: every unassigned task and why, so a partial plan is never missed."""
     if not result.unassigned:
         return
-    from groundstation.commands._unassigned import explain_unassigned
+    from groundstation.unassigned import explain_unassigned
 
     why = explain_unassigned(result, scenario)
     n, total = len(result.unassigned), len(scenario.tasks)

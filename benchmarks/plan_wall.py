@@ -1,0 +1,157 @@
+"""Wall time of the whole `mavplan plan` command against its planning compute (issue 14).
+
+Runs ``mavplan plan SCENARIO --out DIR`` as a subprocess (interpreter start, imports,
+planning, writing every file, drawing plan.png, printing the summary) on the paper's
+4x12 scenario and a seeded random 20x200 one, and reads the planning compute from the
+plan's own ``plan.json`` (``timings_s.total``: paths, assignment, tracks, flight check).
+Also the import floor: a subprocess that only imports what `mavplan plan` imports
+(``--version`` of the interpreter start alone, then the planner and the writers).
+
+Target: wall <= 1.5 x compute. Medians of ``--repeats`` runs (default 3); ratios of the
+same run. Run: ``python benchmarks/plan_wall.py [--repeats N] [--quick]``; writes its
+section of RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks._results import table, write_section  # noqa: E402
+from benchmarks.plan import random_scenario  # noqa: E402
+from planner.scenario import Scenario  # noqa: E402
+
+PAPER = ROOT / "missions" / "paper-4x12.yaml"
+TIMEOUT_S = 300
+TARGET = 1.5
+#: The `mavplan` console script, run by this interpreter with this tree first on the path.
+MAVPLAN = "import sys; from groundstation.cli import main; sys.argv[0] = 'mavplan'; main()"
+#: What `mavplan plan` must import before it can plan and write (no drawing).
+IMPORTS = (
+    "import groundstation.cli, groundstation.commands.plan, planner.load, planner.pipeline,"
+    " groundstation.plan_output"
+)
+
+
+def scenario_document(scenario: Scenario) -> dict:
+    """``scenario`` as a scenario file (local frame) that :func:`planner.load.load_scenario`
+    reads back to the same values."""
+    m = scenario.mission
+
+    def finite(value: float):
+        return value if math.isfinite(value) else None
+
+    vehicles = []
+    for v in scenario.vehicles:
+        doc = {"id": v.id, "position": list(v.position), "speed": v.speed}
+        doc |= {"max_turn_rate": v.max_turn_rate, "cost_weight": v.cost_weight}
+        if v.heading is not None:
+            doc["heading"] = v.heading
+        if finite(v.range) is not None:
+            doc["range"] = v.range
+        vehicles.append(doc)
+    tasks = [
+        {"id": t.id, "position": list(t.position), "score": t.score, "discount": t.discount}
+        for t in scenario.tasks
+    ]
+    zones = [{"id": z.id, "polygon": [list(p) for p in z.polygon]} for z in scenario.zones]
+    o = scenario.origin
+    return {
+        "name": scenario.name,
+        "origin": {"lat": o.lat, "lon": o.lon, "alt": o.alt},
+        "frame": "local",
+        "safety_distance": scenario.safety_distance,
+        "mission": {
+            "altitude": m.altitude,
+            "max_deviation": m.max_deviation,
+            "acceptance_radius": m.acceptance_radius,
+            "end": m.end,
+            "return_home": m.return_home,
+            "takeoff": m.takeoff,
+        },
+        "vehicles": vehicles,
+        "tasks": tasks,
+        "no_fly_zones": zones,
+    }
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+    return env
+
+
+def run_plan(scenario_file: Path, work: Path) -> tuple[float, float]:
+    """One ``mavplan plan`` subprocess: (wall s, compute s from plan.json)."""
+    out = work / "out"
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [sys.executable, "-c", MAVPLAN, "plan", str(scenario_file), "--out", str(out)]
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, env=_env())
+    wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed: {done.stderr.strip()}")
+    compute = json.loads((out / "plan.json").read_text())["timings_s"]["total"]
+    return wall, float(compute)
+
+
+def run_imports(code: str) -> float:
+    """Wall time of ``python -c code`` (interpreter start included), s."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=TIMEOUT_S, env=_env())
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--quick", action="store_true", help="the paper scenario only")
+    args = parser.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="plan_wall.") as tmp:
+        work = Path(tmp)
+        start = statistics.median(run_imports("pass") for _ in range(args.repeats))
+        floor = statistics.median(run_imports(IMPORTS) for _ in range(args.repeats))
+        draw = statistics.median(
+            run_imports(IMPORTS + ", groundstation.plot") for _ in range(args.repeats)
+        )
+        instances = [("paper-4x12", PAPER)]
+        if not args.quick:
+            big = work / "random-20x200.json"
+            big.write_text(json.dumps(scenario_document(random_scenario(20, 200, seed=0))))
+            instances.append(("random 20x200 (seed 0)", big))
+        for label, path in instances:
+            runs = [run_plan(path, work) for _ in range(args.repeats)]
+            wall = statistics.median(w for w, _ in runs)
+            compute = statistics.median(c for _, c in runs)
+            ratio = statistics.median(w / c for w, c in runs)
+            ok = "yes" if ratio <= TARGET else "no"
+            rows.append([label, wall, compute, wall - compute, ratio, ok])
+    headers = ["scenario", "wall s", "compute s", "rest s", "wall / compute", "<= 1.5x"]
+    body = table(headers, rows)
+    body += (
+        f"\n\nMedians of {args.repeats} runs of `mavplan plan SCENARIO --out "
+        "DIR` as a subprocess; compute is plan.json's `timings_s.total` (paths, assignment, "
+        "tracks and the flight check), wall / compute the median of the same-run ratios. "
+        f"Import floor: interpreter start {start:.3f} s; start + everything `plan` needs "
+        f"to plan and write {floor:.3f} s; + plan.png's drawing modules (matplotlib) "
+        f"{draw:.3f} s. The rest is writing the files and drawing plan.png."
+    )
+    print(body)
+    write_section("plan_wall", "Whole `mavplan plan` command: wall time against compute", body)
+
+
+if __name__ == "__main__":
+    main()
