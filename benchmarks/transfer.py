@@ -185,7 +185,7 @@ def parallel(base: int, n: int, items, via_proxy: bool) -> float:
                 port = proxy.port
             targets.append(UploadTarget(str(k), f"udpout:127.0.0.1:{port}", tuple(items)))
         t0 = time.perf_counter()
-        outcomes = upload_all(targets, UploadOptions(), show_progress=False)
+        outcomes = upload_all(targets, UploadOptions())
         elapsed = time.perf_counter() - t0
         bad = [o.error for o in outcomes if not o.ok]
         if bad:

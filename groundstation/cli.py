@@ -7,8 +7,6 @@ become one line on stderr and exit code 1, never a traceback.
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
-
 import click
 
 from groundstation.commands import LazyGroup
@@ -17,10 +15,19 @@ from planner.errors import MavplanError
 
 
 def _version() -> str:
+    # importlib.metadata costs 25 ms at start: only `--version` pays for it.
+    from importlib.metadata import PackageNotFoundError, version
+
     try:
         return version("mavplan")
     except PackageNotFoundError:  # running from a source tree
         return "0+unknown"
+
+
+def _print_version(ctx: click.Context, param: click.Parameter, value: bool) -> None:
+    if value and not ctx.resilient_parsing:
+        click.echo(f"mavplan, version {_version()}")
+        ctx.exit()
 
 
 class _Group(LazyGroup):
@@ -37,6 +44,13 @@ class _Group(LazyGroup):
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(_version(), prog_name="mavplan")
+@click.option(
+    "--version",
+    is_flag=True,
+    expose_value=False,
+    is_eager=True,
+    callback=_print_version,
+    help="Show the version and exit.",
+)
 def main() -> None:
     """Multi-UAV mission planning and verified MAVLink mission upload."""

@@ -8,10 +8,11 @@ faster than real time with the paper's kinematic model under ArduPlane's L1
 guidance (:mod:`planner.flight`, the model the plan's flight check flies), and
 reports per vehicle: tasks reached in order and how close (beside what the
 plan's flight check predicted), flown length, the minimum clearance to every
-zone and any breach. Everything goes under the output
-directory: the plan files, ``flown.png`` (flown tracks over the plan, and each
-vehicle's turn rate over time against its limit, as the paper's Fig. 7) and
-``report.json``.
+zone and any breach (typed: :class:`Breach`, in the mission or the RTL part).
+Everything goes under the output directory: the plan files, ``flown.png``
+(:mod:`groundstation.flown_plot`: the flown paths against the planned tracks, a
+zoom where they differ most, each task's miss distance, and each vehicle's turn
+rate over time against its limit, as the paper's Fig. 7) and ``report.json``.
 
 The flight is split at the last waypoint: the *mission* part is what was
 planned; the *RTL* part after it (``mission.end: rtl``) is the autopilot's own
@@ -22,6 +23,7 @@ reported, but only the mission part decides whether the demo succeeded.
 
 from __future__ import annotations
 
+import enum
 import itertools
 import json
 import math
@@ -42,7 +44,13 @@ from groundstation.plan_output import (
     write_plan_outputs,
     zones_latlon,
 )
-from groundstation.upload import UploadOptions, UploadTarget, raise_for_failures, upload_all
+from groundstation.upload import (
+    UploadOptions,
+    UploadTarget,
+    VehicleOutcome,
+    raise_for_failures,
+    upload_all,
+)
 from mavproto.items import Command
 from planner.errors import MavplanError
 from planner.load import load_scenario
@@ -59,6 +67,25 @@ WALL_FLIGHT_S = 4.0  # aim: the longest flight takes about this long on the wall
 
 class DemoFailed(MavplanError):
     """The demo ran but a vehicle did not fly its mission as planned."""
+
+
+class FlightPart(enum.Enum):
+    """Which part of a flight: the planned mission, or the autopilot's RTL after it."""
+
+    MISSION = "mission"
+    RTL = "rtl"
+
+
+@dataclass(frozen=True)
+class Breach:
+    """A no-fly zone entered, from the vehicle's own fence check."""
+
+    zone: str
+    part: FlightPart
+    time_s: float  # simulated s
+
+    def __str__(self) -> str:
+        return f"zone {self.zone} ({self.part.value}, t={self.time_s:.0f} s)"
 
 
 @dataclass(frozen=True)
@@ -85,7 +112,7 @@ class VehicleReport:
     flown_length_m: float  # mission part of the flight
     rtl_length_m: float  # after the last waypoint
     clearance_m: dict[str, float]  # zone id -> min distance of the mission part (0: inside)
-    breaches: tuple[str, ...]  # "zone D (rtl, t=1000 s)", from the vehicle's own fence check
+    breaches: tuple[Breach, ...]  # from the vehicle's own fence check
     max_turn_rate: float  # deg/s, |flown|
     turn_rate_limit: float  # deg/s
     planned_flown_length_m: float = math.nan  # the plan's flight check, start to last waypoint
@@ -104,8 +131,8 @@ class VehicleReport:
         return all(v.reached and v.closest_m <= v.radius_m for v in self.visits) and self.in_order
 
     @property
-    def mission_breaches(self) -> tuple[str, ...]:
-        return tuple(b for b in self.breaches if "(mission" in b)
+    def mission_breaches(self) -> tuple[Breach, ...]:
+        return tuple(b for b in self.breaches if b.part is FlightPart.MISSION)
 
     @property
     def ok(self) -> bool:
@@ -153,7 +180,7 @@ class DemoReport:
                 f"  plan's flight check: {v.planned_flown_length_m / 1000:.1f} km, closest "
                 f"approaches within {v.disagreement_m:.1f} m of the flight's"
             )
-            out.append(f"  breaches: {', '.join(v.breaches) if v.breaches else 'none'}")
+            out.append(f"  breaches: {', '.join(map(str, v.breaches)) if v.breaches else 'none'}")
         verdict = "every vehicle reached all its tasks" if self.ok else "NOT every vehicle"
         out.append(
             f"demo {'OK' if self.ok else 'FAILED'}: {verdict}; files in {self.out_dir}/ "
@@ -176,6 +203,25 @@ def paper_scenario_path(stack: ExitStack) -> Path:
     raise MavplanError(f"demo: cannot find {SCENARIO_FILE} (package data groundstation.data)")
 
 
+@dataclass(frozen=True)
+class FlownTrack:
+    """What one simulated vehicle flew, in the scenario's local frame (m)."""
+
+    vehicle: str
+    mission_xy: np.ndarray  # (n, 2) start to the last waypoint
+    rtl_xy: np.ndarray  # (m, 2) after it (empty without RTL)
+    t_split: float  # simulated s when the mission part ended
+    t: np.ndarray  # simulated s of each turn-rate sample
+    turn_rate: np.ndarray  # deg/s
+
+    @property
+    def xy(self) -> np.ndarray:
+        """The whole flight, mission then RTL."""
+        return (
+            np.vstack([self.mission_xy, self.rtl_xy[1:]]) if len(self.rtl_xy) else self.mission_xy
+        )
+
+
 def run_demo(
     out_dir: str | Path = DEMO_DIR,
     *,
@@ -190,6 +236,27 @@ def run_demo(
     t_start = time.perf_counter()
     seconds: dict[str, float] = {}
     out = Path(out_dir)
+    scenario, result = _plan(scenario_path, out, echo)
+    seconds["plan"] = time.perf_counter() - t_start
+    plans = [p for p in result.vehicles if p.has_tasks]
+    if not plans:
+        raise DemoFailed(f"demo: the plan of {scenario.name} gives no vehicle a task")
+    if speedup is None:
+        speedup = _speedup_for(scenario, result)
+    reports, tracks = _fly(scenario, result, plans, out, speedup, echo, show_progress, seconds)
+    t0 = time.perf_counter()
+    from groundstation.flown_plot import write_flown_png  # matplotlib: only when drawing
+
+    write_flown_png(out / "flown.png", scenario, result, reports, tracks)
+    seconds["report"] = time.perf_counter() - t0
+    seconds["total"] = time.perf_counter() - t_start
+    report = DemoReport(scenario.name, out, reports, speedup, seconds)
+    _write_report_json(out / "report.json", report)
+    return report
+
+
+def _plan(scenario_path, out: Path, echo) -> tuple[Scenario, PlanResult]:
+    """Load (the shipped paper scenario by default), plan and write the plan's files."""
     with ExitStack() as stack:
         path = Path(scenario_path) if scenario_path else paper_scenario_path(stack)
         scenario = load_scenario(path)
@@ -199,16 +266,15 @@ def run_demo(
         )
         result = plan_scenario(scenario)
         write_plan_outputs(result, scenario, out)
-    seconds["plan"] = time.perf_counter() - t_start
-    plans = [p for p in result.vehicles if p.has_tasks]
-    if not plans:
-        raise DemoFailed(f"demo: the plan of {scenario.name} gives no vehicle a task")
+    return scenario, result
+
+
+def _fly(scenario, result, plans, out, speedup, echo, show_progress, seconds):
+    """Start a simulated vehicle per plan, upload (with fence) and start, fly to the end;
+    the per-vehicle reports and flown tracks."""
     missions = vehicle_missions(result, scenario)
     fence = tuple(fence_items(zones_latlon(scenario)))
-    if speedup is None:
-        speedup = _speedup_for(scenario, result)
     configs = [_vehicle_config(scenario, p.vehicle.id, speedup) for p in plans]
-
     with Fleet(len(plans), base_port=None, config=configs) as fleet:
         echo(
             f"started {len(plans)} simulated ArduPilot vehicles on UDP ports "
@@ -230,8 +296,7 @@ def run_demo(
             for vehicle in fleet.vehicles:
                 vehicle.arm(time.monotonic())
         t0 = time.perf_counter()
-        outcomes = upload_all(targets, UploadOptions(start=True), show_progress=show_progress)
-        raise_for_failures(outcomes)
+        raise_for_failures(_upload(targets, show_progress))
         seconds["upload"] = time.perf_counter() - t0
         echo(
             f"uploaded and verified {len(targets)} missions with a {len(fence)}-item fence "
@@ -247,18 +312,19 @@ def run_demo(
                 _vehicle_report(scenario, p, fleet.vehicle(k), missions[p.vehicle.id])
                 for k, p in enumerate(plans, start=1)
             ]
-            rates = [
-                (fleet.vehicle(k).track.t, fleet.vehicle(k).track.turn_rate)
-                for k in range(1, len(plans) + 1)
-            ]
-    reports = [f[0] for f in flown]
-    t0 = time.perf_counter()
-    _write_flown_png(out / "flown.png", scenario, result, plans, flown, rates)
-    seconds["report"] = time.perf_counter() - t0
-    seconds["total"] = time.perf_counter() - t_start
-    report = DemoReport(scenario.name, out, reports, speedup, seconds)
-    _write_report_json(out / "report.json", report)
-    return report
+    return [r for r, _ in flown], [t for _, t in flown]
+
+
+def _upload(targets: list[UploadTarget], show_progress: bool) -> list[VehicleOutcome]:
+    """Upload and start every vehicle, with the upload command's progress display."""
+    options = UploadOptions(start=True)
+    if not show_progress:
+        return upload_all(targets, options)
+    from groundstation.console import UploadProgress
+    from groundstation.console import console as make_console
+
+    with UploadProgress(make_console(stderr=True), [t.vehicle for t in targets]) as progress:
+        return upload_all(targets, options, on_event=progress)
 
 
 # -- configuration ---------------------------------------------------------------------
@@ -308,9 +374,9 @@ def _flown_xy(scenario: Scenario, vehicle: SimVehicle) -> np.ndarray:
 
 def _vehicle_report(
     scenario: Scenario, plan, vehicle: SimVehicle, items
-) -> tuple[VehicleReport, np.ndarray, np.ndarray, float]:
-    """The report, the mission and RTL parts of the flown track (scenario frame, m), and the
-    simulated time the mission part ended."""
+) -> tuple[VehicleReport, FlownTrack]:
+    """The report of one vehicle's flight, and its flown track split at the last waypoint
+    into the mission and RTL parts (scenario frame, m)."""
     xy = _flown_xy(scenario, vehicle)
     track = vehicle.track
     t = track.t
@@ -318,8 +384,40 @@ def _vehicle_report(
     waypoint_seqs = [it.seq for it in items[1:] if it.command == Command.NAV_WAYPOINT]
     last = reached.get(waypoint_seqs[-1]) if waypoint_seqs else None
     split = int(np.searchsorted(t, last.t, side="right")) if last is not None else len(t)
-    mission_xy, rtl_xy = xy[:split], xy[max(split - 1, 0) :]
+    mission_xy = xy[:split]
+    rtl_xy = xy[max(split - 1, 0) :] if last is not None else xy[:0]
+    visits = _visits(scenario, plan, xy, reached, items)
+    times = [reached[v.seq].t for v in visits if v.seq in reached]
+    line = LineString(mission_xy) if len(mission_xy) >= 2 else None
+    clearance = {
+        zone.id: float(Polygon(zone.polygon).distance(line)) if line is not None else math.nan
+        for zone in scenario.zones
+    }
+    report = VehicleReport(
+        vehicle=plan.vehicle.id,
+        system_id=vehicle.sysid,
+        tasks=tuple(plan.task_ids),
+        visits=tuple(visits),
+        in_order=len(times) == len(visits) and all(a < b for a, b in itertools.pairwise(times)),
+        finished=vehicle.finished,
+        planned_length_m=float(plan.waypoint_length),
+        flown_length_m=_length(mission_xy),
+        rtl_length_m=_length(rtl_xy),
+        clearance_m=clearance,
+        breaches=_breaches(scenario, vehicle, None if last is None else float(last.t)),
+        max_turn_rate=float(np.abs(track.turn_rate).max()) if len(track) else 0.0,
+        turn_rate_limit=plan.vehicle.max_turn_rate,
+        planned_flown_length_m=plan.flight.length_m if plan.flight is not None else math.nan,
+        planned_clearance_m=plan.flight.clearance_m if plan.flight is not None else math.nan,
+    )
+    t_split = float(last.t) if last is not None else float(t[-1]) if len(t) else 0.0
+    flown = FlownTrack(plan.vehicle.id, mission_xy, rtl_xy, t_split, t, track.turn_rate)
+    return report, flown
 
+
+def _visits(scenario: Scenario, plan, xy: np.ndarray, reached, items) -> list[TaskVisit]:
+    """Per planned task: the item on it, whether the autopilot reached it, how close the
+    flight came (the autopilot's own measure when reached) and what the plan predicted."""
     offset = 1 if scenario.mission.takeoff else 0
     planned = plan.flight.tasks if plan.flight is not None else ()
     visits = []
@@ -345,39 +443,21 @@ def _vehicle_report(
                 planned_time_s=planned[k].time_s if planned else math.nan,
             )
         )
-    times = [reached[v.seq].t for v in visits if v.seq in reached]
-    in_order = len(times) == len(visits) and all(a < b for a, b in itertools.pairwise(times))
+    return visits
 
-    clearance = {}
-    line = LineString(mission_xy) if len(mission_xy) >= 2 else None
-    for zone in scenario.zones:
-        poly = Polygon(zone.polygon)
-        clearance[zone.id] = float(poly.distance(line)) if line is not None else math.nan
+
+def _breaches(scenario: Scenario, vehicle: SimVehicle, t_last: float | None) -> tuple:
+    """The vehicle's fence breaches, typed: in the mission part (up to the last waypoint,
+    ``t_last``) or in the RTL after it."""
     zone_ids = [z.id for z in scenario.zones]
-    breaches = tuple(
-        f"zone {zone_ids[z] if z < len(zone_ids) else z} "
-        f"({'mission' if last is None or bt <= last.t else 'rtl'}, t={bt:.0f} s)"
+    return tuple(
+        Breach(
+            zone_ids[z] if z < len(zone_ids) else str(z),
+            FlightPart.MISSION if t_last is None or bt <= t_last else FlightPart.RTL,
+            float(bt),
+        )
         for bt, z in vehicle.flight.breaches
     )
-    report = VehicleReport(
-        vehicle=plan.vehicle.id,
-        system_id=vehicle.sysid,
-        tasks=tuple(plan.task_ids),
-        visits=tuple(visits),
-        in_order=in_order,
-        finished=vehicle.finished,
-        planned_length_m=float(plan.waypoint_length),
-        flown_length_m=_length(mission_xy),
-        rtl_length_m=_length(rtl_xy) if last is not None else 0.0,
-        clearance_m=clearance,
-        breaches=breaches,
-        max_turn_rate=float(np.abs(track.turn_rate).max()) if len(track) else 0.0,
-        turn_rate_limit=plan.vehicle.max_turn_rate,
-        planned_flown_length_m=plan.flight.length_m if plan.flight is not None else math.nan,
-        planned_clearance_m=plan.flight.clearance_m if plan.flight is not None else math.nan,
-    )
-    t_split = float(last.t) if last is not None else float(t[-1]) if len(t) else 0.0
-    return report, mission_xy, rtl_xy if last is not None else xy[:0], t_split
 
 
 def _length(xy: np.ndarray) -> float:
@@ -407,80 +487,10 @@ def _json_safe(value):
     """Non-finite numbers (not measured, no zones) as null: report.json stays strict JSON."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
+    if isinstance(value, enum.Enum):
+        return value.value
     if isinstance(value, dict):
         return {k: _json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [_json_safe(v) for v in value]
     return value
-
-
-def _write_flown_png(path: Path, scenario, result, plans, flown, rates) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from groundstation.plot import KM, add_scale_bar, draw_plan
-
-    n = len(plans)
-    fig = plt.figure(figsize=(15, 8.5), dpi=110)
-    grid = fig.add_gridspec(
-        n,
-        2,
-        width_ratios=[1.35, 1.0],
-        left=0.05,
-        right=0.97,
-        wspace=0.18,
-        hspace=0.5,
-        top=0.92,
-        bottom=0.12,
-    )
-    ax = fig.add_subplot(grid[:, 0])
-    colours = draw_plan(ax, scenario, result)
-    for plan, (_, mission_xy, rtl_xy, _) in zip(plans, flown, strict=True):
-        colour = colours[plan.vehicle.id]
-        ax.plot(
-            mission_xy[:, 0] / KM,
-            mission_xy[:, 1] / KM,
-            color=colour,
-            linewidth=2.6,
-            alpha=0.45,
-            zorder=6,
-            label=f"vehicle {plan.vehicle.id} flown",
-        )
-        if len(rtl_xy):
-            ax.plot(
-                rtl_xy[:, 0] / KM,
-                rtl_xy[:, 1] / KM,
-                color=colour,
-                linewidth=1.0,
-                linestyle=":",
-                zorder=6,
-            )
-    ax.plot([], [], color="grey", linewidth=1.0, linestyle=":", label="RTL (autopilot, straight)")
-    ax.set_title(f"{scenario.name}: flown tracks (wide, translucent) over the plan", fontsize=11)
-    # Below the map, so that it hides no task label.
-    handles, labels = ax.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower left", bbox_to_anchor=(0.05, 0.0), ncol=5, fontsize=8)
-    add_scale_bar(ax)
-    for k, (plan, (t, rate), f) in enumerate(zip(plans, rates, flown, strict=True)):
-        sub = fig.add_subplot(grid[k, 1])
-        limit = plan.vehicle.max_turn_rate
-        sub.plot(t, rate, color=colours[plan.vehicle.id], linewidth=1.0)
-        for sign in (1, -1):
-            sub.axhline(sign * limit, color="black", linestyle="--", linewidth=0.8)
-        sub.axvline(f[3], color="grey", linestyle=":", linewidth=0.8)
-        sub.set_ylim(-1.3 * limit, 1.3 * limit)
-        sub.set_ylabel("deg/s", fontsize=8)
-        sub.set_title(
-            f"vehicle {plan.vehicle.id}: turn rate u(t), limit ±{limit:g} deg/s "
-            "(dotted: mission ends, RTL)",
-            fontsize=9,
-        )
-        sub.tick_params(labelsize=7)
-        if k == n - 1:
-            sub.set_xlabel("simulated time, s", fontsize=8)
-    try:
-        fig.savefig(path, format="png")
-    finally:
-        plt.close(fig)

@@ -243,7 +243,6 @@ def _draw_arrows(ax: Axes, lines: Sequence[np.ndarray], colours: Sequence[str]) 
         headaxislength=4.5,
         minlength=0,
         zorder=7,
-        label="direction of flight",
     )
 
 
@@ -492,5 +491,6 @@ def _title(scenario: Scenario, result: PlanResult | None) -> str:
 
 def write_plan_png(path: str | os.PathLike[str], scenario: Scenario, result: PlanResult) -> Path:
     """Render the plan map to ``path`` (PNG)."""
-    plan_figure(scenario, result).savefig(path, format="png")
+    # zlib level 3: a tenth of the encoding time of the default 6 for a few % more bytes
+    plan_figure(scenario, result).savefig(path, format="png", pil_kwargs={"compress_level": 3})
     return Path(path)

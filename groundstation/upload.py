@@ -1,4 +1,4 @@
-"""Upload many vehicles at once: verified, with a progress bar each and a summary.
+"""Upload many vehicles at once, verified; progress told as events (no display here).
 
 Each vehicle runs in its own worker thread (the transfers spend their time
 waiting for the vehicle, so 10 vehicles take about as long as one); vehicles
@@ -8,35 +8,57 @@ whose new mission does not end verified gets its previous one back. Ctrl-C
 cancels every transfer still running (OPERATION_CANCELLED to each vehicle)
 and restores; a second Ctrl-C abandons the restores. :func:`raise_for_failures`
 turns any failure into one MavplanError that names the vehicles and why.
+
+Progress goes to an ``on_event`` callback as :class:`UploadEvent` values (a phase's items
+done of total, a vehicle finished, a notice for the operator); the commands draw them
+(:class:`groundstation.console.UploadProgress`) and print the summary table.
 """
 
 from __future__ import annotations
 
+import enum
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
-
 from groundstation.link import LinkPool
 from groundstation.protocol.results import LinkError, VehicleNotFound
 from groundstation.protocol.timing import Timeouts
 from groundstation.transaction import Interrupt, TransactionReport, upload_transactionally
-from groundstation.transfer import (
-    HOME_DROPPED,
-    HOME_KEPT,
-    TransferReport,
-    check_upload,
-    start_mission,
-)
+from groundstation.transfer import TransferReport, check_upload, start_mission
 from mavproto.items import MissionItem, MissionType
 from planner.errors import MavplanError
 
 PhaseProgress = Callable[[str, int, int], None]  # (phase, done, total)
+
+
+class EventKind(enum.Enum):
+    PHASE = "phase"  # a phase's progress: ``done`` of ``total`` items
+    FINISHED = "finished"  # the vehicle's upload ended: ``ok``, and ``text`` the error if not
+    NOTICE = "notice"  # ``text`` for the operator (Ctrl-C: restoring)
+
+
+@dataclass(frozen=True)
+class UploadEvent:
+    """What :func:`upload_all` tells its ``on_event`` callback, from any worker thread.
+
+    Phases, in order: ``backup`` (reading each current list to keep it), ``mission`` and
+    ``fence`` (sending a list), ``verify`` (reading the list just sent back), then after a
+    failure ``restore``/``check``, and ``start`` with ``--start`` (1 of 1 when started).
+    """
+
+    kind: EventKind
+    vehicle: str = ""
+    phase: str = ""
+    done: int = 0
+    total: int = 0
+    ok: bool = False
+    text: str = ""
+
+
+EventSink = Callable[[UploadEvent], None]
 
 
 class UploadFailed(MavplanError):
@@ -92,41 +114,33 @@ def upload_all(
     targets: Sequence[UploadTarget],
     options: UploadOptions | None = None,
     *,
-    console: Console | None = None,
-    show_progress: bool = True,
+    on_event: EventSink | None = None,
 ) -> list[VehicleOutcome]:
     """Upload every target in parallel, verify each, optionally start; never raises per vehicle.
 
     A failure of one vehicle is recorded in its outcome (``error``) and does
     not stop the others. Ctrl-C (KeyboardInterrupt) cancels every transfer
     still running (each vehicle is sent OPERATION_CANCELLED); the outcomes
-    then say "cancelled by Ctrl-C" and are returned as usual.
+    then say "cancelled by Ctrl-C" and are returned as usual. Progress goes to
+    ``on_event`` (see :class:`UploadEvent`); without it the upload is silent.
     """
     options = options or UploadOptions()
-    console = console or Console(stderr=True)
+    emit = on_event or (lambda _event: None)
     outcomes = [VehicleOutcome(t) for t in targets]
     pool = LinkPool(options.signing_key)
     interrupt = Interrupt()
-    progress = Progress(
-        TextColumn("[bold]{task.fields[vehicle]:>6}[/bold] {task.description:<8}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=console,
-        disable=not show_progress,
-    )
-    tasks = [progress.add_task("waiting", total=None, vehicle=t.vehicle) for t in targets]
 
     def work(i: int) -> None:
-        task = tasks[i]
+        vehicle = targets[i].vehicle
 
         def report(phase: str, done: int, total: int) -> None:
-            progress.update(task, description=phase, completed=done, total=total or None)
+            emit(UploadEvent(EventKind.PHASE, vehicle, phase, done, total))
 
         _run_one(outcomes[i], pool, options, report, interrupt)
-        progress.update(task, description="ok" if outcomes[i].ok else "FAILED")
+        o = outcomes[i]
+        emit(UploadEvent(EventKind.FINISHED, vehicle, ok=o.ok, text=o.error or ""))
 
-    with progress, ThreadPoolExecutor(max_workers=max(1, len(targets))) as executor:
+    with ThreadPoolExecutor(max_workers=max(1, len(targets))) as executor:
         futures = [executor.submit(work, i) for i in range(len(targets))]
         try:
             while not all(f.done() for f in futures):
@@ -135,7 +149,8 @@ def upload_all(
             # cancel the new lists, let each vehicle's previous one be put back
             interrupt.request("by Ctrl-C")
             if options.restore and options.backend == "ours":
-                console.print("Ctrl-C: putting back each vehicle's previous mission (again: stop)")
+                text = "Ctrl-C: putting back each vehicle's previous mission (again: stop)"
+                emit(UploadEvent(EventKind.NOTICE, text=text))
             try:
                 for f in futures:
                     f.result()
@@ -155,6 +170,7 @@ def _run_one(
     report: PhaseProgress,
     interrupt: Interrupt | None = None,
 ) -> None:
+    """Upload one target (either backend) into ``outcome``; every error is recorded there."""
     target = outcome.target
     t0 = time.perf_counter()
     try:
@@ -164,54 +180,7 @@ def _run_one(
             outcome.mission, outcome.fence = upload_target_mavsdk(target, options, report)
             outcome.started = options.start
         else:
-            link = pool.get(target.connection)
-            lists = [(MissionType.MISSION, target.items)]
-            if target.fence is not None:
-                lists.append((MissionType.FENCE, target.fence))
-
-            def precheck(info) -> None:  # refuse every list before anything is sent
-                for mission_type, items in lists:
-                    check_upload(
-                        items,
-                        info,
-                        mission_type,
-                        vehicle=target.vehicle,
-                        autopilot=options.autopilot,
-                    )
-
-            done = outcome.transaction = upload_transactionally(
-                link,
-                lists,
-                system_id=target.system_id,
-                vehicle=target.vehicle,
-                timeouts=options.timeouts,
-                restore=options.restore,
-                on_phase=report,
-                heartbeat_timeout=options.heartbeat_timeout,
-                interrupt=interrupt,
-                precheck=precheck,
-                autopilot=options.autopilot,
-            )
-            outcome.mission = done.report(MissionType.MISSION)
-            outcome.fence = done.report(MissionType.FENCE)
-            sysid = done.system_id
-            if not done.ok:
-                outcome.error = done.error
-            elif options.start and interrupt is not None and interrupt.reason:
-                outcome.error = (
-                    f"vehicle {target.vehicle}: new mission verified but not started "
-                    f"(cancelled {interrupt.reason})"
-                )
-            elif options.start:
-                report("start", 0, 1)
-                outcome.start_steps = start_mission(
-                    link,
-                    sysid,
-                    outcome.mission,
-                    vehicle=target.vehicle,
-                    autopilot=options.autopilot,
-                )
-                outcome.started = True
+            _run_ours(outcome, pool, options, report, interrupt)
     except (VehicleNotFound, LinkError) as exc:
         outcome.error = f"vehicle {target.vehicle}: {exc}"
     except MavplanError as exc:
@@ -221,53 +190,59 @@ def _run_one(
     outcome.seconds = time.perf_counter() - t0
 
 
-def summary_table(outcomes: Sequence[VehicleOutcome]) -> Table:
-    """vehicle, connection, autopilot, items, home rule, fence, verified, time, error."""
-    table = Table(title="upload", title_justify="left")
-    table.add_column("vehicle")
-    table.add_column("connection", no_wrap=True)
-    for col in ("autopilot", "items", "home", "fence", "verified", "time s"):
-        table.add_column(col)
-    table.add_column("error", overflow="fold", ratio=1)
-    for o in outcomes:
-        m = o.mission
-        table.add_row(
-            o.target.vehicle,
-            o.target.connection,
-            m.autopilot if m else "-",
-            str(m.items) if m else str(len(o.target.items)),
-            _short_home(m.home_rule) if m else "-",
-            "-" if o.target.fence is None else (str(o.fence.items) if o.fence else "failed"),
-            ("yes" + (", started" if o.started else "")) if o.ok else _not_verified(o),
-            f"{o.seconds:.2f}",
-            _short_error(o.error),
+def _run_ours(
+    outcome: VehicleOutcome,
+    pool: LinkPool,
+    options: UploadOptions,
+    report: PhaseProgress,
+    interrupt: Interrupt | None,
+) -> None:
+    """mavplan's own engine: checked, transactional, then started if asked (raises)."""
+    target = outcome.target
+    link = pool.get(target.connection)
+    lists = [(MissionType.MISSION, target.items)]
+    if target.fence is not None:
+        lists.append((MissionType.FENCE, target.fence))
+
+    def precheck(info) -> None:  # refuse every list before anything is sent
+        for mission_type, items in lists:
+            check_upload(
+                items, info, mission_type, vehicle=target.vehicle, autopilot=options.autopilot
+            )
+
+    done = outcome.transaction = upload_transactionally(
+        link,
+        lists,
+        system_id=target.system_id,
+        vehicle=target.vehicle,
+        timeouts=options.timeouts,
+        restore=options.restore,
+        on_phase=report,
+        heartbeat_timeout=options.heartbeat_timeout,
+        interrupt=interrupt,
+        precheck=precheck,
+        autopilot=options.autopilot,
+    )
+    outcome.mission = done.report(MissionType.MISSION)
+    outcome.fence = done.report(MissionType.FENCE)
+    if not done.ok:
+        outcome.error = done.error
+    elif options.start and interrupt is not None and interrupt.reason:
+        outcome.error = (
+            f"vehicle {target.vehicle}: new mission verified but not started "
+            f"(cancelled {interrupt.reason})"
         )
-    return table
-
-
-def _not_verified(o: VehicleOutcome) -> str:
-    """ "NO", and whether the previous lists were put back (the error says it in full)."""
-    restored = [lst.restored for lst in o.transaction.lists] if o.transaction else []
-    if restored and all(r is not False for r in restored) and any(restored):
-        return "NO, old restored"
-    return "NO"
-
-
-def _short_error(error: str | None, width: int = 48) -> str:
-    """The error in a table cell, cut to ``width`` (the full text follows the table)."""
-    if not error:
-        return ""
-    text = error.split("): ", 1)[-1]  # the vehicle is in the first column already
-    return text if len(text) <= width else text[: width - 1] + "…"
-
-
-def _short_home(rule: str) -> str:
-    """The home rule in a table cell: "seq 0" (kept as seq 0) or "dropped" (line 0 not sent)."""
-    if rule.startswith(HOME_KEPT):
-        return "seq 0"
-    if rule.startswith(HOME_DROPPED):
-        return "dropped"
-    return rule
+    elif options.start:
+        report("start", 0, 1)
+        outcome.start_steps = start_mission(
+            link,
+            done.system_id,
+            outcome.mission,
+            vehicle=target.vehicle,
+            autopilot=options.autopilot,
+        )
+        outcome.started = True
+        report("start", 1, 1)
 
 
 def raise_for_failures(outcomes: Sequence[VehicleOutcome]) -> None:

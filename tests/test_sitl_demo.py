@@ -32,7 +32,7 @@ def test_demo_flies_the_plan_and_agrees_with_its_flight_check(tmp_path, monkeypa
         assert [t["task"] for t in v["visits"]] == p["tasks"]
         assert v["in_order"]
         assert v["max_turn_rate"] <= v["turn_rate_limit"] + 1e-6
-        assert not [b for b in v["breaches"] if "(mission" in b]
+        assert not [b for b in v["breaches"] if b["part"] == "mission"]
         # The simulator's flight and the plan's flight check agree within a few metres.
         for visit, task in zip(v["visits"], p["flight"]["tasks"], strict=True):
             assert abs(visit["closest_m"] - task["miss_m"]) < 3.0, (vid, visit, task)

@@ -320,7 +320,7 @@ def test_ctrl_c_during_a_parallel_upload_restores_every_vehicle():
             _thread.interrupt_main()
 
         threading.Thread(target=press_ctrl_c, daemon=True).start()
-        outcomes = upload_all(targets, UploadOptions(), show_progress=False)
+        outcomes = upload_all(targets, UploadOptions())
         stored = [f.vehicle(k).items() for k in (1, 2)]
     for o in outcomes:
         assert not o.ok and "cancelled by Ctrl-C" in o.error, o.error

@@ -136,7 +136,7 @@ def test_several_system_ids_on_one_link_upload_in_parallel(tmp_path):
             conn = f"udpout:127.0.0.1:{hub.port}"
             targets = targets_from_path(plan, {str(k): conn for k in (1, 2, 3)})
             assert [t.system_id for t in targets] == [1, 2, 3]  # told apart by system id
-            outcomes = upload_all(targets, UploadOptions(), show_progress=False)
+            outcomes = upload_all(targets, UploadOptions())
             assert [o.ok for o in outcomes] == [True] * 3, [o.error for o in outcomes]
             assert [len(f.vehicle(k).items()) for k in (1, 2, 3)] == [22, 23, 24]
         finally:
@@ -243,7 +243,7 @@ def test_ctrl_c_cancels_every_vehicle_mid_transfer():
             _thread.interrupt_main()
 
         threading.Thread(target=press_ctrl_c, daemon=True).start()
-        outcomes = upload_all(targets, UploadOptions(), show_progress=False)
+        outcomes = upload_all(targets, UploadOptions())
         assert all("cancelled by Ctrl-C" in (o.error or "") for o in outcomes), outcomes
         # every vehicle was told (OPERATION_CANCELLED) and stopped waiting for items
         assert f.wait_for(lambda fl: not any(v.server.uploading() for v in fl.vehicles), 30)

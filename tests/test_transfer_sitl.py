@@ -162,7 +162,7 @@ def test_ten_vehicles_in_parallel_with_fence_and_start():
             )
             for k in range(1, 11)
         ]
-        outcomes = upload_all(targets, UploadOptions(start=True), show_progress=False)
+        outcomes = upload_all(targets, UploadOptions(start=True))
         assert [o.ok for o in outcomes] == [True] * 10, [o.error for o in outcomes]
         assert all(o.started and o.fence.verified for o in outcomes)
         assert f.wait_for(lambda fl: all(v.flying for v in fl.vehicles), 30.0)

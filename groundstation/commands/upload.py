@@ -1,17 +1,27 @@
-"""`mavplan upload DIR_OR_FILE`: every vehicle in parallel, verified, with a summary."""
+"""`mavplan upload DIR_OR_FILE`: every vehicle in parallel, verified, with a summary.
+
+The progress display and the summary table are drawn here, from what
+:func:`groundstation.upload.upload_all` reports and returns.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import click
+from rich.console import Console
+from rich.table import Table
 
 from groundstation.commands._options import autopilot_option, heartbeat_wait, link_options
+from groundstation.console import UploadProgress, plain
 from groundstation.console import console as make_console
 from groundstation.protocol.timing import Timeouts
+from groundstation.transfer import HOME_DROPPED, HOME_KEPT
 from groundstation.upload import (
     UploadOptions,
+    VehicleOutcome,
     parse_to,
     raise_for_failures,
-    summary_table,
     targets_from_path,
     upload_all,
 )
@@ -67,24 +77,86 @@ def command(
         heartbeat_timeout=heartbeat_wait(timeout, timeouts),
         autopilot=autopilot,
     )
+    errors = make_console(stderr=True)
+    with UploadProgress(errors, [t.vehicle for t in targets]) as progress:
+        outcomes = upload_all(targets, options, on_event=progress)
     console = make_console()
-    outcomes = upload_all(targets, options, console=make_console(stderr=True))
     console.print(summary_table(outcomes))
+    print_notes(console, outcomes)
+    raise_for_failures(outcomes)
+
+
+def print_notes(console: Console, outcomes: Sequence[VehicleOutcome]) -> None:
+    """Below the table: the home rule, repeated-item answers, notes and --start's steps."""
     rules = sorted({o.mission.home_rule for o in outcomes if o.mission is not None})
     for rule in rules:
-        console.print(f"home: {rule}")
+        console.print(plain(f"home: {rule}"), highlight=False)
     for o in outcomes:
-        for report in (o.mission, o.fence):
+        vid = o.target.vehicle
+        for what, report in (("mission", o.mission), ("fence", o.fence)):
             if report is None:
                 continue
-            what = "mission" if report is o.mission else "fence"
             if report.invalid_sequence:
                 console.print(
-                    f"vehicle {o.target.vehicle}: {what}: {report.invalid_sequence} "
-                    "MAV_MISSION_INVALID_SEQUENCE answers to repeated items (not errors)"
+                    plain(
+                        f"vehicle {vid}: {what}: {report.invalid_sequence} "
+                        "MAV_MISSION_INVALID_SEQUENCE answers to repeated items (not errors)"
+                    ),
+                    highlight=False,
                 )
             for note in report.notes:
-                console.print(f"vehicle {o.target.vehicle}: {what}: {note}")
+                console.print(plain(f"vehicle {vid}: {what}: {note}"), highlight=False)
         for step in o.start_steps:
-            console.print(f"vehicle {o.target.vehicle}: start: {step}")
-    raise_for_failures(outcomes)
+            console.print(plain(f"vehicle {vid}: start: {step}"), highlight=False)
+
+
+# -- the summary table ------------------------------------------------------------------
+
+
+def summary_table(outcomes: Sequence[VehicleOutcome]) -> Table:
+    """vehicle, connection, autopilot, items, home rule, fence, verified, time, error."""
+    table = Table(title="upload", title_justify="left")
+    table.add_column("vehicle")
+    table.add_column("connection", no_wrap=True)
+    for col in ("autopilot", "items", "home", "fence", "verified", "time s"):
+        table.add_column(col)
+    table.add_column("error", overflow="fold", ratio=1)
+    for o in outcomes:
+        m = o.mission
+        table.add_row(
+            o.target.vehicle,
+            o.target.connection,
+            m.autopilot if m else "-",
+            str(m.items) if m else str(len(o.target.items)),
+            _short_home(m.home_rule) if m else "-",
+            "-" if o.target.fence is None else (str(o.fence.items) if o.fence else "failed"),
+            ("yes" + (", started" if o.started else "")) if o.ok else _not_verified(o),
+            f"{o.seconds:.2f}",
+            _short_error(o.error),
+        )
+    return table
+
+
+def _not_verified(o: VehicleOutcome) -> str:
+    """ "NO", and whether the previous lists were put back (the error says it in full)."""
+    restored = [lst.restored for lst in o.transaction.lists] if o.transaction else []
+    if restored and all(r is not False for r in restored) and any(restored):
+        return "NO, old restored"
+    return "NO"
+
+
+def _short_error(error: str | None, width: int = 48) -> str:
+    """The error in a table cell, cut to ``width`` (the full text follows the table)."""
+    if not error:
+        return ""
+    text = error.split("): ", 1)[-1]  # the vehicle is in the first column already
+    return text if len(text) <= width else text[: width - 1] + "…"
+
+
+def _short_home(rule: str) -> str:
+    """The home rule in a table cell: "seq 0" (kept as seq 0) or "dropped" (line 0 not sent)."""
+    if rule.startswith(HOME_KEPT):
+        return "seq 0"
+    if rule.startswith(HOME_DROPPED):
+        return "dropped"
+    return rule
