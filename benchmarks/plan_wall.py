@@ -87,9 +87,16 @@ def scenario_document(scenario: Scenario) -> dict:
     }
 
 
+#: Compiled bytecode for the runs, kept outside the tree: an installed mavplan has its .pyc
+#: files, so no run should pay for compiling the sources (PYTHONDONTWRITEBYTECODE would).
+PYCACHE = Path(tempfile.gettempdir()) / "mavplan-plan-wall-pycache"
+
+
 def _env() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    env["PYTHONPYCACHEPREFIX"] = str(PYCACHE)
     return env
 
 
@@ -122,6 +129,7 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory(prefix="plan_wall.") as tmp:
         work = Path(tmp)
+        run_plan(PAPER, work)  # warm-up: bytecode compiled and cached, files in the OS cache
         start = statistics.median(run_imports("pass") for _ in range(args.repeats))
         floor = statistics.median(run_imports(IMPORTS) for _ in range(args.repeats))
         draw = statistics.median(

@@ -20,6 +20,7 @@ import math
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
@@ -224,14 +225,21 @@ def check_out_dir(out_dir: str | os.PathLike[str]) -> Path:
 
 
 def write_plan_outputs(
-    result: PlanResult, scenario: Scenario, out_dir: str | os.PathLike[str]
+    result: PlanResult,
+    scenario: Scenario,
+    out_dir: str | os.PathLike[str],
+    *,
+    draw_png: Callable[[Path, Scenario, PlanResult], object] | None = None,
 ) -> list[Path]:
     """Write every output file of the plan into ``out_dir``; return their final paths.
 
     Creates ``out_dir`` (and its parents) if needed. All or nothing: see the
-    module docstring.
+    module docstring. ``draw_png(path, scenario, result)`` draws plan.png
+    (default :func:`groundstation.plot.write_plan_png`; `mavplan plan` passes
+    :class:`groundstation.draw_worker.DrawWorker`'s).
     """
-    from groundstation.plot import write_plan_png  # matplotlib is slow to import
+    if draw_png is None:
+        from groundstation.plot import write_plan_png as draw_png  # matplotlib: slow import
 
     shown = Path(out_dir)
     out = check_out_dir(out_dir)
@@ -257,7 +265,7 @@ def write_plan_outputs(
             names += [waypoints_name(vid), plan_name(vid)]
         _write_json(staging / PLAN_JSON, plan_json(result, scenario, missions))
         _write_json(staging / PLAN_GEOJSON, plan_geojson(scenario, result), indent=None)
-        write_plan_png(staging / PLAN_PNG, scenario, result)
+        draw_png(staging / PLAN_PNG, scenario, result)
         names += [PLAN_JSON, PLAN_GEOJSON, PLAN_PNG]
         _swap_into_place(staging, out, names)
     except OSError as exc:

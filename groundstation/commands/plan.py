@@ -74,30 +74,43 @@ def command(
         check_out_dir(out_dir)  # a bad --out is a usage error, found before any planning
     except OutputError as exc:
         raise click.BadParameter(str(exc), param_hint="'--out'") from None
+    from groundstation.draw_worker import DrawWorker
+
+    drawer = DrawWorker.start()  # before any thread: plan.png's imports overlap the planning
     progress = _Progress(make_console(stderr=True))
     try:
-        progress("load")
-        from groundstation.plan_output import write_plan_outputs
-        from planner.load import load_scenario
-        from planner.pipeline import plan_scenario
-
-        loaded = load_scenario(scenario)
-        result = plan_scenario(loaded, solver=solver, seed=seed, progress=progress)
-        if require_all and result.unassigned:
-            raise UnassignedError(_require_all_message(result, loaded))
-        if not allow_misses:
-            from planner.flight_check import FlightCheckError, flight_check_error
-
-            refusal = flight_check_error(result, loaded)
-            if refusal is not None:
-                raise FlightCheckError(refusal)
-        progress("write")
-        paths = write_plan_outputs(result, loaded, out_dir)
-        progress.done()
+        result, loaded, n_files = _plan_and_write(
+            scenario, out_dir, solver, seed, allow_misses, require_all, progress, drawer
+        )
     finally:
         progress.close()
-    _print_summary(make_console(), result, out_dir, len(paths))
+        drawer.close()
+    _print_summary(make_console(), result, out_dir, n_files)
     _print_unassigned(make_console(), result, loaded)
+
+
+def _plan_and_write(scenario, out_dir, solver, seed, allow_misses, require_all, progress, drawer):
+    """Load, plan, refuse (--require-all, the flight check) or write; (result, scenario,
+    number of files written)."""
+    progress("load")
+    from groundstation.plan_output import write_plan_outputs
+    from planner.load import load_scenario
+    from planner.pipeline import plan_scenario
+
+    loaded = load_scenario(scenario)
+    result = plan_scenario(loaded, solver=solver, seed=seed, progress=progress)
+    if require_all and result.unassigned:
+        raise UnassignedError(_require_all_message(result, loaded))
+    if not allow_misses:
+        from planner.flight_check import FlightCheckError, flight_check_error
+
+        refusal = flight_check_error(result, loaded)
+        if refusal is not None:
+            raise FlightCheckError(refusal)
+    progress("write")
+    paths = write_plan_outputs(result, loaded, out_dir, draw_png=drawer.draw)
+    progress.done()
+    return result, loaded, len(paths)
 
 
 class UnassignedError(MavplanError):
