@@ -18,6 +18,7 @@ import argparse
 import json
 import math
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -100,18 +101,23 @@ def _env() -> dict[str, str]:
     return env
 
 
-def run_plan(scenario_file: Path, work: Path) -> tuple[float, float]:
-    """One ``mavplan plan`` subprocess: (wall s, compute s from plan.json)."""
+def run_plan(scenario_file: Path, work: Path, inline: bool = False) -> tuple[float, float, float]:
+    """One ``mavplan plan`` subprocess: (wall s, compute s from plan.json, CPU s of the
+    command and its drawing child). ``inline``: plan.png drawn in the process itself."""
     out = work / "out"
     shutil.rmtree(out, ignore_errors=True)
     cmd = [sys.executable, "-c", MAVPLAN, "plan", str(scenario_file), "--out", str(out)]
+    env = _env() | ({"MAVPLAN_DRAW_INLINE": "1"} if inline else {})
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, env=_env())
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, env=env)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed: {done.stderr.strip()}")
     compute = json.loads((out / "plan.json").read_text())["timings_s"]["total"]
-    return wall, float(compute)
+    return wall, float(compute), cpu
 
 
 def run_imports(code: str) -> float:
@@ -140,22 +146,32 @@ def main() -> None:
             big = work / "random-20x200.json"
             big.write_text(json.dumps(scenario_document(random_scenario(20, 200, seed=0))))
             instances.append(("random 20x200 (seed 0)", big))
+        load = os.getloadavg()[0]
         for label, path in instances:
-            runs = [run_plan(path, work) for _ in range(args.repeats)]
-            wall = statistics.median(w for w, _ in runs)
-            compute = statistics.median(c for _, c in runs)
-            ratio = statistics.median(w / c for w, c in runs)
-            ok = "yes" if ratio <= TARGET else "no"
-            rows.append([label, wall, compute, wall - compute, ratio, ok])
-    headers = ["scenario", "wall s", "compute s", "rest s", "wall / compute", "<= 1.5x"]
+            for inline in (False, True):
+                runs = [run_plan(path, work, inline) for _ in range(args.repeats)]
+                wall = statistics.median(r[0] for r in runs)
+                compute = statistics.median(r[1] for r in runs)
+                cpu = statistics.median(r[2] for r in runs)
+                ratio = statistics.median(r[0] / r[1] for r in runs)
+                mode = "in-process" if inline else "child (if a core is free)"
+                ok = "yes" if ratio <= TARGET else "no"
+                rows.append([label, mode, wall, compute, wall - compute, cpu, ratio, ok])
+    headers = ["scenario", "plan.png drawn", "wall s", "compute s", "rest s", "CPU s"]
+    headers += ["wall / compute", "<= 1.5x"]
     body = table(headers, rows)
     body += (
-        f"\n\nMedians of {args.repeats} runs of `mavplan plan SCENARIO --out "
-        "DIR` as a subprocess; compute is plan.json's `timings_s.total` (paths, assignment, "
-        "tracks and the flight check), wall / compute the median of the same-run ratios. "
-        f"Import floor: interpreter start {start:.3f} s; start + everything `plan` needs "
-        f"to plan and write {floor:.3f} s; + plan.png's drawing modules (matplotlib) "
-        f"{draw:.3f} s. The rest is writing the files and drawing plan.png."
+        f"\n\nMedians of {args.repeats} runs of `mavplan plan SCENARIO --out DIR` as a "
+        "subprocess (bytecode cached, as installed); compute is plan.json's `timings_s.total` "
+        "(paths, assignment, tracks and the flight check), wall / compute the median of the "
+        "same-run ratios, CPU the command's user + system time with its drawing child. "
+        "plan.png is drawn by a child forked at the start (its matplotlib imports overlap the "
+        "planning) when the load average leaves a core free, else in the process "
+        f"(`MAVPLAN_DRAW_INLINE=1` forces that); load average at the start {load:.2f} on "
+        f"{os.cpu_count()} cores. Import floor: interpreter start {start:.3f} s; start + "
+        f"everything `plan` needs to plan and write {floor:.3f} s; + plan.png's drawing "
+        f"modules (matplotlib) {draw:.3f} s. The rest is writing the files, drawing plan.png "
+        "and printing the summary."
     )
     print(body)
     write_section("plan_wall", "Whole `mavplan plan` command: wall time against compute", body)

@@ -179,6 +179,8 @@ def _run_one(
 
             outcome.mission, outcome.fence = upload_target_mavsdk(target, options, report)
             outcome.started = options.start
+            if options.start:
+                report("start", 1, 1)  # it returns once started
         else:
             _run_ours(outcome, pool, options, report, interrupt)
     except (VehicleNotFound, LinkError) as exc:
