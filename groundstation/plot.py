@@ -408,26 +408,55 @@ def add_scale_bar(ax: Axes) -> AnchoredSizeBar:
     renderer = ax.figure.canvas.get_renderer()
     ax.apply_aspect()  # the limits as drawn (equal aspect moves them)
     length, label = scale_length(ax)
-    avoid = [t.get_window_extent(renderer).padded(2) for t in ax.texts if t.get_text()]
-    if ax.get_legend() is not None:
-        avoid.append(ax.get_legend().get_window_extent(renderer))
+    places = [(place, None) for place in SCALE_BAR_PLACES]
+    places += [("lower left", (1.01, k / 10)) for k in range(10)]  # beside the axes
+    labels = _Labels(ax, renderer)
     marks = _mark_positions(ax)
-    inside = [(place, None) for place in SCALE_BAR_PLACES]
-    beside = [("lower left", (1.01, k / 10)) for k in range(10)]
     free: list[tuple[int, int]] = []  # (marks covered, preference)
-    for rank, (place, anchor) in enumerate(inside + beside):
+    for rank, (place, anchor) in enumerate(places):
         box = _size_bar_box(ax, renderer, length, label, place, anchor)
-        if any(box.overlaps(t) for t in avoid):
+        if labels.overlap(box):
             continue
         covered = (marks >= [box.x0, box.y0]) & (marks <= [box.x1, box.y1])
         free.append((int(covered.all(axis=1).sum()) if anchor is None else 0, rank))
         if anchor is not None or free[-1][0] == 0:
             break  # the best place there is (inside and free, or beside, lowest first)
-    place, anchor = (inside + beside)[min(free)[1] if free else -1]
+    place, anchor = places[min(free)[1] if free else -1]
     bar = _size_bar(ax, length, label, place, anchor)
     bar.set_clip_on(anchor is None)  # beside the axes, which would clip it away
     ax.add_artist(bar)
     return bar
+
+
+class _Labels:
+    """The axes' labels and the legend as display boxes, each label measured only when it
+    is anchored near enough to a box asked about (a label's layout is what costs)."""
+
+    #: How far (px) a label can reach from its anchor: left-aligned text runs right.
+    REACH_LEFT, REACH_RIGHT, REACH_Y = 350.0, 60.0, 60.0
+
+    def __init__(self, ax: Axes, renderer) -> None:
+        self.renderer = renderer
+        self.texts = [t for t in ax.texts if t.get_text()]
+        xy = [getattr(t, "xy", t.get_position()) for t in self.texts]
+        self.anchors = ax.transData.transform(xy) if xy else np.zeros((0, 2))
+        self.boxes: dict[int, object] = {}
+        legend = ax.get_legend()
+        self.legend = legend.get_window_extent(renderer) if legend is not None else None
+
+    def overlap(self, box) -> bool:
+        """Whether ``box`` overlaps a label or the legend."""
+        if self.legend is not None and box.overlaps(self.legend):
+            return True
+        x, y = self.anchors[:, 0], self.anchors[:, 1]
+        near = (x >= box.x0 - self.REACH_LEFT) & (x <= box.x1 + self.REACH_RIGHT)
+        near &= (y >= box.y0 - self.REACH_Y) & (y <= box.y1 + self.REACH_Y)
+        for k in np.nonzero(near)[0]:
+            if k not in self.boxes:
+                self.boxes[k] = self.texts[k].get_window_extent(self.renderer).padded(2)
+            if box.overlaps(self.boxes[k]):
+                return True
+        return False
 
 
 def _size_bar_box(ax: Axes, renderer, length: float, label: str, place: str, anchor):
@@ -450,7 +479,8 @@ def _mark_positions(ax: Axes) -> np.ndarray:
     """Display positions of the points drawn on the map (vertices of lines and markers)."""
     pts = [line.get_xydata() for line in ax.lines]
     pts += [np.asarray(c.get_offsets()) for c in ax.collections if len(c.get_offsets()) > 1]
-    pts += [s for c in ax.collections if isinstance(c, LineCollection) for s in c.get_segments()]
+    lines = [c for c in ax.collections if isinstance(c, LineCollection)]
+    pts += [p.vertices for c in lines for p in c.get_paths()]  # not get_segments: 10x slower
     pts = [np.asarray(p, dtype=float).reshape(-1, 2) for p in pts if len(p)]
     return ax.transData.transform(np.vstack(pts)) if pts else np.zeros((0, 2))
 
