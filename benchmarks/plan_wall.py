@@ -107,7 +107,7 @@ def run_plan(scenario_file: Path, work: Path, inline: bool = False) -> tuple[flo
     out = work / "out"
     shutil.rmtree(out, ignore_errors=True)
     cmd = [sys.executable, "-c", MAVPLAN, "plan", str(scenario_file), "--out", str(out)]
-    env = _env() | ({"MAVPLAN_DRAW_INLINE": "1"} if inline else {})
+    env = _env() | {"MAVPLAN_DRAW_INLINE": "1" if inline else "0"}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, env=env)
@@ -154,7 +154,7 @@ def main() -> None:
                 compute = statistics.median(r[1] for r in runs)
                 cpu = statistics.median(r[2] for r in runs)
                 ratio = statistics.median(r[0] / r[1] for r in runs)
-                mode = "in-process" if inline else "child (if a core is free)"
+                mode = "in-process" if inline else "forked child"
                 ok = "yes" if ratio <= TARGET else "no"
                 rows.append([label, mode, wall, compute, wall - compute, cpu, ratio, ok])
     headers = ["scenario", "plan.png drawn", "wall s", "compute s", "rest s", "CPU s"]
@@ -165,9 +165,10 @@ def main() -> None:
         "subprocess (bytecode cached, as installed); compute is plan.json's `timings_s.total` "
         "(paths, assignment, tracks and the flight check), wall / compute the median of the "
         "same-run ratios, CPU the command's user + system time with its drawing child. "
-        "plan.png is drawn by a child forked at the start (its matplotlib imports overlap the "
-        "planning) when the load average leaves a core free, else in the process "
-        f"(`MAVPLAN_DRAW_INLINE=1` forces that); load average at the start {load:.2f} on "
+        "plan.png drawn by a child forked at the start (its matplotlib imports overlap the "
+        "planning; `mavplan plan` does that when the load average leaves a core free) or in "
+        "the process (`MAVPLAN_DRAW_INLINE=0` / `1` force one); load average at the start "
+        f"{load:.2f} on "
         f"{os.cpu_count()} cores. Import floor: interpreter start {start:.3f} s; start + "
         f"everything `plan` needs to plan and write {floor:.3f} s; + plan.png's drawing "
         f"modules (matplotlib) {draw:.3f} s. The rest is writing the files, drawing plan.png "

@@ -8,7 +8,8 @@ plan.png where it is told and exits. :meth:`DrawWorker.draw` hands over the plan
 for the file. Where fork is missing, or the child fails for any reason, the parent draws
 the map itself: the file is the same either way, only the wall time differs. The child
 only pays when a core is free for it: on a machine already busy (load average above the
-number of cores less one) the parent draws. ``MAVPLAN_DRAW_INLINE=1`` turns the child off.
+number of cores less a half) the parent draws. ``MAVPLAN_DRAW_INLINE=1`` turns the child
+off, ``MAVPLAN_DRAW_INLINE=0`` uses it whatever the load.
 """
 
 from __future__ import annotations
@@ -28,9 +29,8 @@ class DrawWorker:
     @classmethod
     def start(cls) -> DrawWorker:
         """Fork the child now (call before starting any thread); never raises."""
-        if not hasattr(os, "fork") or os.environ.get("MAVPLAN_DRAW_INLINE") == "1":
-            return cls()
-        if not _core_free():
+        choice = os.environ.get("MAVPLAN_DRAW_INLINE", "")
+        if not hasattr(os, "fork") or choice == "1" or (choice != "0" and not _core_free()):
             return cls()
         try:
             read_fd, write_fd = os.pipe()
@@ -82,7 +82,7 @@ def _core_free() -> bool:
         load = os.getloadavg()[0]
     except OSError:
         return True
-    return load <= (os.cpu_count() or 1) - 1
+    return load <= (os.cpu_count() or 1) - 0.5
 
 
 def _child(read_fd: int) -> None:
