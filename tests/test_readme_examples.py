@@ -54,6 +54,14 @@ class Example:
     def argv(self) -> list[str]:
         return shlex.split(self.command)[1:]
 
+    @property
+    def exit_code(self) -> int:
+        """What the example shows: 2 for a usage error (click's usage line above the error),
+        1 for another error, else 0."""
+        if not any(line.startswith("Error:") for line in self.expected):
+            return 0
+        return 2 if any(line.startswith("Usage:") for line in self.expected) else 1
+
 
 def blocks(text: str) -> list[list[Example]]:
     """The ``$ mavplan`` commands of each ```console block, with the lines under each."""
@@ -111,7 +119,7 @@ def scratch(tmp_path, monkeypatch):
 
 def test_every_example_is_run_or_says_why_not() -> None:
     shown = {e.argv[0] for e in ALL}
-    assert shown - set(NOT_RUN) <= {"validate", "route", "plan", "convert", "demo"}
+    assert shown - set(NOT_RUN) <= {"validate", "route", "plan", "convert", "demo", "valdate"}
     assert set(NOT_RUN) <= shown, "NOT_RUN names a command the README no longer shows"
     assert sum(map(len, RUN)) >= 5
 
@@ -119,9 +127,8 @@ def test_every_example_is_run_or_says_why_not() -> None:
 @pytest.mark.parametrize("block", RUN, ids=[b[0].command for b in RUN])
 def test_readme_examples_print_what_the_commands_print(block: list[Example], scratch) -> None:
     for example in block:
-        result = CliRunner().invoke(main, example.argv, catch_exceptions=False)
-        failing = any(line.startswith("Error:") for line in example.expected)
-        assert (result.exit_code != 0) == failing, (example.command, result.output)
+        result = CliRunner().invoke(main, example.argv, prog_name="mavplan", catch_exceptions=False)
+        assert result.exit_code == example.exit_code, (example.command, result.output)
         assert matches(example.expected, result.output), (
             f"README shows under `$ {example.command}`:\n"
             + "\n".join(example.expected)
