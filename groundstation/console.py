@@ -7,9 +7,13 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 from rich.text import Text
+
+if TYPE_CHECKING:  # the upload machinery is imported only by the commands that upload
+    from groundstation.upload import UploadEvent
 
 # Piped or logged output has no terminal width; rich would then wrap tables at 80
 # columns and truncate their headers. Logs are read in wide windows.
@@ -101,7 +105,7 @@ class UploadProgress:
     def __exit__(self, *exc) -> None:
         self.progress.stop()
 
-    def __call__(self, event) -> None:
+    def __call__(self, event: UploadEvent) -> None:
         from groundstation.upload import EventKind
 
         with self._lock:
@@ -119,7 +123,7 @@ class UploadProgress:
             return f"{self._last_list[vehicle]} verify (download)"
         return PHASE_TEXT.get(phase, phase)
 
-    def _phase(self, event) -> None:
+    def _phase(self, event: UploadEvent) -> None:
         v = event.vehicle
         running = self._running.get(v)
         if running is None or running.name != event.phase or event.done < running.done:
@@ -147,7 +151,7 @@ class UploadProgress:
             what = f"{running.done} of {running.total} items, stopped"
         self._line(f"vehicle {vehicle} {running.label}: {what} in {dt:.2f} s")
 
-    def _finished(self, event) -> None:
+    def _finished(self, event: UploadEvent) -> None:
         v = event.vehicle
         self._close(v)
         verdict = "ok" if event.ok else "FAILED"
