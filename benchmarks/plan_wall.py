@@ -148,8 +148,14 @@ def main() -> None:
             instances.append(("random 20x200 (seed 0)", big))
         load = os.getloadavg()[0]
         for label, path in instances:
+            # the two ways alternate, so that both see the same machine (load varies)
+            both = [[run_plan(path, work, inline) for inline in (False, True)]]
+            both += [
+                [run_plan(path, work, inline) for inline in (False, True)]
+                for _ in range(args.repeats - 1)
+            ]
             for inline in (False, True):
-                runs = [run_plan(path, work, inline) for _ in range(args.repeats)]
+                runs = [pair[inline] for pair in both]
                 wall = statistics.median(r[0] for r in runs)
                 compute = statistics.median(r[1] for r in runs)
                 cpu = statistics.median(r[2] for r in runs)
