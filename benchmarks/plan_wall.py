@@ -120,6 +120,34 @@ def run_plan(scenario_file: Path, work: Path, inline: bool = False) -> tuple[flo
     return wall, float(compute), cpu
 
 
+#: plan.png on the parent's critical path: the child forked, the plan made, a pause (the
+#: parent writing its other files), then the hand-over timed.
+HANDOVER = """
+import sys, time
+from groundstation.draw_worker import DrawWorker
+worker = DrawWorker.start()
+from planner.load import load_scenario
+from planner.pipeline import plan_scenario
+scenario = load_scenario(sys.argv[1])
+result = plan_scenario(scenario)
+time.sleep(0.5)
+t0 = time.perf_counter()
+worker.draw(sys.argv[2], scenario, result)
+print(time.perf_counter() - t0, worker.drew_in_child)
+"""
+
+
+def run_handover(scenario_file: Path, work: Path, inline: bool) -> float:
+    """Seconds the parent waits for plan.png: drawn by the child (``inline`` False: its
+    imports done beside the planning) or in the process (imports and drawing)."""
+    env = _env() | {"MAVPLAN_DRAW_INLINE": "1" if inline else "0"}
+    cmd = [sys.executable, "-c", HANDOVER, str(scenario_file), str(work / "handover.png")]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, env=env)
+    seconds, in_child = done.stdout.split()
+    assert (in_child == "True") != inline, done.stdout
+    return float(seconds)
+
+
 def run_imports(code: str) -> float:
     """Wall time of ``python -c code`` (interpreter start included), s."""
     t0 = time.perf_counter()
@@ -146,6 +174,10 @@ def main() -> None:
             big = work / "random-20x200.json"
             big.write_text(json.dumps(scenario_document(random_scenario(20, 200, seed=0))))
             instances.append(("random 20x200 (seed 0)", big))
+        handover = {
+            inline: statistics.median(run_handover(PAPER, work, inline) for _ in range(3))
+            for inline in (False, True)
+        }
         load = os.getloadavg()[0]
         for label, path in instances:
             # the two ways alternate, so that both see the same machine (load varies)
@@ -178,7 +210,9 @@ def main() -> None:
         f"{os.cpu_count()} cores. Import floor: interpreter start {start:.3f} s; start + "
         f"everything `plan` needs to plan and write {floor:.3f} s; + plan.png's drawing "
         f"modules (matplotlib) {draw:.3f} s. The rest is writing the files, drawing plan.png "
-        "and printing the summary."
+        "and printing the summary. plan.png on the critical path of the paper scenario (from "
+        f"handing the plan over to the file written): {handover[False]:.3f} s by the forked "
+        f"child, {handover[True]:.3f} s in the process (matplotlib's imports included)."
     )
     print(body)
     write_section("plan_wall", "Whole `mavplan plan` command: wall time against compute", body)
