@@ -226,22 +226,22 @@ def _draw_arrows(ax: Axes, lines: Sequence[np.ndarray], colours: Sequence[str]) 
     pos, dirs = np.vstack(pos), np.vstack(dirs)
     if not len(pos):
         return
-    size = extent / 400  # a tiny shaft: the head is what shows
+    # Sized on the page, not in data units: a head of a tenth of an inch on any map.
     ax.quiver(
         pos[:, 0],
         pos[:, 1],
-        dirs[:, 0] * size,
-        dirs[:, 1] * size,
+        dirs[:, 0],
+        dirs[:, 1],
         color=cs,
         angles="xy",
-        scale_units="xy",
-        scale=1.0,
+        units="inches",
+        scale_units="inches",
+        scale=1 / 0.13,  # unit vectors: arrows 0.13 in long
         pivot="middle",
-        width=0.0035,
+        width=0.022,
         headwidth=4.5,
-        headlength=5,
-        headaxislength=4.5,
-        minlength=0,
+        headlength=4.5,
+        headaxislength=4.0,
         zorder=7,
     )
 

@@ -109,6 +109,16 @@ def test_tracks_carry_arrows_in_the_direction_of_flight(tiny_scenario, tiny_resu
         assert np.dot(ahead, (u, v)) > 0
 
 
+def test_the_arrows_are_big_enough_to_see(tiny_scenario, tiny_result) -> None:
+    fig = plan_figure(tiny_scenario, tiny_result)
+    (quiver,) = [c for c in fig.axes[0].collections if isinstance(c, Quiver)]
+    fig.canvas.draw()  # the arrows' shapes are made when drawn
+    to_pixels = quiver.get_transform()
+    for path in quiver.get_paths():
+        width, height = np.ptp(to_pixels.transform(path.vertices), axis=0)
+        assert max(width, height) >= 10  # pixels: an arrow head one can see
+
+
 def test_the_way_home_is_drawn_apart_and_labelled(tiny_scenario, tiny_result) -> None:
     assert tiny_scenario.mission.end == "rtl"
     fig = plan_figure(tiny_scenario, tiny_result)
