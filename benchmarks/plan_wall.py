@@ -155,6 +155,23 @@ def run_imports(code: str) -> float:
     return time.perf_counter() - t0
 
 
+def instance_rows(label: str, path: Path, work: Path, repeats: int) -> list[list]:
+    """The table's two rows of one scenario: plan.png by the forked child, then in-process.
+    The two ways alternate run by run, so that both see the same machine (load varies)."""
+    pairs = [[run_plan(path, work, inline) for inline in (False, True)] for _ in range(repeats)]
+    rows = []
+    for inline in (False, True):
+        runs = [pair[inline] for pair in pairs]
+        wall = statistics.median(r[0] for r in runs)
+        compute = statistics.median(r[1] for r in runs)
+        cpu = statistics.median(r[2] for r in runs)
+        ratio = statistics.median(r[0] / r[1] for r in runs)
+        mode = "in-process" if inline else "forked child"
+        ok = "yes" if ratio <= TARGET else "no"
+        rows.append([label, mode, wall, compute, wall - compute, cpu, ratio, ok])
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
@@ -180,21 +197,7 @@ def main() -> None:
         }
         load = os.getloadavg()[0]
         for label, path in instances:
-            # the two ways alternate, so that both see the same machine (load varies)
-            both = [[run_plan(path, work, inline) for inline in (False, True)]]
-            both += [
-                [run_plan(path, work, inline) for inline in (False, True)]
-                for _ in range(args.repeats - 1)
-            ]
-            for inline in (False, True):
-                runs = [pair[inline] for pair in both]
-                wall = statistics.median(r[0] for r in runs)
-                compute = statistics.median(r[1] for r in runs)
-                cpu = statistics.median(r[2] for r in runs)
-                ratio = statistics.median(r[0] / r[1] for r in runs)
-                mode = "in-process" if inline else "forked child"
-                ok = "yes" if ratio <= TARGET else "no"
-                rows.append([label, mode, wall, compute, wall - compute, cpu, ratio, ok])
+            rows += instance_rows(label, path, work, args.repeats)
     headers = ["scenario", "plan.png drawn", "wall s", "compute s", "rest s", "CPU s"]
     headers += ["wall / compute", "<= 1.5x"]
     body = table(headers, rows)
@@ -206,13 +209,14 @@ def main() -> None:
         "plan.png drawn by a child forked at the start (its matplotlib imports overlap the "
         "planning; `mavplan plan` does that when the load average leaves a core free) or in "
         "the process (`MAVPLAN_DRAW_INLINE=0` / `1` force one); load average at the start "
-        f"{load:.2f} on "
-        f"{os.cpu_count()} cores. Import floor: interpreter start {start:.3f} s; start + "
-        f"everything `plan` needs to plan and write {floor:.3f} s; + plan.png's drawing "
-        f"modules (matplotlib) {draw:.3f} s. The rest is writing the files, drawing plan.png "
-        "and printing the summary. plan.png on the critical path of the paper scenario (from "
-        f"handing the plan over to the file written): {handover[False]:.3f} s by the forked "
-        f"child, {handover[True]:.3f} s in the process (matplotlib's imports included)."
+        f"{load:.2f} on {os.cpu_count()} cores (a busy machine slows the compute that the "
+        "child runs beside: compare the walls). Import floor: interpreter start "
+        f"{start:.3f} s; start + everything `plan` needs to plan and write {floor:.3f} s; + "
+        f"plan.png's drawing modules (matplotlib) {draw:.3f} s. The rest is writing the files, "
+        "drawing plan.png and printing the summary. plan.png on the critical path of the paper "
+        f"scenario (from handing the plan over to the file written): {handover[False]:.3f} s "
+        f"by the forked child, {handover[True]:.3f} s in the process (matplotlib's imports "
+        "included)."
     )
     print(body)
     write_section("plan_wall", "Whole `mavplan plan` command: wall time against compute", body)
