@@ -8,8 +8,8 @@ map has a plain background.
 
 Positions are WGS84 lat/lon in Leaflet's usual Web Mercator view. A ``frame: local`` scenario is
 drawn where its missions fly: its local metres placed at its origin, the same conversion as the
-``.waypoints`` files and plan.geojson (:mod:`groundstation.geojson`), so a local and a geodetic
-scenario read alike and tiles line up with both.
+``.waypoints`` files and plan.geojson (:mod:`groundstation.formats.geojson`), so a local and a
+geodetic scenario read alike and tiles line up with both.
 
 The data reuse what the other outputs use: the map features are plan.geojson's FeatureCollection
 (zones, safety margins, predicted routes, tracks, waypoints, tasks, starts), the colours are

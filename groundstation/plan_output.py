@@ -44,6 +44,8 @@ PLAN_JSON = "plan.json"
 PLAN_GEOJSON = "plan.geojson"
 PLAN_PNG = "plan.png"
 
+DrawPng = Callable[[Path, Scenario, PlanResult], object]  # draws plan.png at the path
+
 
 class OutputError(MavplanError):
     """The plan's files cannot be written where asked."""
@@ -108,11 +110,17 @@ def write_plan_outputs(
     scenario: Scenario,
     out_dir: str | os.PathLike[str],
     tiles: str | None = None,
+    *,
+    draw_png: DrawPng | None = None,
 ) -> list[Path]:
     """Write every output file of the plan into ``out_dir``; return their final paths.
 
     Creates ``out_dir`` (and its parents) if needed. All or nothing: see the
     module docstring. ``tiles``: a tile URL template for plan.html's base map (none: no tiles).
+    ``draw_png(path, scenario, result)`` draws plan.png (default
+    :func:`groundstation.plot.write_plan_png`; `mavplan plan` passes
+    :class:`groundstation.draw_worker.DrawWorker`'s, which overlaps matplotlib's import with
+    the planning).
     """
     shown = Path(out_dir)
     out = check_out_dir(out_dir)
@@ -126,7 +134,7 @@ def write_plan_outputs(
     try:
         missions = vehicle_missions(result, scenario)
         names = _write_vehicle_files(staging, scenario, missions)
-        for name, write in _plan_documents(result, scenario, missions, tiles).items():
+        for name, write in _plan_documents(result, scenario, missions, tiles, draw_png).items():
             write(staging / name)
             names.append(name)
         _swap_into_place(staging, out, names)
@@ -159,12 +167,14 @@ def _plan_documents(
     scenario: Scenario,
     missions: dict[str, list[MissionItem]],
     tiles: str | None = None,
+    draw_png: DrawPng | None = None,
 ) -> dict[str, Callable[[Path], None]]:
     """The whole plan's files, in writing order: file name -> how to write it there.
 
     The one list of them: a new output is one entry here.
     """
-    from groundstation.plot import write_plan_png  # matplotlib is slow to import
+    if draw_png is None:
+        from groundstation.plot import write_plan_png as draw_png  # matplotlib: slow import
 
     def plan_json(path: Path) -> None:
         document = build_plan_document(result, scenario, missions)
@@ -173,7 +183,7 @@ def _plan_documents(
     return {
         PLAN_JSON: plan_json,
         PLAN_GEOJSON: lambda path: _write_json(path, plan_geojson(scenario, result)),
-        PLAN_PNG: lambda path: write_plan_png(path, scenario, result),
+        PLAN_PNG: lambda path: draw_png(path, scenario, result),
         PLAN_HTML: lambda path: write_plan_html(path, scenario, result, tiles),
     }
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+from typing import TYPE_CHECKING
 
 import click
 from rich.console import Console
@@ -13,6 +14,9 @@ from rich.table import Table
 from groundstation.console import console as make_console
 from groundstation.console import plain
 from planner.errors import MavplanError
+
+if TYPE_CHECKING:
+    from groundstation.draw_worker import DrawWorker
 
 STAGE_TEXT = {
     "load": "reading and checking the scenario",
@@ -99,30 +103,62 @@ def command(
         check_out_dir(out_dir)  # a bad --out is a usage error, found before any planning
     except OutputError as exc:
         raise click.BadParameter(str(exc), param_hint="'--out'") from None
+    from groundstation.draw_worker import DrawWorker
+
+    drawer = DrawWorker.start()  # before any thread: plan.png's imports overlap the planning
     progress = _Progress(make_console(stderr=True))
     try:
-        progress("load")
-        from groundstation.plan_output import write_plan_outputs
-        from planner.load import load_scenario
-        from planner.pipeline import plan_scenario
-
-        loaded = load_scenario(scenario)
-        result = plan_scenario(loaded, solver=solver, seed=seed, progress=progress)
-        if require_all and result.unassigned:
-            raise UnassignedError(_require_all_message(result, loaded))
-        if not allow_misses:
-            from planner.flight_check import FlightCheckError, flight_check_error
-
-            refusal = flight_check_error(result, loaded)
-            if refusal is not None:
-                raise FlightCheckError(refusal)
-        progress("write")
-        paths = write_plan_outputs(result, loaded, out_dir, tiles=tiles)
-        progress.done()
+        result, loaded, n_files = _plan_and_write(
+            scenario,
+            out_dir,
+            solver=solver,
+            seed=seed,
+            allow_misses=allow_misses,
+            require_all=require_all,
+            tiles=tiles,
+            progress=progress,
+            drawer=drawer,
+        )
     finally:
         progress.close()
-    _print_summary(make_console(), result, out_dir, len(paths))
+        drawer.close()
+    _print_summary(make_console(), result, out_dir, n_files)
     _print_unassigned(make_console(), result, loaded)
+
+
+def _plan_and_write(
+    scenario: str,
+    out_dir: str,
+    *,
+    solver: str,
+    seed: int,
+    allow_misses: bool,
+    require_all: bool,
+    tiles: str | None,
+    progress: _Progress,
+    drawer: DrawWorker,
+):
+    """Load, plan, refuse (--require-all, the flight check) or write; (result, scenario,
+    number of files written)."""
+    progress("load")
+    from groundstation.plan_output import write_plan_outputs
+    from planner.load import load_scenario
+    from planner.pipeline import plan_scenario
+
+    loaded = load_scenario(scenario)
+    result = plan_scenario(loaded, solver=solver, seed=seed, progress=progress)
+    if require_all and result.unassigned:
+        raise UnassignedError(_require_all_message(result, loaded))
+    if not allow_misses:
+        from planner.flight_check import FlightCheckError, flight_check_error
+
+        refusal = flight_check_error(result, loaded)
+        if refusal is not None:
+            raise FlightCheckError(refusal)
+    progress("write")
+    paths = write_plan_outputs(result, loaded, out_dir, tiles=tiles, draw_png=drawer.draw)
+    progress.done()
+    return result, loaded, len(paths)
 
 
 class UnassignedError(MavplanError):
@@ -130,7 +166,7 @@ class UnassignedError(MavplanError):
 
 
 def _require_all_message(result, scenario) -> str:
-    from groundstation.commands._unassigned import explain_unassigned
+    from groundstation.unassigned import explain_unassigned
 
     why = explain_unassigned(result, scenario)
     n, total = len(result.unassigned), len(scenario.tasks)
@@ -142,7 +178,7 @@ def _print_unassigned(console: Console, result, scenario) -> None:
     """The last lines: every unassigned task and why, so a partial plan is never missed."""
     if not result.unassigned:
         return
-    from groundstation.commands._unassigned import explain_unassigned
+    from groundstation.unassigned import explain_unassigned
 
     why = explain_unassigned(result, scenario)
     n, total = len(result.unassigned), len(scenario.tasks)
