@@ -14,7 +14,7 @@ geodetic scenario read alike and tiles line up with both.
 The data reuse what the other outputs use: the map features are plan.geojson's FeatureCollection
 (zones, safety margins, predicted routes, tracks, waypoints, tasks, starts), the colours are
 plan.png's (:func:`groundstation.plot.vehicle_colours`), the unassigned reasons are those
-`mavplan plan` prints (:func:`groundstation.commands._unassigned.explain_unassigned`); this
+`mavplan plan` prints (:func:`groundstation.unassigned.explain_unassigned`); this
 module adds only what the map shows beyond them: predicted arrival times, the flight check per
 task and the flown path.
 """
@@ -146,7 +146,7 @@ def _vehicle_data(scenario: Scenario, plan: VehiclePlan, colour: str) -> dict[st
 
 def _task_data(scenario: Scenario, result: PlanResult) -> dict[str, dict[str, Any]]:
     """Task id -> what its popup says: arrival (predicted), flight check, or why unassigned."""
-    from groundstation.commands._unassigned import explain_unassigned
+    from groundstation.unassigned import explain_unassigned
 
     out: dict[str, dict[str, Any]] = {
         t.id: {"x_m": _num(t.position[0]), "y_m": _num(t.position[1])} for t in scenario.tasks
