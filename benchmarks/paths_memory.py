@@ -4,9 +4,9 @@ Scenes: n square no-fly zones (600 m sides, on a 2 km grid), clearance 100 m, 2 
 or 300 tasks between the zones. Each run is a fresh subprocess (building the scenario's planner
 and its cost matrix) that reports its own peak RSS (``resource.getrusage``). The same scenes run
 on the code before the bound (``--before DIR``: a checkout of it, default /work/main) and on
-this tree: ratios are from the same run. Beyond ``planner.paths.MAX_GRAPH_NODES`` the planner
-refuses before building the graph; the refusal's time and memory are shown too.
-
+this tree: ratios are from the same run. Beyond
+``planner.paths.path_planner.MAX_GRAPH_NODES`` the planner refuses before building the graph; the
+refusal's time and memory are shown too.
 Run: ``python benchmarks/paths_memory.py [--before DIR]`` (about five minutes).
 """
 

@@ -1,15 +1,15 @@
 """End-to-end planning benchmark: the paper's 4x12 scenario, seeded 20x200 and 50x1000
 instances, and a set of small random missions.
 
-Per instance: time per stage (median of repeats), waypoints per vehicle, track length /
-predicted length, flown / predicted objective, and the violations :func:`planner.track.check_track`
+Per instance: time per stage (median of repeats), waypoints per vehicle, track length / predicted
+length, flown / predicted objective, and the violations :func:`planner.tracks.track.check_track`
 finds (turn radius, clearance, tasks, start heading). Then the mission *as an autopilot flies it*
-(issue 11): every vehicle's waypoints flown by :func:`planner.flight.fly` (ArduPlane L1 guidance,
-NAVL1_PERIOD 20 s, damping 0.75, task items with param2 = acceptance radius): tasks passed
-within the acceptance radius (%), the worst miss, the flown path's clearance, and the objective
-with the flown arrival times / predicted. Also the whole ``mavplan plan`` command as a
-subprocess (median of 3). Targets: paper compute <= 0.3 s, whole command <= 3 s, 20x200
-<= 10 s, zero violations, 100 % of tasks within radius, flown/predicted >= 0.99.
+(issue 11): every vehicle's waypoints flown by :func:`planner.tracks.flight.fly` (ArduPlane L1
+guidance, NAVL1_PERIOD 20 s, damping 0.75, task items with param2 = acceptance radius): tasks passed
+within the acceptance radius (%), the worst miss, the flown path's clearance, and the objective with
+the flown arrival times / predicted. Also the whole ``mavplan plan`` command as a subprocess (median
+of 3). Targets: paper compute <= 0.3 s, whole command <= 3 s, 20x200 <= 10 s, zero violations, 100 %
+of tasks within radius, flown/predicted >= 0.99.
 
 Run: ``python benchmarks/plan.py`` (a few minutes; ``--quick`` skips 50x1000); writes its
 section of RESULTS.md.
@@ -37,7 +37,6 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks._results import table, write_section  # noqa: E402
 from planner.errors import MavplanError  # noqa: E402
-from planner.flight import Guidance, fly  # noqa: E402
 from planner.load import load_scenario  # noqa: E402
 from planner.objective import objective_from_legs  # noqa: E402
 from planner.paths import cost_matrix  # noqa: E402
@@ -45,7 +44,8 @@ from planner.pipeline import plan_scenario  # noqa: E402
 from planner.plan_result import PlanResult  # noqa: E402
 from planner.problem import Problem  # noqa: E402
 from planner.scenario import MissionSettings, NoFlyZone, Origin, Scenario, Task, Vehicle  # noqa: E402
-from planner.track import check_track, polyline_clearance, zone_polygons  # noqa: E402
+from planner.tracks.flight import Guidance, fly  # noqa: E402
+from planner.tracks.track import check_track, polyline_clearance, zone_polygons  # noqa: E402
 from tests.smooth_scenes import random_mission  # noqa: E402
 
 PAPER = ROOT / "missions" / "paper-4x12.yaml"
@@ -333,7 +333,8 @@ def main() -> None:
         "(2.7x the paper's task density) and a 490 km square (the paper's density), and "
         "`random_scenario(50, 1000, n_zones=30, size=670 km)` (the 300 km density). "
         "Violations are what "
-        "`planner.track.check_track` finds on every track; clearance is the smallest distance "
+        "`planner.tracks.track.check_track` finds on every track; clearance is the smallest "
+        "distance "
         "of any waypoint polyline to a raw zone (m; safety distance 3000 m).",
         "",
         table(
@@ -364,7 +365,8 @@ def main() -> None:
         "Targets: paper total <= 0.3 s, 20x200 total <= 10 s, flown/predicted >= 0.98, "
         "zero violations.",
         "",
-        "As flown by the vehicles' guidance (`planner.flight.fly`: ArduPlane L1, period 20 s, "
+        "As flown by the vehicles' guidance (`planner.tracks.flight.fly`: ArduPlane L1, "
+        "period 20 s, "
         "damping 0.75, roll time constant 0.5 s; task items with param2 = acceptance radius, "
         "others WP_RADIUS 90 m). Miss = closest approach to a task; clearance = the flown "
         "path's distance to the raw zones (floor: safety distance - max_deviation); flown/"

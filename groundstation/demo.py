@@ -5,7 +5,7 @@ plan's files, starts one simulated ArduPilot per vehicle with tasks on free
 UDP ports in this process, uploads every mission and the no-fly zones as a
 FENCE in parallel (verified by download), starts the missions, flies them
 faster than real time with the paper's kinematic model under ArduPlane's L1
-guidance (:mod:`planner.flight`, the model the plan's flight check flies), and
+guidance (:mod:`planner.tracks.flight`, the model the plan's flight check flies), and
 reports per vehicle: tasks reached in order and how close (beside what the
 plan's flight check predicted), flown length, the minimum clearance to every
 zone and any breach. Everything goes under the output

@@ -27,9 +27,9 @@ from shapely.validation import explain_validity
 
 from planner.errors import ScenarioError
 from planner.files import FileReadError, read_bounded
-from planner.flight import Guidance
 from planner.frame import LocalFrame
 from planner.scenario import MissionSettings, NoFlyZone, Origin, Scenario, Task, Vehicle
+from planner.tracks.flight import Guidance
 
 # -- limits ---------------------------------------------------------------------
 # Every number and string is bounded, so nothing downstream sees a value that breaks file
@@ -125,7 +125,7 @@ class _Mission(_Strict):
 
 class _Guidance(_Strict):
     # ArduPlane's NAVL1_PERIOD / NAVL1_DAMPING / WP_RADIUS (AP_L1_Control var_info ranges);
-    # the defaults are planner.flight.Guidance's.
+    # the defaults are planner.tracks.flight.Guidance's.
     law: Literal["l1"] = Guidance.law
     period: Annotated[float, Field(gt=0, le=60, allow_inf_nan=False)] = Guidance.period
     damping: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = Guidance.damping

@@ -5,7 +5,7 @@
 3. track smoothing and sampling: a flyable B-spline per vehicle (section 4),
    sampled into as few waypoints as keep within ``mission.max_deviation``;
 4. the flight check: each vehicle's waypoints flown by its autopilot's guidance
-   (:mod:`planner.flight_check`), per task the miss distance and arrival time.
+   (:mod:`planner.tracks.flight_check`), per task the miss distance and arrival time.
 
 Pure computation: no files, no MAVLink. :func:`plan_scenario` returns a
 :class:`planner.plan_result.PlanResult`; the ground station writes it out.
@@ -25,17 +25,22 @@ import shapely
 
 from planner.assign import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
-from planner.flight import WP_RADIUS, FlownPath, Guidance, fly
-from planner.flight_check import check_flight, clearance_floor, zone_clearance
 from planner.objective import leg_lengths, objective_from_legs
-from planner.paths import CostMatrix, PathPlanner, scenario_planner, unreachable_message
+from planner.paths import (
+    CostMatrix,
+    PathPlanner,
+    scenario_planner,
+    unreachable_message,
+)
 from planner.plan_result import PlanResult, VehiclePlan
 from planner.problem import Problem
-from planner.sample import sample_waypoints
 from planner.scenario import Scenario, Vehicle
-from planner.smooth import smooth_route
-from planner.track import Track
-from planner.turns import planned_radius, run_in_length
+from planner.tracks.flight import WP_RADIUS, FlownPath, Guidance, fly
+from planner.tracks.flight_check import check_flight, clearance_floor, zone_clearance
+from planner.tracks.sample import sample_waypoints
+from planner.tracks.smooth import smooth_route
+from planner.tracks.track import Track
+from planner.tracks.turns import planned_radius, run_in_length
 
 STAGES = ("paths", "assign", "smooth", "fly")
 
@@ -219,13 +224,13 @@ def flyable_track(
     route: tuple[int, ...],
 ) -> tuple[Track, np.ndarray, tuple[int, ...], np.ndarray]:
     """The vehicle's track, its waypoints, the waypoint index on each task, and each task's
-    closest approach when the vehicle's guidance flies them (:func:`planner.flight.fly` at
+    closest approach when the vehicle's guidance flies them (:func:`planner.tracks.flight.fly` at
     ``LOOP_DT``, up to the item after the last task, and the way home too where it passes
     near a zone (:func:`_flight_end`); task items with param2 = ``mission.acceptance_radius``).
 
     Closed loop (at most ``MAX_RETRIES`` re-smoothings; the best flight is kept: fewest
     tasks outside the radius plus zones flown inside the clearance floor
-    (:func:`planner.flight_check.clearance_floor` + ``LOOP_CLEARANCE_MARGIN``), then the
+    (:func:`planner.tracks.flight_check.clearance_floor` + ``LOOP_CLEARANCE_MARGIN``), then the
     smallest shortfall below the floor, then the smallest worst miss):
 
     - where a task is flown farther off than ``RETRY_MISS_FRACTION`` of the acceptance

@@ -12,9 +12,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planner.flight import FlownPath
 from planner.scenario import Vehicle
-from planner.track import Track
+from planner.tracks.flight import FlownPath
+from planner.tracks.track import Track
 
 if TYPE_CHECKING:
     from planner.assign import Assignment
@@ -38,7 +38,8 @@ class TaskFlight:
 
 @dataclass(frozen=True, eq=False)
 class VehicleFlight:
-    """A vehicle's waypoints flown by its guidance model (:mod:`planner.flight`) at plan time."""
+    """A vehicle's waypoints flown by its guidance model (:mod:`planner.tracks.flight`) at plan
+    time."""
 
     tasks: tuple[TaskFlight, ...]  # visiting order
     length_m: float  # flown distance, m

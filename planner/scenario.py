@@ -14,8 +14,8 @@ from functools import cached_property
 from pathlib import Path
 from typing import Literal
 
-from planner.flight import Guidance
 from planner.frame import LocalFrame
+from planner.tracks.flight import Guidance
 
 Point = tuple[float, float]
 EndAction = Literal["none", "rtl", "loiter"]

@@ -73,8 +73,8 @@ def track_geometry(vehicle) -> TrackGeometry:
     Not modelled: a run-in shortened to half the distance from the previous stop, or for want
     of room between zones.
     """
-    from planner.smooth import ARC_STEP_DEG, TURN_MARGIN
-    from planner.turns import planned_radius, run_in_length
+    from planner.tracks.smooth import ARC_STEP_DEG, TURN_MARGIN
+    from planner.tracks.turns import planned_radius, run_in_length
 
     step = math.radians(ARC_STEP_DEG)
     inset = 1.01 * (1.0 - math.cos(step)) / 3.0

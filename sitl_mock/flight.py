@@ -1,6 +1,6 @@
 """Flying a mission: the paper's kinematic model under ArduPlane's L1 guidance.
 
-The vehicle and its guidance are :class:`planner.flight.L1Follower`, the same
+The vehicle and its guidance are :class:`planner.tracks.flight.L1Follower`, the same
 code the planner's flight check flies: constant speed, turn rate |u| <= u_max
 reached through the roll lag, and the demand of
 ``AP_L1_Control::update_waypoint`` leg by leg, from the previous item to the
@@ -38,7 +38,7 @@ import shapely
 from shapely.geometry import Point, Polygon
 
 from mavproto.items import Command
-from planner.flight import (
+from planner.tracks.flight import (
     Guidance,
     L1Follower,
     next_turn_angle,

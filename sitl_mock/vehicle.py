@@ -35,8 +35,8 @@ from mavproto import wire as mavlink_wire
 from mavproto.items import Command, MissionItem, MissionType
 from mavproto.profiles import AutopilotProfile, get_profile
 from planner.errors import MavplanError
-from planner.flight import NAV_DT, Guidance
 from planner.frame import LocalFrame
+from planner.tracks.flight import NAV_DT, Guidance
 from sitl_mock.faults import Faults, FaultyLink
 from sitl_mock.flight import Flight, Reached, Target, Track, Zone
 from sitl_mock.mission_server import MissionServer, ServerConfig

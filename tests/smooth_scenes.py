@@ -75,7 +75,7 @@ def random_mission(seed: int) -> Scenario:
     tasks are geometry the run-in cannot serve; tests/test_flyable.py covers that case).
     """
     from planner.scenario import MissionSettings, NoFlyZone, Origin, Task, Vehicle
-    from planner.turns import planned_radius, run_in_length
+    from planner.tracks.turns import planned_radius, run_in_length
 
     rng = np.random.default_rng(seed)
     speed = float(rng.uniform(20.0, 250.0))
@@ -145,7 +145,7 @@ def random_mission(seed: int) -> Scenario:
 
 
 def measure_track(points: np.ndarray, zones, windows: tuple[int, ...] = (1, 8, 64)) -> dict:
-    """Measured on the samples, independently of planner.track's check: the largest turning
+    """Measured on the samples, independently of planner.tracks.track's check: the largest turning
     rate (1/m, total heading change over a run of segments / the arc length between their
     midpoints, for several run lengths), the least distance (m) of the polyline to each raw
     zone taken alone, and the first direction (unit vector)."""

@@ -1,4 +1,4 @@
-"""ArduPlane's L1 guidance on the paper's kinematic model (planner.flight)."""
+"""ArduPlane's L1 guidance on the paper's kinematic model (planner.tracks.flight)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planner.flight import (
+from planner.tracks.flight import (
     Guidance,
     L1Follower,
     fly,

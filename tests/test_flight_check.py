@@ -13,8 +13,12 @@ from click.testing import CliRunner
 import planner.pipeline
 from groundstation.cli import main
 from planner.errors import ScenarioError
-from planner.flight import Guidance
-from planner.flight_check import (
+from planner.load import parse_scenario
+from planner.paths import cost_matrix
+from planner.plan_result import PlanResult, VehiclePlan
+from planner.problem import Problem
+from planner.tracks.flight import Guidance
+from planner.tracks.flight_check import (
     check_flight,
     clearance_cuts,
     clearance_floor,
@@ -22,10 +26,6 @@ from planner.flight_check import (
     flight_check_error,
     misses_message,
 )
-from planner.load import parse_scenario
-from planner.paths import cost_matrix
-from planner.plan_result import PlanResult, VehiclePlan
-from planner.problem import Problem
 
 V, RATE = 200.0, 6.0
 R_MIN = V / math.radians(RATE)

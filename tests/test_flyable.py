@@ -1,6 +1,6 @@
 """Tracks designed for the autopilot (issue 11): flown by ArduPlane's L1 guidance, every task
 is passed within its acceptance radius, the flown path keeps its clearance, the start heading
-is kept. The flight model is :func:`planner.flight.fly`, flown here independently of the
+is kept. The flight model is :func:`planner.tracks.flight.fly`, flown here independently of the
 pipeline's own closed loop."""
 
 from __future__ import annotations
@@ -14,14 +14,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import planner.pipeline as pipeline
-from planner.flight import Guidance, fly
-from planner.flight_check import clearance_floor, flight_check_error
 from planner.pipeline import plan_scenario
 from planner.plan_result import PlanResult
 from planner.scenario import Scenario, Vehicle
-from planner.smooth import smooth_route
-from planner.track import check_track
-from planner.turns import PLANNED_RADIUS_FACTOR, RUN_IN_L1, planned_radius, run_in_length
+from planner.tracks.flight import Guidance, fly
+from planner.tracks.flight_check import clearance_floor, flight_check_error
+from planner.tracks.smooth import smooth_route
+from planner.tracks.track import check_track
+from planner.tracks.turns import PLANNED_RADIUS_FACTOR, RUN_IN_L1, planned_radius, run_in_length
 from tests.smooth_scenes import random_mission, random_scene
 
 PAPER_VEHICLE = Vehicle("p", (0.0, 0.0), 200.0, 6.0)
@@ -268,9 +268,9 @@ def test_the_20x200_vehicle_that_cut_the_floor_is_flown_outside_it(monkeypatch):
     # 125 99 195) was flown 2938 m from zone Z5 (floor 2950 m), the L1 guidance cutting the
     # corner of a waypoint on the arc around it. Plan that vehicle alone on that route.
     from benchmarks.plan import random_scenario
-    from planner.flight_check import check_flight
     from planner.paths import scenario_planner
     from planner.problem import Problem
+    from planner.tracks.flight_check import check_flight
 
     scenario = random_scenario(20, 200, seed=0, size=300_000.0)
     planner = scenario_planner(scenario)

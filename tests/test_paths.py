@@ -11,7 +11,12 @@ from click.testing import CliRunner
 
 from groundstation.cli import main
 from planner.errors import UnreachableError
-from planner.paths import PathPlanner, cost_matrix, scenario_planner, unreachable_message
+from planner.paths import (
+    PathPlanner,
+    cost_matrix,
+    scenario_planner,
+    unreachable_message,
+)
 from planner.scenario import MissionSettings, NoFlyZone, Origin, Scenario, Task, Vehicle
 from tests.conftest import MISSIONS
 

@@ -16,7 +16,7 @@ from planner.paths import cost_matrix
 from planner.pipeline import STAGES, plan_scenario
 from planner.problem import Problem
 from planner.scenario import NoFlyZone, Scenario
-from planner.track import check_track
+from planner.tracks.track import check_track
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-import planner.paths
+import planner.paths.path_planner
 from benchmarks.paths_memory import CHILD, scenario
 from groundstation.commands.plan import _Progress
 from planner.load import MAX_TOTAL_ZONE_VERTICES, MAX_ZONE_VERTICES
@@ -61,9 +61,9 @@ def test_polygon_sizes_beyond_the_limit_are_refused(tmp_path: Path, kind: str, w
 
 
 def test_graph_beyond_the_node_limit_is_refused_before_it_is_built(tmp_path, monkeypatch):
-    monkeypatch.setattr(planner.paths, "MAX_GRAPH_NODES", 10)
+    monkeypatch.setattr(planner.paths.path_planner, "MAX_GRAPH_NODES", 10)
     built = []
-    monkeypatch.setattr(planner.paths, "_Graph", lambda obs: built.append(obs))
+    monkeypatch.setattr(planner.paths.path_planner, "_Graph", lambda obs: built.append(obs))
     out = tmp_path / "out"
     result = run("plan", str(TINY), "--out", str(out))
     assert_one_line_error(result, 1, "more than the limit of 10")
@@ -124,23 +124,23 @@ def test_batched_graph_work_equals_one_pass(monkeypatch) -> None:
     import numpy as np
     from scipy.sparse.csgraph import dijkstra
 
-    import planner.visibility
+    import planner.paths.visibility
     from benchmarks.paths_memory import scenario as grid
     from planner.load import parse_scenario
 
     s = parse_scenario(grid(9, 12))
-    big = planner.paths.scenario_planner(s)
+    big = planner.paths.path_planner.scenario_planner(s)
     full = big.cost_matrix(s.points).lengths
-    edges = planner.visibility.graph_edges(big.obstacles)
-    monkeypatch.setattr(planner.visibility, "_GRID_CELLS", 7)
-    monkeypatch.setattr(planner.paths, "_DIJKSTRA_CELLS", 5)
-    small = planner.paths.scenario_planner(s)
+    edges = planner.paths.visibility.graph_edges(big.obstacles)
+    monkeypatch.setattr(planner.paths.visibility, "_GRID_CELLS", 7)
+    monkeypatch.setattr(planner.paths.path_planner, "_DIJKSTRA_CELLS", 5)
+    small = planner.paths.path_planner.scenario_planner(s)
     assert all(
         np.array_equal(a, b)
-        for a, b in zip(planner.visibility.graph_edges(small.obstacles), edges, strict=True)
+        for a, b in zip(planner.paths.visibility.graph_edges(small.obstacles), edges, strict=True)
     )
     np.testing.assert_array_equal(small.cost_matrix(s.points).lengths, full)
-    dist, pred = planner.paths._dijkstra_rows(small._base.csr, np.arange(20))
+    dist, pred = planner.paths.path_planner._dijkstra_rows(small._base.csr, np.arange(20))
     d0, p0 = dijkstra(
         small._base.csr, directed=True, indices=np.arange(20), return_predecessors=True
     )

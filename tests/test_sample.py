@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from planner.flight import Guidance, deviation_from, fly
 from planner.load import load_scenario
 from planner.paths import cost_matrix
-from planner.sample import sample_waypoints, segment_deviation
-from planner.smooth import smooth_route
-from planner.track import Track, point_clearance, zone_polygons
+from planner.tracks.flight import Guidance, deviation_from, fly
+from planner.tracks.sample import sample_waypoints, segment_deviation
+from planner.tracks.smooth import smooth_route
+from planner.tracks.track import Track, point_clearance, zone_polygons
 from tests.test_smooth import PAPER_ROUTES
 
 TINY_ROUTES = {"1": ["a", "b"], "2": ["d", "c"]}

@@ -195,9 +195,9 @@ def test_fly_over_udp_reports_items_reached_current_position_and_breach():
 
 
 def test_simulator_flies_the_planners_flight_model():
-    # One law: the simulator's flight and planner.flight.fly give the same misses.
-    from planner.flight import NAV_DT
-    from planner.flight import fly as model_fly
+    # One law: the simulator's flight and planner.tracks.flight.fly give the same misses.
+    from planner.tracks.flight import NAV_DT
+    from planner.tracks.flight import fly as model_fly
 
     rng = np.random.default_rng(3)
     points = np.cumsum(rng.normal(0.0, 6000.0, (8, 2)), axis=0)

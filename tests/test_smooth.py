@@ -13,12 +13,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planner import bspline
-from planner.arcs import Turn, tangent
 from planner.errors import PlanningError
 from planner.load import load_scenario
 from planner.paths import PathPlanner, cost_matrix
-from planner.smooth import smooth_route
-from planner.track import Track, check_track
+from planner.tracks.arcs import Turn, tangent
+from planner.tracks.smooth import smooth_route
+from planner.tracks.track import Track, check_track
 from tests.smooth_scenes import assert_measured_flyable
 
 # The paper scenario's assignment (stable input for the smoothing tests; the assignment

@@ -10,12 +10,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from planner.errors import PlanningError
-from planner.smooth import smooth_route
+from planner.tracks.smooth import smooth_route
 from tests.smooth_scenes import Scene, assert_measured_flyable, random_scene
 
 
 def _smooth(scene: Scene, vehicle_id: str, designed: bool = False):
-    # designed: the autopilot's geometry (planner.turns) for a vehicle whose L1 distance is
+    # designed: the autopilot's geometry (planner.tracks.turns) for a vehicle whose L1 distance is
     # 0.5 r_min (the paper's 200 m/s, 6 deg/s): turns at 1.5 r_min, run-ins of 0.75 r_min.
     extra = {}
     if designed:

@@ -86,7 +86,7 @@ def command(
         if require_all and result.unassigned:
             raise UnassignedError(_require_all_message(result, loaded))
         if not allow_misses:
-            from planner.flight_check import FlightCheckError, flight_check_error
+            from planner.tracks.flight_check import FlightCheckError, flight_check_error
 
             refusal = flight_check_error(result, loaded)
             if refusal is not None:

@@ -18,7 +18,7 @@ inside it: lengths stay exact for them instead of being reported unreachable.
 Grown (or, with d = 0, raw) zones are merged with a Shapely union, so overlapping and touching
 zones become one obstacle, possibly with holes (regions enclosed by zones). Only convex vertices
 of the merged rings (obstacle angle < 180 deg) can lie on a shortest path; they are the nodes of
-the visibility graph (:mod:`planner.visibility`).
+the visibility graph (:mod:`planner.paths.visibility`).
 """
 
 from __future__ import annotations

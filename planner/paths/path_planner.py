@@ -1,9 +1,9 @@
 """Path prediction (paper section 2): shortest safe routes and the full cost matrix.
 
-:class:`PathPlanner` grows the no-fly zones by the clearance (:mod:`planner.obstacles`), builds
-one visibility graph over the convex vertices (:mod:`planner.visibility`) and answers
+:class:`PathPlanner` grows the no-fly zones by the clearance (:mod:`planner.paths.obstacles`),
+builds one visibility graph over the convex vertices (:mod:`planner.paths.visibility`) and answers
 
-* :meth:`PathPlanner.route`: one query, by the paper's A* (eq. (1), :mod:`planner.astar`);
+* :meth:`PathPlanner.route`: one query, by the paper's A* (eq. (1), :mod:`planner.paths.astar`);
 * :meth:`PathPlanner.cost_matrix`: every point to every point at once. Dijkstra (scipy, all
   sources in one call) gives node-to-node distances D from the nodes the points see (from every
   node once most are needed, or after :meth:`PathPlanner.prepare`); each point sees a few
@@ -39,11 +39,11 @@ import shapely
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from planner.astar import astar
 from planner.errors import PlanningError, UnreachableError
-from planner.obstacles import DEFAULT_MAX_STEP_DEG, Obstacles, grow
-from planner.route import Route
-from planner.visibility import graph_edges, point_visibility, query_visibility
+from planner.paths.astar import astar
+from planner.paths.obstacles import DEFAULT_MAX_STEP_DEG, Obstacles, grow
+from planner.paths.route import Route
+from planner.paths.visibility import graph_edges, point_visibility, query_visibility
 
 if TYPE_CHECKING:
     from planner.scenario import Scenario

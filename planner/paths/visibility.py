@@ -33,7 +33,7 @@ import itertools
 import numpy as np
 import shapely
 
-from planner.obstacles import Obstacles
+from planner.paths.obstacles import Obstacles
 
 _CHUNK = 1 << 21  # segment-edge pairs per array pass (memory bound)
 _SMALL = 1 << 15  # segment x group pairs below which every group's box is tested directly

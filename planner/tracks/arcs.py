@@ -132,8 +132,8 @@ def chain(
             lines.append(t)
         if missing is not None:
             # Overlapping circles. A circle pushed into the zone to get a radius >= r_min (see
-            # planner.smooth) is only one of many that would do: drop it and let the clearance
-            # check wrap the path if it must. Otherwise this way of passing is infeasible.
+            # planner.tracks.smooth) is only one of many that would do: drop it and let the
+            # clearance check wrap the path if it must. Otherwise this way of passing is infeasible.
             i = missing
             drop = [j for j in (i + 1, i) if 0 < j < len(nodes) - 1]
             drop = [j for j in drop if nodes[j][0].kind in ("zone", "wrap") and nodes[j][0].pushed]

@@ -11,7 +11,7 @@ The parameter runs over ``[1, N - 2]`` for N control points, so at an integer kn
     S(j) = (P_{j-1} + 4 P_j + P_{j+1}) / 6,   S'(j) = (P_{j+1} - P_{j-1}) / 2,
     S''(j) = P_{j-1} - 2 P_j + P_{j+1}.
 
-Two consequences the smoothing relies on (:mod:`planner.smooth`):
+Two consequences the smoothing relies on (:mod:`planner.tracks.smooth`):
 
 * three collinear, equally spaced control points ``X - a t, X, X + a t`` make the curve pass
   *exactly* through X with tangent t and zero curvature there (the paper's "extension points");

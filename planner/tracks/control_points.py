@@ -2,7 +2,7 @@
 
 The paper makes the spline pass through the start, each task and the end with "extension
 points": three collinear control points ``X - c h, X, X + c h`` put the curve exactly on X with
-heading h (:mod:`planner.bspline`). Everything between two such triples is resampled here.
+heading h (:mod:`planner.tracks.bspline`). Everything between two such triples is resampled here.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from planner.arcs import Piece, piece_length, point_on
+from planner.tracks.arcs import Piece, piece_length, point_on
 
 
 def control_points(path: list[Piece]) -> tuple[np.ndarray, np.ndarray, list[int]]:

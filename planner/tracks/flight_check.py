@@ -1,7 +1,7 @@
 """The plan-time flight check: fly a vehicle's waypoints with its guidance model.
 
 A track that meets the turn radius on paper is not what an autopilot flies:
-ArduPlane's L1 guidance (:mod:`planner.flight`) cuts and overshoots turns taken
+ArduPlane's L1 guidance (:mod:`planner.tracks.flight`) cuts and overshoots turns taken
 at r_min. The check flies the mission's NAV waypoints as the autopilot would
 and measures, per task, how close the flown path passes (and when), and per
 vehicle the flown length and the flown clearance to every zone.
@@ -17,12 +17,12 @@ import numpy as np
 import shapely
 
 from planner.errors import PlanningError
-from planner.flight import fly
 from planner.frame import LocalFrame
 from planner.objective import values_from_legs
 from planner.plan_result import PlanResult, TaskFlight, VehicleFlight, VehiclePlan
 from planner.problem import Problem
 from planner.scenario import Scenario
+from planner.tracks.flight import fly
 
 
 def check_flight(scenario: Scenario, problem: Problem, i: int, plan: VehiclePlan) -> VehicleFlight:

@@ -8,7 +8,7 @@ feasibility is hereditary (a sub-chord of a feasible chord is feasible, true on 
 sign and on straight runs) greedy farthest reach is optimal; on S-bends it may use one more
 waypoint than the optimum (the tests compare it with an exact dynamic programme). A section
 that ends on a task is walked backwards from the task, so the waypoint leg into each task is
-the longest chord ending there (it covers the track's run-in, see :mod:`planner.turns`).
+the longest chord ending there (it covers the track's run-in, see :mod:`planner.tracks.turns`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import itertools
 
 import numpy as np
 
-from planner.track import Track
+from planner.tracks.track import Track
 
 
 def segment_deviation(points: np.ndarray, i: int, js: np.ndarray) -> np.ndarray:

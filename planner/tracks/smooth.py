@@ -10,23 +10,23 @@ heading away from the route) nor the clearance (a spline cuts inside its control
 we build the same kind of path, lines tangent to circles, in a form whose curvature and
 clearance we control, turn it into control points, and check the spline itself:
 
-1. **Turns.** The route's turning vertices lie on the zones grown by R_s; consecutive ones
-   around the same raw zone point P (the bevels of one grown corner) make one turn, flown on
-   the paper's safety circle about P: radius R_s' = R_s plus the spline's inset (see 4). When
-   the planned radius r_p exceeds R_s', the circle gets radius r_p and its centre is pushed
-   into the zone so it still contains the safety circle of P. Each task (and the start, along
-   the vehicle heading) becomes a straight through it, between a turn of radius r_p *into* it
-   and one *out of* it (left or right each). r_p is ``turn_radius`` (the pipeline plans
-   1.5 r_min, :func:`planner.turns.planned_radius`: an autopilot needs turn rate to spare) and
-   at least r_min (1 + ``TURN_MARGIN``). The straight reaches c past the stop (the run-out)
-   and ``run_in(turn)`` before it (the run-in, :func:`planner.turns.run_in_length`: leg-by-leg
-   guidance settles on the line before the task), at least c; a run-in no zone lets fit is
-   halved until it fits (noted), as the last resort after every other heading.
-2. **Tangents** (:mod:`planner.arcs`). Consecutive circles are joined by the tangent line that
-   fits both turning directions (Dubins' LSL / RSR / LSR / RSL): "the tangents from A and C to
-   the safety circle of B", generalised to chains of circles. A zone circle the taut line would
-   wrap by more than pi, while the line without it clears it, is dropped; a pushed circle that
-   overlaps its neighbour too much for any tangent is dropped too (step 5 wraps if needed).
+1. **Turns.** The route's turning vertices lie on the zones grown by R_s; consecutive ones around
+   the same raw zone point P (the bevels of one grown corner) make one turn, flown on the paper's
+   safety circle about P: radius R_s' = R_s plus the spline's inset (see 4). When the planned radius
+   r_p exceeds R_s', the circle gets radius r_p and its centre is pushed into the zone so it still
+   contains the safety circle of P. Each task (and the start, along the vehicle heading) becomes a
+   straight through it, between a turn of radius r_p *into* it and one *out of* it (left or right
+   each). r_p is ``turn_radius`` (the pipeline plans 1.5 r_min,
+   :func:`planner.tracks.turns.planned_radius`: an autopilot needs turn rate to spare) and at least
+   r_min (1 + ``TURN_MARGIN``). The straight reaches c past the stop (the run-out) and
+   ``run_in(turn)`` before it (the run-in, :func:`planner.tracks.turns.run_in_length`: leg-by-leg
+   guidance settles on the line before the task), at least c; a run-in no zone lets fit is halved
+   until it fits (noted), as the last resort after every other heading.
+2. **Tangents** (:mod:`planner.tracks.arcs`). Consecutive circles are joined by the tangent line
+   that fits both turning directions (Dubins' LSL / RSR / LSR / RSL): "the tangents from A and C to
+   the safety circle of B", generalised to chains of circles. A zone circle the taut line would wrap
+   by more than pi, while the line without it clears it, is dropped; a pushed circle that overlaps
+   its neighbour too much for any tangent is dropped too (step 5 wraps if needed).
 3. **Choices.** Each task's heading and turn sides are chosen by dynamic programming over the
    whole route, minimising its length, among: the bisector of the route's turn, the bisector
    rotated by 1/6 and 1/3 of the turn either way, and for turns above 90 deg both
@@ -36,12 +36,12 @@ clearance we control, turn it into control points, and check the spline itself:
    0.08 r_min (60 deg), 0.23 (90), 0.49 (120), 0.91 (150), 1.47 (180) of extra length at
    r_min without run-ins; with the pipeline's geometry (1.5 r_min, run-in 1.5 L1, L1 =
    0.5 r_min as at 200 m/s, 6 deg/s): 0.16 (60), 0.51 (90), 1.07 (120), 1.85 (150), 2.86 (180).
-4. **Control points** (:mod:`planner.control_points`). Each stop gives the paper's extension
-   triple ``X - c h, X, X + c h``: the spline passes exactly through X with heading h. Between
-   stops the lines and arcs are resampled at one even spacing <= c, i.e. at most
-   ``ARC_STEP_DEG`` apart on the tightest circle. A uniform cubic B-spline over points on a
-   circle runs inside it by about r (1 - cos step) / 3 and turns correspondingly tighter, so all
-   radii carry that inset: the bounds hold on the spline, not only on the circles.
+4. **Control points** (:mod:`planner.tracks.control_points`). Each stop gives the paper's extension
+   triple ``X - c h, X, X + c h``: the spline passes exactly through X with heading h. Between stops
+   the lines and arcs are resampled at one even spacing <= c, i.e. at most ``ARC_STEP_DEG`` apart on
+   the tightest circle. A uniform cubic B-spline over points on a circle runs inside it by about r
+   (1 - cos step) / 3 and turns correspondingly tighter, so all radii carry that inset: the bounds
+   hold on the spline, not only on the circles.
 5. **Check and fix.** The spline is sampled (``SAMPLES_PER_SPAN`` per curved span) and
    measured: analytic curvature at the samples, exact distance of the sampled polyline to the
    raw zones. Too much curvature: the turn margin doubles and the track is rebuilt. Too close
@@ -56,7 +56,7 @@ clearance we control, turn it into control points, and check the spline itself:
    that stay as they are) and smoothed once more. If that fails too, :class:`TrackError` (a
    PlanningError) names the vehicle, the place and why.
 
-The result has passed :func:`planner.track.check_track` before it is returned.
+The result has passed :func:`planner.tracks.track.check_track` before it is returned.
 """
 
 from __future__ import annotations
@@ -68,18 +68,18 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import shapely
 
-from planner import bspline
-from planner.arcs import Piece, Turn, chain, piece_length
-from planner.control_points import control_points
 from planner.errors import MavplanError, PlanningError
-from planner.track import (
+from planner.tracks import bspline
+from planner.tracks.arcs import Piece, Turn, chain, piece_length
+from planner.tracks.control_points import control_points
+from planner.tracks.track import (
     CLEARANCE_TOL,
     Track,
     check_track,
     polyline_clearance,
     zone_polygons,
 )
-from planner.turns import (
+from planner.tracks.turns import (
     Option,
     Stop,
     TurnParams,
@@ -154,7 +154,7 @@ class _Smoother:
     ) -> None:
         self.vehicle_id = vehicle_id
         self.r_min = r_min
-        # Planned radius of stop turns (>= r_min (1 + TURN_MARGIN)); see planner.turns.
+        # Planned radius of stop turns (>= r_min (1 + TURN_MARGIN)); see planner.tracks.turns.
         self.r_plan = max(turn_radius or 0.0, r_min * (1.0 + TURN_MARGIN))
         self.safety = safety
         self.zones = zones
@@ -833,11 +833,11 @@ def smooth_route(
 ) -> Track:
     """The flyable track of one vehicle along its predicted route.
 
-    Designed for the autopilot (see :mod:`planner.turns`): the turns at the start and the
+    Designed for the autopilot (see :mod:`planner.tracks.turns`): the turns at the start and the
     tasks have radius ``turn_radius`` (default r_min (1 + ``TURN_MARGIN``); the pipeline
-    passes :func:`planner.turns.planned_radius`), and each task is entered on a straight of
+    passes :func:`planner.tracks.turns.planned_radius`), and each task is entered on a straight of
     ``run_in(turn angle)`` m (default: none; the pipeline passes
-    :func:`planner.turns.run_in_length`) times ``run_in_scale[m]`` for task m (default 1;
+    :func:`planner.tracks.turns.run_in_length`) times ``run_in_scale[m]`` for task m (default 1;
     the flight check raises it where a task is flown too far off). Where a zone or a
     neighbouring stop leaves no room, a run-in is shortened (noted); if the track still
     cannot be built, it is built without run-ins, then at the minimum radius (noted).

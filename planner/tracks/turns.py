@@ -1,6 +1,6 @@
 """The turns a track is built from: safety circles about zone points, a stop's turns in and out.
 
-Every circle is a :class:`planner.arcs.Turn`. :class:`TurnParams` holds the radii of one
+Every circle is a :class:`planner.tracks.arcs.Turn`. :class:`TurnParams` holds the radii of one
 smoothing round (they grow when a check fails); :class:`Stop` and :class:`Option` describe a
 point the track must pass (start, task, end) and one way of passing it.
 
@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planner.arcs import Turn
-from planner.flight import Guidance  # the flight model's defaults, one place
+from planner.tracks.arcs import Turn
+from planner.tracks.flight import Guidance  # the flight model's defaults, one place
 
 #: Turns at stops are planned this many times r_min: flying a turn at r_min leaves the
 #: autopilot no turn rate to correct its lag (an L1-guided 90 deg turn at r_min is flown 370 m
@@ -103,7 +103,7 @@ class Stop:
 
 @dataclass
 class TurnParams:
-    """Radii of one smoothing round (they carry the margins; see :mod:`planner.smooth`)."""
+    """Radii of one smoothing round (they carry the margins; see :mod:`planner.tracks.smooth`)."""
 
     r_turn: float  # radius of task / start turns, and minimum radius of every turn
     r_safe: float  # radius of safety circles about zone points
