@@ -14,15 +14,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import planner.pipeline as pipeline
+import planner.tracks.flyable as flyable
+import planner.tracks.retry as retry
 from planner.pipeline import plan_scenario
 from planner.plan_result import PlanResult
 from planner.scenario import Scenario, Vehicle
 from planner.tracks.flight import Guidance, fly
 from planner.tracks.flight_check import clearance_floor, flight_check_error
 from planner.tracks.smooth import smooth_route
-from planner.tracks.track import check_track
 from planner.tracks.turns import PLANNED_RADIUS_FACTOR, RUN_IN_L1, planned_radius, run_in_length
-from tests.smooth_scenes import random_mission, random_scene
+from tests.smooth_scenes import assert_measured_flyable, random_mission, random_scene
 
 PAPER_VEHICLE = Vehicle("p", (0.0, 0.0), 200.0, 6.0)
 
@@ -59,16 +60,14 @@ def _assert_flyable(scenario: Scenario, result: PlanResult) -> None:
             floor = clearance_floor(scenario)
             assert clearance >= floor, f"{who}: flown {clearance:.0f} m from a zone (< {floor})"
         # The track leaves the start along the vehicle's heading, and so does the flight.
-        assert (
-            check_track(
-                plan.track,
-                r_min=plan.vehicle.r_min,
-                safety_distance=scenario.safety_distance - scenario.mission.max_deviation,
-                zones=scenario.zones,
-                task_points=[scenario.tasks[j].position for j in plan.task_indices],
-                start_heading=plan.vehicle.heading_vector,
-            )
-            == []
+        # measured here, not by check_track (which smooth_route has already passed)
+        assert_measured_flyable(
+            plan.track.points,
+            plan.vehicle.r_min,
+            scenario.safety_distance - scenario.mission.max_deviation,
+            scenario.zones,
+            [scenario.tasks[j].position for j in plan.task_indices],
+            plan.vehicle.heading_vector,
         )
         if plan.vehicle.heading is not None:
             assert flown.headings[0] == pytest.approx(plan.vehicle.heading % 360.0, abs=1e-9)
@@ -148,16 +147,14 @@ def test_each_task_is_entered_on_a_run_in_after_a_wide_turn():
         run_in=run_in,
         return_home=False,
     )
-    assert (
-        check_track(
-            track,
-            r_min=r_min,
-            safety_distance=3000.0,
-            zones=(),
-            task_points=[legs[0][-1], legs[1][-1]],
-            start_heading=heading,
-        )
-        == []
+    # measured here, not by check_track (which smooth_route has already passed)
+    assert_measured_flyable(
+        track.points,
+        r_min,
+        3000.0,
+        (),
+        [legs[0][-1], legs[1][-1]],
+        heading,
     )
     full = run_in_length(PAPER_VEHICLE, math.pi)
     for k in track.task_indices:
@@ -187,35 +184,33 @@ def test_no_room_for_a_run_in_is_said_and_the_track_still_meets_every_bound():
     )
     assert any("run-in" in n for n in track.notes), track.notes
     n_tasks = len(scene.stops) - 1 - int(scene.return_home)
-    assert (
-        check_track(
-            track,
-            r_min=r_min,
-            safety_distance=scene.safety,
-            zones=scene.zones,
-            task_points=scene.stops[1 : 1 + n_tasks],
-            start_heading=scene.heading,
-        )
-        == []
+    # measured here, not by check_track (which smooth_route has already passed)
+    assert_measured_flyable(
+        track.points,
+        r_min,
+        scene.safety,
+        scene.zones,
+        scene.stops[1 : 1 + n_tasks],
+        scene.heading,
     )
 
 
 def test_closed_loop_lengthens_the_run_in_of_a_task_flown_too_far_off(paper_scenario, monkeypatch):
     # Run-ins a third as long as designed: some tasks are flown > 0.8 acceptance radius off;
     # the loop lengthens their run-ins and re-smooths until every task is within the radius.
-    monkeypatch.setattr(pipeline, "run_in_length", lambda v, a: run_in_length(v, a) / 3.0)
+    monkeypatch.setattr(flyable, "run_in_length", lambda v, a: run_in_length(v, a) / 3.0)
     rounds: list[np.ndarray] = []
-    loop_flight = pipeline._loop_flight
+    loop_flight = flyable._loop_flight
 
     def spy(*args):
         miss, flown = loop_flight(*args)
         rounds.append(miss)
         return miss, flown
 
-    monkeypatch.setattr(pipeline, "_loop_flight", spy)
+    monkeypatch.setattr(flyable, "_loop_flight", spy)
     result = plan_scenario(paper_scenario)
     first = np.concatenate(rounds[:1])
-    limit = pipeline.RETRY_MISS_FRACTION * paper_scenario.mission.acceptance_radius
+    limit = retry.RETRY_MISS_FRACTION * paper_scenario.mission.acceptance_radius
     assert len(rounds) > len(paper_scenario.vehicles)  # some vehicle was re-smoothed
     assert any((r > limit).any() for r in rounds), first
     _assert_flyable(paper_scenario, result)
@@ -223,7 +218,7 @@ def test_closed_loop_lengthens_the_run_in_of_a_task_flown_too_far_off(paper_scen
 
 def _no_clearance_retries(monkeypatch) -> None:
     """The closed loop without its clearance retries (no room to widen any track)."""
-    monkeypatch.setattr(pipeline, "_clearance_room", lambda *args: 0.0)
+    monkeypatch.setattr(flyable, "_clearance_room", lambda *args: 0.0)
 
 
 def _min_flown_clearance(result: PlanResult) -> float:
@@ -256,7 +251,7 @@ def test_the_loop_widens_a_track_whose_flown_path_cuts_the_floor(monkeypatch):
     widened = plan_scenario(scenario)
     _no_clearance_retries(monkeypatch)
     plain = plan_scenario(scenario)
-    margin = pipeline.LOOP_CLEARANCE_MARGIN
+    margin = retry.LOOP_CLEARANCE_MARGIN
     assert _min_flown_clearance(plain) < floor + margin
     assert _min_flown_clearance(widened) >= floor + margin
     assert any("heading at task" in n for n in widened.vehicle("2").notes)
@@ -279,7 +274,7 @@ def test_the_20x200_vehicle_that_cut_the_floor_is_flown_outside_it(monkeypatch):
     route = tuple(int(t) - 1 for t in ("55", "37", "192", "131", "125", "99", "195"))
 
     def flown(i: int = 7):
-        plan = pipeline._vehicle_plan(scenario, problem, matrix, planner, i, route)
+        plan = pipeline._vehicle_plan(scenario, problem, matrix, i, route)
         return plan, check_flight(scenario, problem, i, plan)
 
     floor = clearance_floor(scenario)

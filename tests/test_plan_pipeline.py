@@ -16,7 +16,7 @@ from planner.paths import cost_matrix
 from planner.pipeline import STAGES, plan_scenario
 from planner.problem import Problem
 from planner.scenario import NoFlyZone, Scenario
-from planner.tracks.track import check_track
+from tests.smooth_scenes import assert_measured_flyable
 
 
 @pytest.fixture(scope="module")
@@ -85,15 +85,15 @@ def test_every_track_passes_the_independent_check(tiny_scenario, tiny_plan) -> N
     for plan in tiny_plan.vehicles:
         if not plan.has_tasks:
             continue
-        problems = check_track(
-            plan.track,
-            r_min=plan.vehicle.r_min,
-            safety_distance=tiny_scenario.safety_distance,
-            zones=tiny_scenario.zones,
-            task_points=[tiny_scenario.tasks[j].position for j in plan.task_indices],
-            start_heading=plan.vehicle.heading_vector,
+        # measured here, not by check_track (which the smoothing has already passed)
+        assert_measured_flyable(
+            plan.track.points,
+            plan.vehicle.r_min,
+            tiny_scenario.safety_distance,
+            tiny_scenario.zones,
+            [tiny_scenario.tasks[j].position for j in plan.task_indices],
+            plan.vehicle.heading_vector,
         )
-        assert problems == []
 
 
 def test_same_seed_same_plan(tiny_scenario: Scenario, tiny_plan) -> None:

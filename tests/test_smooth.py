@@ -12,10 +12,10 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner import bspline
 from planner.errors import PlanningError
 from planner.load import load_scenario
 from planner.paths import PathPlanner, cost_matrix
+from planner.tracks import bspline
 from planner.tracks.arcs import Turn, tangent
 from planner.tracks.smooth import smooth_route
 from planner.tracks.track import Track, check_track

@@ -369,12 +369,6 @@ class L1Follower:
         """One control step on the leg prev->nxt: the L1 demand, then dt of flight."""
         self.advance(self.waypoint_demand(prev, nxt, dt), dt)
 
-    def loiter_step(
-        self, centre: tuple[float, float], radius: float, direction: int, dt: float
-    ) -> None:
-        """One control step circling ``centre``."""
-        self.advance(self.loiter_demand(centre, radius, direction), dt)
-
 
 @dataclass(frozen=True, eq=False)
 class FlownPath:

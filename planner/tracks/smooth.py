@@ -64,6 +64,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import shapely
@@ -72,6 +73,7 @@ from planner.errors import MavplanError, PlanningError
 from planner.tracks import bspline
 from planner.tracks.arcs import Piece, Turn, chain, piece_length
 from planner.tracks.control_points import control_points
+from planner.tracks.retry import Build, fallbacks
 from planner.tracks.track import (
     CLEARANCE_TOL,
     Track,
@@ -184,8 +186,9 @@ class _Smoother:
         self.wraps: list[list[tuple[float, np.ndarray, np.ndarray, int]]] = [[] for _ in legs]
         self.curv_margin = 0.0  # extra on the planned radius, grown by curvature fixes
         self.effort = 0  # chains evaluated, bounded by MAX_CHAINS
+        self.out_of_effort = False
         self.last_x = self.stops[0].xy  # where the last violation was
-        self.track: Track | None = None  # the result of run()
+        self.stop_samples: list[int] = []  # the sample index of each stop, set by _track
         self._near: dict[tuple[float, float], np.ndarray | None] = {}
         self._chains: dict[tuple, tuple[float, list[Piece]] | None] = {}
         self._pres: dict[tuple, float] = {}  # run-in per (stop, option, turn, scale, c)
@@ -331,8 +334,9 @@ class _Smoother:
             self._near[key] = p if float(np.hypot(*(p - v))) < 3.0 * self.safety else None
         return self._near[key]
 
-    def _solve(self, params: TurnParams) -> tuple[list[int], list[list[Piece]]]:
-        """Choose one option per stop minimising total length (dynamic programming)."""
+    def _size_stops(self, params: TurnParams) -> None:
+        """Each stop's options, and its extension length c: one control spacing, at most a
+        quarter of the distance to either neighbour."""
         for k, stop in enumerate(self.stops):
             stop.options = self._options(k)
             near = []
@@ -345,33 +349,50 @@ class _Smoother:
             )
             stop.post = stop.half  # a short run-out; the run-in is per option (_pre)
             stop.pre = stop.half
+
+    def _solve(self, params: TurnParams) -> _Solved | _NoChoice | None:
+        """Step 3: one option per stop minimising the total length (dynamic programming over
+        the legs). :class:`_NoChoice` names the first stop no option reaches; None: out of
+        effort (``MAX_CHAINS``)."""
+        self._size_stops(params)
         turns_of = [self._leg_turns(m, params) for m in range(len(self.legs))]
         self._params_key = dataclasses.astuple(params)
         self._cur_params = params
-        cost = [
-            0.0 if i not in self.stops[0].banned else math.inf
-            for i in range(len(self.stops[0].options))
-        ]
+        first = self.stops[0]
+        cost = [math.inf if i in first.banned else 0.0 for i in range(len(first.options))]
         back: list[list[tuple[int, list[Piece]] | None]] = []
         for m in range(len(self.legs)):
-            a_stop, b_stop = self.stops[m], self.stops[m + 1]
-            new_cost, new_back = [], []
-            for j, ob in enumerate(b_stop.options):
-                best, arg = math.inf, None
-                if j not in b_stop.banned:
-                    t_in, _ = stop_turns(b_stop, ob, params, self._pre(m + 1, ob))
-                    for i, oa in enumerate(a_stop.options):
-                        if not math.isfinite(cost[i]):
-                            continue
-                        _, t_out = stop_turns(a_stop, oa, params)
-                        res = self._leg_chain(m, a_stop, oa, t_out, b_stop, ob, t_in, turns_of[m])
-                        if res is not None and cost[i] + res[0] < best:
-                            best, arg = cost[i] + res[0], (i, res[1])
-                new_cost.append(best)
-                new_back.append(arg)
-            cost, back = new_cost, [*back, new_back]
+            cost, arg = self._dp_leg(m, cost, turns_of[m], params)
+            if self.out_of_effort:
+                return None
+            back.append(arg)
             if not any(math.isfinite(c) for c in cost):
-                raise _NoChoice(m + 1)
+                return _NoChoice(m + 1)
+        return self._backtrack(cost, back)
+
+    def _dp_leg(self, m: int, cost: list[float], turns, params: TurnParams):
+        """One DP step over leg m: the best cost of reaching each option of stop m + 1, and
+        from which option of stop m with which pieces."""
+        a_stop, b_stop = self.stops[m], self.stops[m + 1]
+        new_cost: list[float] = []
+        new_back: list[tuple[int, list[Piece]] | None] = []
+        for j, ob in enumerate(b_stop.options):
+            best, arg = math.inf, None
+            if j not in b_stop.banned:
+                t_in, _ = stop_turns(b_stop, ob, params, self._pre(m + 1, ob))
+                for i, oa in enumerate(a_stop.options):
+                    if not math.isfinite(cost[i]):
+                        continue
+                    _, t_out = stop_turns(a_stop, oa, params)
+                    res = self._leg_chain(m, a_stop, oa, t_out, b_stop, ob, t_in, turns)
+                    if res is not None and cost[i] + res[0] < best:
+                        best, arg = cost[i] + res[0], (i, res[1])
+            new_cost.append(best)
+            new_back.append(arg)
+        return new_cost, new_back
+
+    def _backtrack(self, cost: list[float], back: list) -> _Solved:
+        """The DP's choice per stop and pieces per leg, from the cheapest last option back."""
         j = int(np.argmin(cost))
         choice = [j]
         legs_pieces: list[list[Piece]] = []
@@ -438,7 +459,8 @@ class _Smoother:
             end = b_stop.xy
         self.effort += 1
         if self.effort > MAX_CHAINS:
-            raise _OutOfEffort()
+            self.out_of_effort = True  # _solve stops at the end of this leg
+            return None
         res = chain([first, *turns, last], start, end, m)
         if res is None:
             return None
@@ -557,92 +579,119 @@ class _Smoother:
 
     # ---- measure and fix
 
-    def run(self) -> Track:
+    def run(self) -> Track | Failure:
+        """Steps 3 to 5 in rounds: choose, build the spline, measure it; apply one fix for
+        the worst violation and go again, until the spline meets every bound (the track) or
+        the fixes run out (a :class:`Failure` naming the place and why)."""
         last_problem = "nowhere near a zone"
-        for _attempt in range(MAX_FIXES):
-            params = self._params()
-            try:
-                choice, legs_pieces = self._solve(params)
-            except _OutOfEffort:
-                break
-            except _NoChoice as exc:
-                ends = [self.stops[exc.stop], self.stops[exc.stop - 1]]
-                stop = next((s for s in ends if self._can_extend(s)), None)
-                if stop is not None:
-                    stop.extended = True
-                    stop.banned.clear()
-                    self.notes.append(f"more headings tried at {stop.label}")
+        for _round in range(MAX_FIXES):
+            solved = self._solve(self._params())
+            if solved is None:
+                break  # out of effort
+            if isinstance(solved, _NoChoice):
+                if self._more_ways(solved.stop):
                     continue
-                if self._shorten_run_in(ends):
-                    continue
-                a, b = ends[1], ends[0]
-                raise TrackError(
-                    f"vehicle {self.vehicle_id}: no flyable way from {a.label} "
-                    f"({a.xy[0]:.0f}, {a.xy[1]:.0f}) to {b.label} ({b.xy[0]:.0f}, {b.xy[1]:.0f}) "
-                    f"with turn radius {self.r_min:.0f} m and {self.safety:g} m clearance "
-                    f"(every way tried comes {last_problem})"
-                ) from None
-            path = self._assemble(choice, legs_pieces)
-            control, owner, stop_idx = control_points(path)
-            u = bspline.sample_parameters(control, SAMPLES_PER_SPAN)
-            pts = bspline.evaluate(control, u)
-            kappa = bspline.curvature(control, u)
-            try:
-                problem = self._fix(path, control, owner, u, pts, kappa, choice)
-            except _Stuck as exc:
-                a, b = self.stops[exc.leg], self.stops[exc.leg + 1]
-                raise TrackError(
+                return self._no_way(solved.stop, last_problem)
+            spline = self._spline(*solved)
+            problem = self._fix(spline)
+            if isinstance(problem, _Stuck):
+                a, b = self.stops[problem.leg], self.stops[problem.leg + 1]
+                return Failure(
                     f"vehicle {self.vehicle_id}: no flyable way from {a.label} to {b.label} "
                     f"with turn radius {self.r_min:.0f} m and {self.safety:g} m clearance "
-                    f"(every way tried comes {exc.where})"
-                ) from None
+                    f"(every way tried comes {problem.where})"
+                )
             if problem is None:
-                self._note_turns(path)
-                self._note_run_ins(choice)
-                return self._track(pts, u, stop_idx, float(kappa.max()))
+                self._note_turns(spline.path)
+                self._note_run_ins(spline.choice)
+                return self._track(spline)
             last_problem = problem
-        where = last_problem
         near = min(self.stops, key=lambda s: float(np.hypot(*(s.xy - self.last_x))))
-        raise TrackError(
+        return Failure(
             f"vehicle {self.vehicle_id}: no track near {near.label} "
             f"({near.xy[0]:.0f}, {near.xy[1]:.0f}) meets turn radius {self.r_min:.0f} m and "
-            f"{self.safety:g} m clearance (the closest attempt comes {where})"
+            f"{self.safety:g} m clearance (the closest attempt comes {last_problem})"
         )
 
-    def _fix(self, path, control, owner, u, pts, kappa, choice) -> str | None:
-        """Apply one fix for the worst violation; None when the spline meets everything."""
-        if kappa.max() > 1.0 / self.r_min:
-            i = int(kappa.argmax())
+    def _more_ways(self, k: int) -> bool:
+        """No option reaches stop k: try more headings at it or the stop before, else a
+        shorter run-in; False when neither is left."""
+        ends = [self.stops[k], self.stops[k - 1]]
+        stop = next((s for s in ends if self._can_extend(s)), None)
+        if stop is not None:
+            stop.extended = True
+            stop.banned.clear()
+            self.notes.append(f"more headings tried at {stop.label}")
+            return True
+        return self._shorten_run_in(ends)
+
+    def _no_way(self, k: int, last_problem: str) -> Failure:
+        a, b = self.stops[k - 1], self.stops[k]
+        return Failure(
+            f"vehicle {self.vehicle_id}: no flyable way from {a.label} "
+            f"({a.xy[0]:.0f}, {a.xy[1]:.0f}) to {b.label} ({b.xy[0]:.0f}, {b.xy[1]:.0f}) "
+            f"with turn radius {self.r_min:.0f} m and {self.safety:g} m clearance "
+            f"(every way tried comes {last_problem})"
+        )
+
+    def _spline(self, choice: list[int], legs_pieces: list[list[Piece]]) -> _Spline:
+        """Step 4: the whole path of the choice, its control points, the spline sampled."""
+        path = self._assemble(choice, legs_pieces)
+        control, owner, stop_idx = control_points(path)
+        u = bspline.sample_parameters(control, SAMPLES_PER_SPAN)
+        pts = bspline.evaluate(control, u)
+        kappa = bspline.curvature(control, u)
+        return _Spline(path, choice, control, owner, stop_idx, u, pts, kappa)
+
+    def _fix(self, s: _Spline) -> str | _Stuck | None:
+        """Step 5: measure the spline and apply one fix for the worst violation. None when it
+        meets every bound; else where the violation is (or :class:`_Stuck`: no fix left)."""
+        if s.kappa.max() > 1.0 / self.r_min:
+            i = int(s.kappa.argmax())
             self.curv_margin = max(TURN_MARGIN, 2.0 * self.curv_margin)
             self.notes.append(f"turn radii enlarged (margin {self.curv_margin:.0%})")
-            return f"turn radius {1 / kappa.max():.0f} m at ({pts[i, 0]:.0f}, {pts[i, 1]:.0f})"
+            return (
+                f"turn radius {1 / s.kappa.max():.0f} m at ({s.pts[i, 0]:.0f}, {s.pts[i, 1]:.0f})"
+            )
         if not self.zones:
             return None
-        line = shapely.LineString(pts)
+        line = shapely.LineString(s.pts)
         gap = float(shapely.distance(line, self.union))
         if gap >= self.safety - CLEARANCE_TOL:
             return None
-        # The closest approach of the sampled polyline (exact, not just at the samples).
+        return self._fix_clearance(s, line, gap)
+
+    def _closest(
+        self, s: _Spline, line: shapely.LineString
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """The closest approach of the sampled polyline to the zones (exact, not just at the
+        samples): the track point, the zone point, and the spline parameter there."""
         x, z = (
             np.asarray(c) for c in shapely.get_coordinates(shapely.shortest_line(line, self.union))
         )
-        seg = np.hypot(*np.diff(pts, axis=0).T)
+        seg = np.hypot(*np.diff(s.pts, axis=0).T)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
         i = int(
             np.clip(
                 np.searchsorted(cum, shapely.line_locate_point(line, shapely.Point(x))),
                 1,
-                len(u) - 1,
+                len(s.u) - 1,
             )
         )
-        frac = (float(np.hypot(*(x - pts[i - 1]))) / seg[i - 1]) if seg[i - 1] > 0 else 0.0
-        ux = u[i - 1] + frac * (u[i] - u[i - 1])
-        piece = path[owner[min(round(ux), len(owner) - 1)]]
+        frac = (float(np.hypot(*(x - s.pts[i - 1]))) / seg[i - 1]) if seg[i - 1] > 0 else 0.0
+        return x, z, s.u[i - 1] + frac * (s.u[i] - s.u[i - 1])
+
+    def _fix_clearance(self, s: _Spline, line: shapely.LineString, gap: float) -> str | _Stuck:
+        """Too close to a zone: ban the stop's choice where the track is a stop's own turn or
+        straight; widen the safety circles where the spline dips inside one; else wrap the
+        track about the zone point (or, where a wrap did not help, change the leg's ends)."""
+        x, z, ux = self._closest(s, line)
+        piece = s.path[s.owner[min(round(ux), len(s.owner) - 1)]]
         where = f"{gap:.0f} m from a zone at ({x[0]:.0f}, {x[1]:.0f})"
         self.last_x = x
         if piece.stop >= 0 or piece.kind == "ext":
             k = piece.stop
-            self.stops[k].banned.add(choice[k])
+            self.stops[k].banned.add(s.choice[k])
             self.notes.append(f"heading at {self.stops[k].label} changed to keep clear of a zone")
             return where
         if gap > self.safety - 0.02 * self.safety and piece.kind == "arc":
@@ -651,7 +700,7 @@ class _Smoother:
             self.notes.append("safety circles widened")
             return where
         m = piece.leg
-        tangent_dir = unit(bspline.evaluate(control, np.array([ux]), 1)[0])
+        tangent_dir = unit(bspline.evaluate(s.control, np.array([ux]), 1)[0])
         side = 1 if cross(tangent_dir, z - x) > 0 else -1
         away = z - x
         if gap <= 1e-9 * max(1.0, float(np.abs(x).max())):
@@ -659,25 +708,29 @@ class _Smoother:
         if any(float(np.hypot(*(w[1] - z))) < self.safety for w in self.wraps[m]):
             # A wrap here did not help (its circle could not be flown from the neighbouring
             # turns): change how the track passes the stops at either end of this leg instead.
-            ends = sorted((m, m + 1), key=lambda k: float(np.hypot(*(self.stops[k].xy - x))))
-            for k in ends:
-                stop = self.stops[k]
-                if len(stop.options) > 1 and len(stop.banned) + 1 < len(stop.options):
-                    stop.banned.add(choice[k])
-                    self.notes.append(f"heading at {stop.label} changed to keep clear of a zone")
-                    return where
-                if self._can_extend(stop):
-                    stop.extended = True
-                    stop.banned.clear()
-                    self.notes.append(f"more headings tried at {stop.label}")
-                    return where
-            if self._shorten_run_in([self.stops[k] for k in ends]):
-                return where
-            raise _Stuck(where, m)
-        along = self._along(m, x)
-        self.wraps[m].append((along, z, away, side))
+            return self._change_leg_ends(m, x, s.choice, where)
+        self.wraps[m].append((self._along(m, x), z, away, side))
         self.notes.append(f"track wrapped around a zone point at ({z[0]:.0f}, {z[1]:.0f})")
         return where
+
+    def _change_leg_ends(self, m: int, x: np.ndarray, choice: list[int], where: str):
+        """Another way through the stop at the nearer end of leg m (a banned choice, more
+        headings, a shorter run-in), or :class:`_Stuck` when none is left."""
+        ends = sorted((m, m + 1), key=lambda k: float(np.hypot(*(self.stops[k].xy - x))))
+        for k in ends:
+            stop = self.stops[k]
+            if len(stop.options) > 1 and len(stop.banned) + 1 < len(stop.options):
+                stop.banned.add(choice[k])
+                self.notes.append(f"heading at {stop.label} changed to keep clear of a zone")
+                return where
+            if self._can_extend(stop):
+                stop.extended = True
+                stop.banned.clear()
+                self.notes.append(f"more headings tried at {stop.label}")
+                return where
+        if self._shorten_run_in([self.stops[k] for k in ends]):
+            return where
+        return _Stuck(where, m)
 
     def _note_run_ins(self, choice: list[int]) -> None:
         """Note every task whose run-in a zone shortened: the autopilot may pass it farther
@@ -747,7 +800,9 @@ class _Smoother:
         line = shapely.LineString(self.legs[m])
         return float(shapely.line_locate_point(line, shapely.Point(x)))
 
-    def _track(self, pts, u, stop_idx, kmax) -> Track:
+    def _track(self, s: _Spline) -> Track:
+        """The track of spline ``s``: its samples, exact at the stops, and what was measured."""
+        pts, u, stop_idx, kmax = s.pts, s.u, s.stop_idx, float(s.kappa.max())
         seg = np.hypot(*np.diff(pts, axis=0).T)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
         at = np.searchsorted(u, np.asarray(stop_idx, dtype=float))
@@ -770,21 +825,39 @@ class _Smoother:
         )
 
 
-class _OutOfEffort(Exception):
-    pass
+@dataclass(frozen=True)
+class Failure:
+    """Why no track was built (the message names the vehicle, the place and why)."""
+
+    message: str
 
 
-class _Stuck(Exception):
-    def __init__(self, where: str, leg: int) -> None:
-        super().__init__(where)
-        self.where = where
-        self.leg = leg
+@dataclass(frozen=True)
+class _NoChoice:
+    stop: int  # the first stop no option reaches
 
 
-class _NoChoice(Exception):
-    def __init__(self, stop: int) -> None:
-        super().__init__(stop)
-        self.stop = stop
+@dataclass(frozen=True)
+class _Stuck:
+    where: str
+    leg: int  # the leg no fix is left for
+
+
+_Solved = tuple[list[int], list[list[Piece]]]  # the option per stop, the pieces per leg
+
+
+@dataclass(frozen=True, eq=False)
+class _Spline:
+    """One round's path (its pieces and the choice they come from) and its sampled spline."""
+
+    path: list[Piece]
+    choice: list[int]
+    control: np.ndarray
+    owner: list[int]
+    stop_idx: list[int]
+    u: np.ndarray
+    pts: np.ndarray
+    kappa: np.ndarray
 
 
 def _replanned(
@@ -816,6 +889,138 @@ def _replanned(
     return out if changed else None
 
 
+@dataclass(frozen=True, eq=False)
+class _Legs:
+    """A vehicle's legs as smoothed. A leg of zero length (a task where the previous stop is)
+    is not flown: its stop shares the previous one's sample. Stop k (k >= 1) ends leg k - 1;
+    ``kept[k]`` is its stop among the flown legs'."""
+
+    all: list[np.ndarray]
+    flown: list[int]  # the legs with a length
+    kept: list[int]
+    n_tasks: int
+    home: bool  # the flown legs end at home
+    task_ids: list[str]  # of the flown legs' tasks
+
+    @property
+    def flown_legs(self) -> list[np.ndarray]:
+        return [self.all[m] for m in self.flown]
+
+    @property
+    def task_points(self) -> list[np.ndarray]:
+        return [p[-1] for p in self.all[: self.n_tasks]]
+
+
+def _prepare(legs: Sequence, return_home: bool | None, task_ids: Sequence[str] | None) -> _Legs:
+    pts = [_leg_points(leg) for leg in legs]
+    if return_home is None:
+        return_home = bool(np.allclose(pts[-1][-1], pts[0][0], atol=1e-6))
+    n_tasks = len(pts) - int(return_home)
+    ids = list(task_ids) if task_ids is not None else [f"#{m + 1}" for m in range(n_tasks)]
+    flown = [m for m, p in enumerate(pts) if len(p) >= 2]
+    kept = [0] + [len([f for f in flown if f <= m]) for m in range(len(pts))]
+    home = bool(flown) and return_home and flown[-1] == len(pts) - 1
+    return _Legs(pts, flown, kept, n_tasks, home, [ids[m] for m in flown if m < n_tasks])
+
+
+def smooth_builds(
+    legs: Sequence,
+    builds: Sequence[Build],
+    *,
+    vehicle_id: str,
+    r_min: float,
+    zones: Sequence = (),
+    start_heading: tuple[float, float] | None = None,
+    return_home: bool | None = None,
+    task_ids: Sequence[str] | None = None,
+    run_in_scale: Sequence[float] | None = None,
+) -> Track | Failure:
+    """The track of the first of ``builds`` (:func:`planner.tracks.retry.fallbacks`) that
+    meets every bound and passes :func:`check_track`, or the failure of the build marked
+    ``reported``. Arguments as :func:`smooth_route`'s."""
+    if not legs:
+        return Failure(f"vehicle {vehicle_id}: no route to smooth")
+    route = _prepare(legs, return_home, task_ids)
+    zone_list = zone_polygons(zones)
+    if not route.flown:
+        start = route.all[0][:1].copy()
+        clearance = polyline_clearance(start, zone_list)
+        n = route.n_tasks
+        return Track(
+            vehicle_id, start, (0,) * n, 0.0, (0.0,) * len(route.all), 0.0, clearance, (), 0.0
+        )
+    scales = None
+    if run_in_scale is not None:
+        scales = [float(run_in_scale[m]) for m in route.flown if m < route.n_tasks]
+    replans: dict[float, list[np.ndarray] | None] = {}
+    reported = Failure(f"vehicle {vehicle_id}: nothing to build")
+    for build in builds:
+        flown_legs = route.flown_legs
+        if build.replan is not None:
+            if build.replan not in replans:
+                replans[build.replan] = _replanned(flown_legs, zone_list, build.replan)
+            flown_legs = replans[build.replan]
+            if flown_legs is None:
+                continue  # re-planning changes nothing
+        smoother = _Smoother(
+            flown_legs,
+            vehicle_id,
+            r_min,
+            build.safety,
+            zone_list,
+            start_heading,
+            route.home,
+            route.task_ids,
+            build.turn_radius,
+            build.run_in,
+            scales,
+        )
+        built = _finish(smoother.run(), smoother, route, build, zone_list, start_heading, r_min)
+        if isinstance(built, Track):
+            return built
+        if build.reported:
+            reported = built
+    return reported
+
+
+def _finish(
+    built: Track | Failure,
+    smoother: _Smoother,
+    route: _Legs,
+    build: Build,
+    zones: list[shapely.Polygon],
+    start_heading: tuple[float, float] | None,
+    r_min: float,
+) -> Track | Failure:
+    """The smoother's track with its notes and the skipped legs' stops, re-checked."""
+    if isinstance(built, Failure):
+        return built
+    predicted = float(sum(np.hypot(*np.diff(p, axis=0).T).sum() for p in route.flown_legs))
+    track = dataclasses.replace(
+        built,
+        notes=tuple(dict.fromkeys([*smoother.notes, *build.notes])),
+        predicted_length=predicted,
+    )
+    if len(route.flown) != len(route.all):
+        at = smoother.stop_samples
+        cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(track.points, axis=0).T))])
+        stop_at = [at[route.kept[k]] for k in range(len(route.all) + 1)]
+        track = dataclasses.replace(
+            track,
+            task_indices=tuple(stop_at[1 : 1 + route.n_tasks]),
+            leg_lengths=tuple(float(x) for x in np.diff(cum[stop_at])),
+        )
+    problems = check_track(
+        track,
+        r_min=r_min,
+        safety_distance=build.safety,
+        zones=zones,
+        task_points=route.task_points,
+        start_heading=start_heading,
+    )
+    return Failure("; ".join(problems)) if problems else track
+
+
 def smooth_route(
     legs: Sequence,
     *,
@@ -824,7 +1029,6 @@ def smooth_route(
     safety_distance: float,
     zones: Sequence = (),
     start_heading: tuple[float, float] | None = None,
-    planner=None,
     return_home: bool | None = None,
     task_ids: Sequence[str] | None = None,
     turn_radius: float | None = None,
@@ -833,14 +1037,16 @@ def smooth_route(
 ) -> Track:
     """The flyable track of one vehicle along its predicted route.
 
-    Designed for the autopilot (see :mod:`planner.tracks.turns`): the turns at the start and the
-    tasks have radius ``turn_radius`` (default r_min (1 + ``TURN_MARGIN``); the pipeline
-    passes :func:`planner.tracks.turns.planned_radius`), and each task is entered on a straight of
-    ``run_in(turn angle)`` m (default: none; the pipeline passes
-    :func:`planner.tracks.turns.run_in_length`) times ``run_in_scale[m]`` for task m (default 1;
-    the flight check raises it where a task is flown too far off). Where a zone or a
+    Designed for the autopilot (see :mod:`planner.tracks.turns`): the turns at the start and
+    the tasks have radius ``turn_radius`` (default r_min (1 + ``TURN_MARGIN``); the pipeline
+    passes :func:`planner.tracks.turns.planned_radius`), and each task is entered on a straight
+    of ``run_in(turn angle)`` m (default: none; the pipeline passes
+    :func:`planner.tracks.turns.run_in_length`) times ``run_in_scale[m]`` for task m (default
+    1; the closed loop raises it where a task is flown too far off). Where a zone or a
     neighbouring stop leaves no room, a run-in is shortened (noted); if the track still
-    cannot be built, it is built without run-ins, then at the minimum radius (noted).
+    cannot be built, the fallbacks of :func:`planner.tracks.retry.fallbacks` are tried in
+    order (without run-ins, at the minimum radius, the legs re-planned with clearance
+    ``safety_distance + min(r_min, safety_distance)``; each noted).
 
     ``legs[m]`` is the polyline (array (k, 2) or a Route with ``.points``) of leg m: start ->
     task 1, task 1 -> task 2, ..., and last task -> home when ``return_home`` (None: inferred
@@ -848,123 +1054,19 @@ def smooth_route(
     (when given), passes exactly through every task and the end, keeps curvature <= 1 / r_min
     and ``safety_distance`` from every raw zone; it has passed :func:`check_track`. Raises
     :class:`TrackError` (a PlanningError) naming the vehicle, the place and why when no such
-    track is found. When the route as given cannot be smoothed, its legs are re-planned once
-    with clearance ``safety_distance + min(r_min, safety_distance)`` (more room to turn) and
-    smoothed again; ``planner`` is accepted for compatibility and not used (the re-planning
-    needs a different clearance).
+    track is found.
     """
-    pts = [_leg_points(leg) for leg in legs]
-    if not pts:
-        raise TrackError(f"vehicle {vehicle_id}: no route to smooth")
-    if return_home is None:
-        return_home = bool(np.allclose(pts[-1][-1], pts[0][0], atol=1e-6))
-    zone_list = zone_polygons(zones)
-    n_tasks = len(pts) - int(return_home)
-    ids = list(task_ids) if task_ids is not None else [f"#{m + 1}" for m in range(n_tasks)]
-    # A leg of zero length (a task where the previous stop is) is not flown: its stop shares
-    # the previous one's sample. Stop k (k >= 1) ends leg k - 1; kept[k] is its smoothed stop.
-    flown = [m for m, p in enumerate(pts) if len(p) >= 2]
-    kept = [0]
-    for m in range(len(pts)):
-        kept.append(len([f for f in flown if f <= m]))
-    if not flown:
-        start = pts[0][:1].copy()
-        return Track(
-            vehicle_id,
-            start,
-            (0,) * n_tasks,
-            0.0,
-            (0.0,) * len(pts),
-            0.0,
-            polyline_clearance(start, zone_list),
-            (),
-            0.0,
-        )
-    home = return_home and flown[-1] == len(pts) - 1
-    flown_ids = [ids[m] for m in flown if m < n_tasks]
-    flown_legs = [pts[m] for m in flown]
-
-    scales = None
-    if run_in_scale is not None:
-        scales = [float(run_in_scale[m]) for m in flown if m < n_tasks]
-
-    def attempt(route: list[np.ndarray], radius, runs) -> _Smoother:
-        smoother = _Smoother(
-            route,
-            vehicle_id,
-            r_min,
-            safety_distance,
-            zone_list,
-            start_heading,
-            home,
-            flown_ids,
-            radius,
-            runs,
-            scales,
-        )
-        smoother.track = smoother.run()
-        return smoother
-
-    def attempt_route(route: list[np.ndarray]) -> _Smoother:
-        # The designed geometry first; without run-ins, then at the minimum radius, when
-        # it leaves no room (the flight check then reports the tasks flown too far off).
-        tries = [(turn_radius, run_in)]
-        if run_in is not None:
-            tries.append((turn_radius, None))
-        if turn_radius is not None:
-            tries.append((None, None))
-        first = None
-        for k, (radius, runs) in enumerate(tries):
-            try:
-                smoother = attempt(route, radius, runs)
-            except TrackError as exc:
-                first = first or exc
-                continue
-            if k and runs is None and run_in is not None:
-                smoother.notes.append("built without run-ins to its tasks (no room)")
-            if k and radius is None and turn_radius is not None:
-                smoother.notes.append(
-                    f"turns at its tasks planned at r_min, not {turn_radius:.0f} m (no room)"
-                )
-            return smoother
-        raise first
-
-    try:
-        smoother = attempt_route(flown_legs)
-    except TrackError as exc:
-        # More room to turn: re-plan the legs with a wider clearance and try once more.
-        wider = safety_distance + min(r_min, safety_distance)
-        replanned = _replanned(flown_legs, zone_list, wider)
-        if replanned is None:
-            raise
-        try:
-            smoother = attempt_route(replanned)
-        except TrackError:
-            raise exc from None
-        smoother.notes.append(f"route re-planned with {wider:.0f} m clearance")
-    track = dataclasses.replace(
-        smoother.track,
-        notes=tuple(dict.fromkeys(smoother.notes)),
-        predicted_length=float(sum(np.hypot(*np.diff(p, axis=0).T).sum() for p in flown_legs)),
-    )
-    at = smoother.stop_samples
-    if len(flown) != len(pts):
-        cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(track.points, axis=0).T))])
-        stop_at = [at[kept[k]] for k in range(len(pts) + 1)]
-        track = dataclasses.replace(
-            track,
-            task_indices=tuple(stop_at[1 : 1 + n_tasks]),
-            leg_lengths=tuple(float(x) for x in np.diff(cum[stop_at])),
-        )
-    task_points = [p[-1] for p in pts[:n_tasks]]
-    problems = check_track(
-        track,
+    built = smooth_builds(
+        legs,
+        fallbacks([(safety_distance, None)], r_min, turn_radius, run_in),
+        vehicle_id=vehicle_id,
         r_min=r_min,
-        safety_distance=safety_distance,
-        zones=zone_list,
-        task_points=task_points,
+        zones=zones,
         start_heading=start_heading,
+        return_home=return_home,
+        task_ids=task_ids,
+        run_in_scale=run_in_scale,
     )
-    if problems:
-        raise TrackError("; ".join(problems))
-    return track
+    if isinstance(built, Failure):
+        raise TrackError(built.message)
+    return built
