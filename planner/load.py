@@ -10,17 +10,19 @@ naming its entry (``tasks[3].position``), and reported together as a
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import json
 import math
-from collections.abc import Iterable
+import typing
+from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 import numpy as np
 import shapely
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
 from shapely.geometry import Point as ShapelyPoint
 from shapely.geometry import Polygon
 from shapely.validation import explain_validity
@@ -28,165 +30,106 @@ from shapely.validation import explain_validity
 from planner.errors import ScenarioError
 from planner.files import FileReadError, read_bounded
 from planner.frame import LocalFrame
-from planner.scenario import MissionSettings, NoFlyZone, Origin, Scenario, Task, Vehicle
+from planner.scenario import (  # noqa: F401  (the limits are part of this module's interface)
+    MAX_CAPABILITIES,
+    MAX_COORD_M,
+    MAX_ID_CHARS,
+    MAX_NAME_CHARS,
+    MAX_TASKS,
+    MAX_TOTAL_ZONE_VERTICES,
+    MAX_VEHICLES,
+    MAX_ZONE_VERTICES,
+    MAX_ZONES,
+    Distance,
+    Ident,
+    IdText,
+    MissionSettings,
+    NoFlyZone,
+    Origin,
+    Position,
+    Scenario,
+    Task,
+    Vehicle,
+    id_problem,
+)
 from planner.tracks.flight import Guidance
 
-# -- limits ---------------------------------------------------------------------
-# Every number and string is bounded, so nothing downstream sees a value that breaks file
-# names, overflows an array or makes the work unbounded. Each limit is said in the message.
-
-#: Longest id (vehicle, task, zone) and capability: ids become file names.
-MAX_ID_CHARS = 64
-#: Longest scenario name and connection string.
-MAX_NAME_CHARS = 200
-#: Largest |x|, |y| in local metres (and largest distance of a geodetic point from the origin).
-MAX_COORD_M = 1_000_000.0
-#: Largest sizes planned in reasonable time and memory on a small machine (2 000 tasks plan in
-#: about 25 s and 0.5 GB with `mavplan plan` on this 2-core machine; 5 000 took over 2 min).
-MAX_VEHICLES = 100
-MAX_TASKS = 2_000
-MAX_ZONES = 2_000
-MAX_ZONE_VERTICES = 10_000  # per zone
-MAX_TOTAL_ZONE_VERTICES = 50_000
-MAX_CAPABILITIES = 64  # per vehicle
-#: Bounds of the physical quantities (generous; they only keep arrays and floats sane).
-MAX_DISTANCE_M = 1.0e6  # safety distance, deviation, acceptance radius
-MAX_RANGE_M = 1.0e8
-MAX_SPEED = 400.0  # m/s
-MIN_SPEED = 0.1  # m/s: below it turn radii vanish and the turn model's numbers overflow
-MIN_TURN_RATE, MAX_TURN_RATE = 0.5, 360.0  # deg/s: a turn radius of at most speed / 0.5 deg/s
-MAX_ALTITUDE_M = 100_000.0
-MAX_SECONDS = 1.0e7  # time windows, service times
-MAX_SCORE = 1.0e9
-MAX_WEIGHT = 1.0e6  # cost weight, discount
-MAX_INT_ID = 10**18  # integer ids (their text is an id, so also at most MAX_ID_CHARS)
-
-Distance = Annotated[float, Field(ge=0, le=MAX_DISTANCE_M, allow_inf_nan=False)]
-Coordinate = Annotated[float, Field(ge=-MAX_COORD_M, le=MAX_COORD_M, allow_inf_nan=False)]
-Altitude = Annotated[float, Field(ge=-MAX_ALTITUDE_M, le=MAX_ALTITUDE_M, allow_inf_nan=False)]
-Seconds = Annotated[float, Field(ge=0, le=MAX_SECONDS, allow_inf_nan=False)]
-Weight = Annotated[float, Field(ge=0, le=MAX_WEIGHT, allow_inf_nan=False)]
-IdText = Annotated[str, Field(min_length=1, max_length=MAX_ID_CHARS)]
-Ident = Annotated[
-    Annotated[int, Field(ge=-MAX_INT_ID, le=MAX_INT_ID)] | IdText,
-    Field(union_mode="left_to_right"),
-]
-Position = tuple[Coordinate, Coordinate]
-
-
-def id_problem(text: str) -> str | None:
-    """Why ``text`` cannot be an id (they become file names and table cells), or None.
-
-    Printable, at most MAX_ID_CHARS characters, no path separator, not '.' or '..'.
-    """
-    if len(text) > MAX_ID_CHARS:
-        return f"must be at most {MAX_ID_CHARS} characters"
-    if any(not ch.isprintable() for ch in text):
-        return "must not contain control characters (NUL, newline, ...)"
-    if "/" in text or "\\" in text:
-        return "must not contain '/' or '\\' (ids name files)"
-    if text.strip(".") == "":
-        return "must not be '.' or '..' (ids name files)"
-    return None
-
-
-def _check_id(v: Any) -> Any:
-    if isinstance(v, bool):
-        raise ValueError("must be an integer or a string")
-    if isinstance(v, str) and v and len(v) <= MAX_ID_CHARS and (why := id_problem(v)):
-        raise ValueError(why)  # (too long or empty: the schema's own message)
-    return v
-
-
-def _check_text(v: Any) -> Any:
-    if isinstance(v, str) and any(not ch.isprintable() for ch in v):
-        raise ValueError("must not contain control characters (NUL, newline, ...)")
-    return v
+# -- the file's schema, derived from the scenario's dataclasses --------------
 
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-class _Origin(_Strict):
-    lat: Annotated[float, Field(ge=-90, le=90, allow_inf_nan=False)]
-    lon: Annotated[float, Field(ge=-180, le=180, allow_inf_nan=False)]
-    alt: Altitude = 0.0
+def file_model(
+    cls: type,
+    name: str,
+    *,
+    form: Mapping[str, tuple[Any, Any]] | None = None,
+    keys: Mapping[str, str] | None = None,
+    skip: Iterable[str] = (),
+) -> type[BaseModel]:
+    """The schema of dataclass ``cls`` as a scenario file writes it: every field with the
+    type (its bounds in the ``Annotated`` metadata) and the default the dataclass declares,
+    except the fields in ``skip`` (not in the file), those in ``form`` (``(type, default)``
+    where the file writes the field differently) and ``keys`` (the file's name of a field).
+    Unknown keys are refused. ``name`` is the model's (messages say it, lower case)."""
+    form, keys, skip = dict(form or {}), dict(keys or {}), set(skip)
+    hints = typing.get_type_hints(cls, include_extras=True)
+    spec: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if f.name in skip:
+            continue
+        if f.name in form:
+            spec[keys.get(f.name, f.name)] = form[f.name]
+            continue
+        default: Any = ...
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        spec[keys.get(f.name, f.name)] = (hints[f.name], default)
+    return create_model(name, __base__=_Strict, **spec)
 
 
-class _Mission(_Strict):
-    altitude: Altitude = 100.0
-    max_deviation: Annotated[float, Field(gt=0, le=MAX_DISTANCE_M, allow_inf_nan=False)] = 50.0
-    acceptance_radius: Distance = 100.0
-    end: Literal["none", "rtl", "loiter"] = "none"
-    return_home: StrictBool = False
-    takeoff: StrictBool = False
+def _listed(model: Any, limit: int) -> Any:
+    return Annotated[list[model], Field(max_length=limit)]
 
 
-class _Guidance(_Strict):
-    # ArduPlane's NAVL1_PERIOD / NAVL1_DAMPING / WP_RADIUS (AP_L1_Control var_info ranges);
-    # the defaults are planner.tracks.flight.Guidance's.
-    law: Literal["l1"] = Guidance.law
-    period: Annotated[float, Field(gt=0, le=60, allow_inf_nan=False)] = Guidance.period
-    damping: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = Guidance.damping
-    wp_radius: Annotated[float, Field(gt=0, le=10000, allow_inf_nan=False)] = Guidance.wp_radius
-
-
-class _Vehicle(_Strict):
-    id: Ident
-    position: Position
-    heading: Annotated[float, Field(ge=-3600, le=3600, allow_inf_nan=False)] | None = None
-    speed: Annotated[float, Field(ge=MIN_SPEED, le=MAX_SPEED, allow_inf_nan=False)]
-    max_turn_rate: Annotated[float, Field(ge=MIN_TURN_RATE, le=MAX_TURN_RATE, allow_inf_nan=False)]
-    range: Annotated[float, Field(gt=0, le=MAX_RANGE_M, allow_inf_nan=False)] | None = None
-    cost_weight: Weight = 0.0
-    capabilities: Annotated[list[IdText], Field(max_length=MAX_CAPABILITIES)] = []
-    connection: Annotated[str, Field(max_length=MAX_NAME_CHARS)] | None = None
-    system_id: Annotated[int, Field(ge=1, le=255)] | None = None
-    guidance: _Guidance = _Guidance()
-
-    _id = field_validator("id", mode="before")(_check_id)
-    _text = field_validator("connection", mode="before")(_check_text)
-
-    @field_validator("capabilities", mode="after")
-    @classmethod
-    def _capability_text(cls, v: list[str]) -> list[str]:
-        for c in v:
-            _check_text(c)
-        return v
-
-
-class _Task(_Strict):
-    id: Ident
-    position: Position
-    score: Annotated[float, Field(ge=-MAX_SCORE, le=MAX_SCORE, allow_inf_nan=False)]
-    discount: Weight = 0.0
-    time_window: tuple[Seconds, Seconds] | None = None
-    requires: IdText | None = None
-    service_time: Seconds = 0.0
-
-    _id = field_validator("id", mode="before")(_check_id)
-    _text = field_validator("requires", mode="before")(_check_text)
-
-
-class _Zone(_Strict):
-    id: Ident
-    polygon: Annotated[list[Position], Field(max_length=MAX_ZONE_VERTICES)]
-
-    _id = field_validator("id", mode="before")(_check_id)
-
-
-class _Scenario(_Strict):
-    name: Annotated[str, Field(max_length=MAX_NAME_CHARS)]
-    origin: _Origin
-    frame: Literal["local", "geodetic"] = "local"
-    safety_distance: Distance = 0.0
-    mission: _Mission = _Mission()
-    vehicles: Annotated[list[_Vehicle], Field(max_length=MAX_VEHICLES)]
-    tasks: Annotated[list[_Task], Field(max_length=MAX_TASKS)] = []
-    no_fly_zones: Annotated[list[_Zone], Field(max_length=MAX_ZONES)] = []
-
-    _text = field_validator("name", mode="before")(_check_text)
+_Origin = file_model(Origin, "_Origin")
+_Mission = file_model(MissionSettings, "_Mission")
+# xtrack_i and roll_tau are the flight model's own constants, not set by a scenario
+_Guidance = file_model(Guidance, "_Guidance", skip=("xtrack_i", "roll_tau"))
+_Vehicle = file_model(
+    Vehicle,
+    "_Vehicle",
+    form={
+        "id": (Ident, ...),
+        "range": (typing.get_type_hints(Vehicle, include_extras=True)["range"] | None, None),
+        "capabilities": (_listed(IdText, MAX_CAPABILITIES), []),
+        "guidance": (_Guidance, _Guidance()),
+    },
+)
+_Task = file_model(Task, "_Task", form={"id": (Ident, ...)})
+_Zone = file_model(
+    NoFlyZone,
+    "_Zone",
+    form={"id": (Ident, ...), "polygon": (_listed(Position, MAX_ZONE_VERTICES), ...)},
+)
+_Scenario = file_model(
+    Scenario,
+    "_Scenario",
+    skip=("source",),
+    keys={"frame_kind": "frame", "zones": "no_fly_zones"},
+    form={
+        "origin": (_Origin, ...),
+        "safety_distance": (Distance, 0.0),
+        "mission": (_Mission, _Mission()),
+        "vehicles": (_listed(_Vehicle, MAX_VEHICLES), ...),
+        "tasks": (_listed(_Task, MAX_TASKS), []),
+        "zones": (_listed(_Zone, MAX_ZONES), []),
+    },
+)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -441,7 +384,66 @@ def _kind(value: Any) -> str:
 # -- building the domain objects ---------------------------------------------
 
 
-def _build(model: _Scenario, path: Path | None, problems: list[str]) -> Scenario:
+def _value(cls: type, model: BaseModel, **changes: Any) -> Any:
+    """The frozen ``cls`` of a validated file model: every field the file sets as it is,
+    ``changes`` where the value differs from the file's form."""
+    names = type(model).model_fields
+    given = {f.name: getattr(model, f.name) for f in dataclasses.fields(cls) if f.name in names}
+    return cls(**(given | changes))
+
+
+def _build(model: BaseModel, path: Path | None, problems: list[str]) -> Scenario:
+    local = _to_local(model, problems)
+    vehicles = tuple(
+        _value(
+            Vehicle,
+            v,
+            id=str(v.id),
+            position=local(v.position, f"vehicles[{i}].position"),
+            heading=None if v.heading is None else v.heading % 360.0,
+            range=math.inf if v.range is None else v.range,
+            capabilities=frozenset(v.capabilities),
+            system_id=_system_id(v),
+            guidance=_value(Guidance, v.guidance),
+        )
+        for i, v in enumerate(model.vehicles)
+    )
+    tasks = tuple(
+        _value(Task, t, id=str(t.id), position=local(t.position, f"tasks[{i}].position"))
+        for i, t in enumerate(model.tasks)
+    )
+    zones = tuple(
+        NoFlyZone(
+            id=str(z.id),
+            polygon=tuple(
+                local(p, f"no_fly_zones[{i}].polygon[{k}]") for k, p in enumerate(z.polygon)
+            ),
+        )
+        for i, z in enumerate(model.no_fly_zones)
+    )
+    return _value(
+        Scenario,
+        model,
+        origin=_value(Origin, model.origin),
+        mission=_value(MissionSettings, model.mission),
+        vehicles=vehicles,
+        tasks=tasks,
+        zones=zones,
+        frame_kind=model.frame,
+        source=path,
+    )
+
+
+def _system_id(v: BaseModel) -> int | None:
+    """The vehicle's MAVLink system id: as given, else its id when that is 1 to 255."""
+    if v.system_id is not None:
+        return v.system_id
+    return v.id if isinstance(v.id, int) and 1 <= v.id <= 255 else None
+
+
+def _to_local(model: BaseModel, problems: list[str]):
+    """The file's positions in the local frame: as they are, or converted from [lat, lon]
+    (a point out of range or too far from the origin is a problem, and nan)."""
     frame = LocalFrame(model.origin.lat, model.origin.lon)
     geodetic = model.frame == "geodetic"
 
@@ -460,64 +462,7 @@ def _build(model: _Scenario, path: Path | None, problems: list[str]) -> Scenario
             return (math.nan, math.nan)
         return (x, y)
 
-    vehicles = tuple(
-        Vehicle(
-            id=str(v.id),
-            position=local(v.position, f"vehicles[{i}].position"),
-            speed=v.speed,
-            max_turn_rate=v.max_turn_rate,
-            cost_weight=v.cost_weight,
-            heading=None if v.heading is None else v.heading % 360.0,
-            range=math.inf if v.range is None else v.range,
-            capabilities=frozenset(v.capabilities),
-            connection=v.connection,
-            system_id=v.system_id
-            if v.system_id is not None
-            else (v.id if isinstance(v.id, int) and 1 <= v.id <= 255 else None),
-            guidance=Guidance(**v.guidance.model_dump()),
-        )
-        for i, v in enumerate(model.vehicles)
-    )
-    tasks = tuple(
-        Task(
-            id=str(t.id),
-            position=local(t.position, f"tasks[{i}].position"),
-            score=t.score,
-            discount=t.discount,
-            time_window=None if t.time_window is None else (t.time_window[0], t.time_window[1]),
-            requires=t.requires,
-            service_time=t.service_time,
-        )
-        for i, t in enumerate(model.tasks)
-    )
-    zones = tuple(
-        NoFlyZone(
-            id=str(z.id),
-            polygon=tuple(
-                local(p, f"no_fly_zones[{i}].polygon[{k}]") for k, p in enumerate(z.polygon)
-            ),
-        )
-        for i, z in enumerate(model.no_fly_zones)
-    )
-    m = model.mission
-    return Scenario(
-        name=model.name,
-        origin=Origin(model.origin.lat, model.origin.lon, model.origin.alt),
-        safety_distance=model.safety_distance,
-        mission=MissionSettings(
-            altitude=m.altitude,
-            max_deviation=m.max_deviation,
-            acceptance_radius=m.acceptance_radius,
-            end=m.end,
-            return_home=m.return_home,
-            takeoff=m.takeoff,
-        ),
-        vehicles=vehicles,
-        tasks=tasks,
-        zones=zones,
-        frame_kind=model.frame,
-        source=path,
-    )
+    return local
 
 
 # -- semantic problems ---------------------------------------------------------

@@ -4,6 +4,10 @@ Every position here is in the scenario's local frame (metres, x east, y north,
 see :mod:`planner.frame`), whatever frame the file used; :mod:`planner.load`
 converts geodetic input on the way in. Ids are strings (the file may write them
 as numbers; plan.json writes them as strings).
+
+These dataclasses are the one declaration of the scenario: each field's type carries the
+bounds a scenario file must keep (``Annotated`` pydantic constraints, with the limits below),
+and :mod:`planner.load` derives the file's schema from them (:func:`planner.load.file_model`).
 """
 
 from __future__ import annotations
@@ -12,30 +16,114 @@ import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Any, Literal
+
+from pydantic import BeforeValidator, Field, Strict
 
 from planner.frame import LocalFrame
 from planner.tracks.flight import Guidance
 
+# -- limits ---------------------------------------------------------------------
+# Every number and string is bounded, so nothing downstream sees a value that breaks file
+# names, overflows an array or makes the work unbounded. Each limit is said in the message.
+
+#: Longest id (vehicle, task, zone) and capability: ids become file names.
+MAX_ID_CHARS = 64
+#: Longest scenario name and connection string.
+MAX_NAME_CHARS = 200
+#: Largest |x|, |y| in local metres (and largest distance of a geodetic point from the origin).
+MAX_COORD_M = 1_000_000.0
+#: Largest sizes planned in reasonable time and memory on a small machine (2 000 tasks plan in
+#: about 25 s and 0.5 GB with `mavplan plan` on this 2-core machine; 5 000 took over 2 min).
+MAX_VEHICLES = 100
+MAX_TASKS = 2_000
+MAX_ZONES = 2_000
+MAX_ZONE_VERTICES = 10_000  # per zone
+MAX_TOTAL_ZONE_VERTICES = 50_000
+MAX_CAPABILITIES = 64  # per vehicle
+#: Bounds of the physical quantities (generous; they only keep arrays and floats sane).
+MAX_DISTANCE_M = 1.0e6  # safety distance, deviation, acceptance radius
+MAX_RANGE_M = 1.0e8
+MAX_SPEED = 400.0  # m/s
+MIN_SPEED = 0.1  # m/s: below it turn radii vanish and the turn model's numbers overflow
+MIN_TURN_RATE, MAX_TURN_RATE = 0.5, 360.0  # deg/s: a turn radius of at most speed / 0.5 deg/s
+MAX_ALTITUDE_M = 100_000.0
+MAX_SECONDS = 1.0e7  # time windows, service times
+MAX_SCORE = 1.0e9
+MAX_WEIGHT = 1.0e6  # cost weight, discount
+MAX_INT_ID = 10**18  # integer ids (their text is an id, so also at most MAX_ID_CHARS)
+
+
+def id_problem(text: str) -> str | None:
+    """Why ``text`` cannot be an id (they become file names and table cells), or None.
+
+    Printable, at most MAX_ID_CHARS characters, no path separator, not '.' or '..'.
+    """
+    if len(text) > MAX_ID_CHARS:
+        return f"must be at most {MAX_ID_CHARS} characters"
+    if any(not ch.isprintable() for ch in text):
+        return "must not contain control characters (NUL, newline, ...)"
+    if "/" in text or "\\" in text:
+        return "must not contain '/' or '\\' (ids name files)"
+    if text.strip(".") == "":
+        return "must not be '.' or '..' (ids name files)"
+    return None
+
+
+def _check_id(v: Any) -> Any:
+    if isinstance(v, bool):
+        raise ValueError("must be an integer or a string")
+    if isinstance(v, str) and v and len(v) <= MAX_ID_CHARS and (why := id_problem(v)):
+        raise ValueError(why)  # (too long or empty: the schema's own message)
+    return v
+
+
+def _check_text(v: Any) -> Any:
+    if isinstance(v, str) and any(not ch.isprintable() for ch in v):
+        raise ValueError("must not contain control characters (NUL, newline, ...)")
+    return v
+
+
+def _finite(lo: float | None = None, hi: float | None = None, *, gt: float | None = None) -> Any:
+    return Field(ge=lo, le=hi, gt=gt, allow_inf_nan=False)
+
+
+Distance = Annotated[float, _finite(0, MAX_DISTANCE_M)]
+Coordinate = Annotated[float, _finite(-MAX_COORD_M, MAX_COORD_M)]
+Altitude = Annotated[float, _finite(-MAX_ALTITUDE_M, MAX_ALTITUDE_M)]
+Seconds = Annotated[float, _finite(0, MAX_SECONDS)]
+Weight = Annotated[float, _finite(0, MAX_WEIGHT)]
+#: Text of at most MAX_NAME_CHARS printable characters (a name, a connection string).
+NameText = Annotated[str, Field(max_length=MAX_NAME_CHARS), BeforeValidator(_check_text)]
+_IdString = Annotated[str, Field(min_length=1, max_length=MAX_ID_CHARS)]
+IdText = Annotated[_IdString, BeforeValidator(_check_text)]
+#: An id as a file writes it: an integer or a string (the values hold its text); _check_id
+#: checks its text.
+Ident = Annotated[
+    Annotated[int, Field(ge=-MAX_INT_ID, le=MAX_INT_ID)] | _IdString,
+    Field(union_mode="left_to_right"),
+    BeforeValidator(_check_id),
+]
+Position = tuple[Coordinate, Coordinate]
 Point = tuple[float, float]
 EndAction = Literal["none", "rtl", "loiter"]
 
 
 @dataclass(frozen=True)
 class Origin:
-    lat: float
-    lon: float
-    alt: float = 0.0  # home altitude AMSL, m
+    lat: Annotated[float, _finite(-90, 90)]
+    lon: Annotated[float, _finite(-180, 180)]
+    alt: Altitude = 0.0  # home altitude AMSL, m
 
 
 @dataclass(frozen=True)
 class MissionSettings:
-    altitude: float = 100.0  # m, relative to home, for every item
-    max_deviation: float = 50.0  # m, sampling tolerance
-    acceptance_radius: float = 100.0  # m, param2 of items placed on tasks
+    altitude: Altitude = 100.0  # m, relative to home, for every item
+    max_deviation: Annotated[float, _finite(hi=MAX_DISTANCE_M, gt=0)] = 50.0  # m, sampling
+    acceptance_radius: Distance = 100.0  # m, param2 of items placed on tasks
     end: EndAction = "none"
-    return_home: bool = False
-    takeoff: bool = False  # emit NAV_TAKEOFF after home
+    return_home: Annotated[bool, Strict()] = False
+    takeoff: Annotated[bool, Strict()] = False  # emit NAV_TAKEOFF after home
 
     @property
     def flies_home(self) -> bool:
@@ -51,15 +139,16 @@ class MissionSettings:
 @dataclass(frozen=True)
 class Vehicle:
     id: str
-    position: Point
-    speed: float  # m/s
-    max_turn_rate: float  # deg/s
-    cost_weight: float = 0.0  # mu_i, objective cost per second
-    heading: float | None = None  # deg, compass (0 north, 90 east)
-    range: float = math.inf  # m
+    position: Position
+    speed: Annotated[float, _finite(MIN_SPEED, MAX_SPEED)]  # m/s
+    max_turn_rate: Annotated[float, _finite(MIN_TURN_RATE, MAX_TURN_RATE)]  # deg/s
+    cost_weight: Weight = 0.0  # mu_i, objective cost per second
+    # deg, compass (0 north, 90 east); a file may write any turn within +-10 turns
+    heading: Annotated[float, _finite(-3600, 3600)] | None = None
+    range: Annotated[float, _finite(hi=MAX_RANGE_M, gt=0)] = math.inf  # m (file: null = inf)
     capabilities: frozenset[str] = frozenset()
-    connection: str | None = None
-    system_id: int | None = None
+    connection: NameText | None = None
+    system_id: Annotated[int, Field(ge=1, le=255)] | None = None
     guidance: Guidance = field(default_factory=Guidance)  # its autopilot's (ArduPlane L1)
 
     @property
@@ -79,12 +168,12 @@ class Vehicle:
 @dataclass(frozen=True)
 class Task:
     id: str
-    position: Point
-    score: float  # G_j
-    discount: float = 0.0  # eps_j, per second
-    time_window: tuple[float, float] | None = None  # s
-    requires: str | None = None  # capability
-    service_time: float = 0.0  # s
+    position: Position
+    score: Annotated[float, _finite(-MAX_SCORE, MAX_SCORE)]  # G_j
+    discount: Weight = 0.0  # eps_j, per second
+    time_window: tuple[Seconds, Seconds] | None = None  # s
+    requires: IdText | None = None  # capability
+    service_time: Seconds = 0.0  # s
 
 
 @dataclass(frozen=True)
@@ -95,9 +184,9 @@ class NoFlyZone:
 
 @dataclass(frozen=True)
 class Scenario:
-    name: str
+    name: NameText
     origin: Origin
-    safety_distance: float
+    safety_distance: Distance
     mission: MissionSettings
     vehicles: tuple[Vehicle, ...]
     tasks: tuple[Task, ...]

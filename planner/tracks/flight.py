@@ -37,8 +37,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import Field
 
 #: Default roll time constant, s (AP_RollController: gains.tau, RLL2SRV_TCONST default 0.5).
 ROLL_TIME_CONSTANT = 0.5
@@ -72,10 +74,12 @@ class Guidance:
     constant.
     """
 
-    law: str = "l1"
-    period: float = 20.0  # s, NAVL1_PERIOD
-    damping: float = 0.75  # NAVL1_DAMPING
-    wp_radius: float = WP_RADIUS  # m, WP_RADIUS: acceptance of items without param2
+    # The bounds (a scenario file's, planner.load) are AP_L1_Control's var_info ranges.
+    law: Literal["l1"] = "l1"
+    period: Annotated[float, Field(gt=0, le=60, allow_inf_nan=False)] = 20.0  # s, NAVL1_PERIOD
+    damping: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 0.75  # NAVL1_DAMPING
+    # m, WP_RADIUS: acceptance of items without param2
+    wp_radius: Annotated[float, Field(gt=0, le=10000, allow_inf_nan=False)] = WP_RADIUS
     xtrack_i: float = XTRACK_I_GAIN
     roll_tau: float = ROLL_TIME_CONSTANT
 
