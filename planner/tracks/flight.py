@@ -229,17 +229,7 @@ class L1Follower:
         if leg[0] is prev and leg[1] is nxt:
             abn, abe, ab_length = leg[2], leg[3], leg[4]
         else:
-            abn, abe = nxt[1] - prev[1], nxt[0] - prev[0]
-            ab_length = math.hypot(abn, abe)
-            if ab_length >= 1.0e-6:
-                abn, abe = abn / ab_length, abe / ab_length
-                self._leg = (prev, nxt, abn, abe, ab_length)
-        if ab_length < 1.0e-6:  # zero-length leg: track directly to the destination
-            abn, abe = nxt[1] - self.y, nxt[0] - self.x
-            length = math.hypot(abn, abe)
-            if length < 1.0e-6:
-                abn, abe, length = cos_chi, sin_chi, 1.0
-            abn, abe = abn / length, abe / length
+            abn, abe, ab_length = self._leg_direction(prev, nxt)
         an, ae = self.y - prev[1], self.x - prev[0]  # A_air
         crosstrack = an * abe - ae * abn  # A_air % AB
         wp_a_dist = math.hypot(an, ae)
@@ -255,25 +245,7 @@ class L1Follower:
             un, ue = -bn / b_len, -be / b_len
             nu = math.atan2(vn * ue - ve * un, vn * un + ve * ue)
         else:
-            nu2 = math.atan2(vn * abe - ve * abn, vn * abn + ve * abe)
-            sine_nu1 = crosstrack / (l1 if l1 > 0.1 else 0.1)
-            # Limit sine of Nu1 to provide a controlled track capture angle of 45 deg.
-            if sine_nu1 > _CAPTURE_SINE:
-                sine_nu1 = _CAPTURE_SINE
-            elif sine_nu1 < -_CAPTURE_SINE:
-                sine_nu1 = -_CAPTURE_SINE
-            nu1 = math.asin(sine_nu1)
-            gain = self._xtrack_gain
-            if gain <= 0:
-                self._xtrack_i = 0.0
-            elif -_XTRACK_I_BAND < nu1 < _XTRACK_I_BAND:
-                xi = self._xtrack_i + nu1 * gain * dt
-                self._xtrack_i = (
-                    _XTRACK_I_LIMIT
-                    if xi > _XTRACK_I_LIMIT
-                    else (-_XTRACK_I_LIMIT if xi < -_XTRACK_I_LIMIT else xi)
-                )
-            nu = nu1 + self._xtrack_i + nu2
+            nu = self._track_nu(vn, ve, abn, abe, crosstrack, dt)
         if nu > _NU_LIMIT or nu < -_NU_LIMIT:
             nu = self._prevent_indecision(nu, nxt)
         self._last_nu = nu
@@ -283,6 +255,49 @@ class L1Follower:
             nu = -1.5708
         # _latAccDem = K_L1 V^2 / L1 sin(Nu); the turn rate of that acceleration is a / V.
         return self._rate_gain * math.sin(nu)
+
+    def _leg_direction(
+        self, prev: tuple[float, float], nxt: tuple[float, float]
+    ) -> tuple[float, float, float]:
+        """Unit vector (N, E) of the leg prev->nxt and its length (kept for the next steps);
+        a zero-length leg tracks directly to the destination."""
+        abn, abe = nxt[1] - prev[1], nxt[0] - prev[0]
+        ab_length = math.hypot(abn, abe)
+        if ab_length >= 1.0e-6:
+            abn, abe = abn / ab_length, abe / ab_length
+            self._leg = (prev, nxt, abn, abe, ab_length)
+            return abn, abe, ab_length
+        abn, abe = nxt[1] - self.y, nxt[0] - self.x
+        length = math.hypot(abn, abe)
+        if length < 1.0e-6:
+            abn, abe, length = self._cos_chi, self._sin_chi, 1.0
+        return abn / length, abe / length, ab_length
+
+    def _track_nu(
+        self, vn: float, ve: float, abn: float, abe: float, crosstrack: float, dt: float
+    ) -> float:
+        """Nu on the track: the capture angle (at most 45 deg) plus the cross-track
+        integrator plus the angle between the velocity and the leg."""
+        nu2 = math.atan2(vn * abe - ve * abn, vn * abn + ve * abe)
+        l1 = self.l1
+        sine_nu1 = crosstrack / (l1 if l1 > 0.1 else 0.1)
+        # Limit sine of Nu1 to provide a controlled track capture angle of 45 deg.
+        if sine_nu1 > _CAPTURE_SINE:
+            sine_nu1 = _CAPTURE_SINE
+        elif sine_nu1 < -_CAPTURE_SINE:
+            sine_nu1 = -_CAPTURE_SINE
+        nu1 = math.asin(sine_nu1)
+        gain = self._xtrack_gain
+        if gain <= 0:
+            self._xtrack_i = 0.0
+        elif -_XTRACK_I_BAND < nu1 < _XTRACK_I_BAND:
+            xi = self._xtrack_i + nu1 * gain * dt
+            self._xtrack_i = (
+                _XTRACK_I_LIMIT
+                if xi > _XTRACK_I_LIMIT
+                else (-_XTRACK_I_LIMIT if xi < -_XTRACK_I_LIMIT else xi)
+            )
+        return nu1 + self._xtrack_i + nu2
 
     def loiter_demand(self, centre: tuple[float, float], radius: float, direction: int) -> float:
         """Turn-rate demand (rad/s, unclipped) to circle ``centre`` (direction +1 clockwise).
@@ -439,54 +454,103 @@ def fly(
     n = len(pts)
     if wp_radius is None:
         wp_radius = guidance.wp_radius
-    acc_in = np.broadcast_to(np.asarray(acceptance, dtype=float), (n,))
+    origin = (float(start[0]), float(start[1]))
+    targets = [(float(p[0]), float(p[1])) for p in pts]
+    acc_used = _acceptance_distances(guidance, origin, targets, acceptance, wp_radius, speed)
     follower = L1Follower(guidance, speed, max_turn_rate_deg, start[0], start[1], heading_deg)
     if max_time is None:
         poly = np.vstack([np.asarray(start, dtype=float)[None, :], pts])
         max_time = 2.0 * float(np.hypot(*np.diff(poly, axis=0).T).sum()) / speed + 600.0
     steps_max = math.ceil(max_time / dt)
-    targets = [(float(p[0]), float(p[1])) for p in pts]
+    log = _Log.begin(follower, n)
+    k = _fly_items(follower, log, targets, acc_used.tolist(), steps_max, dt)
+    # Past the last item: on along its leg only to finish measuring it.
+    if k >= n and log.trailing >= 0:
+        a_pt = targets[n - 2] if n > 1 else origin
+        _trail_on(follower, log, a_pt, targets, steps_max, dt)
+    samples = np.array(log.samples, dtype=float)
+    return FlownPath(
+        times=samples[:, 0].copy(),
+        positions=np.ascontiguousarray(samples[:, 1:3]),
+        headings=np.degrees(samples[:, 3]) % 360.0,
+        turn_rates=np.degrees(samples[:, 4]),
+        miss_m=log.miss,
+        closest_time_s=log.miss_t,
+        completed_by=tuple(log.how),
+        acceptance_m=acc_used,
+    )
+
+
+def _acceptance_distances(
+    guidance: Guidance,
+    origin: tuple[float, float],
+    targets: list[tuple[float, float]],
+    acceptance: np.ndarray | float,
+    wp_radius: float,
+    speed: float,
+) -> np.ndarray:
+    """Each item's acceptance distance, m: its param2, or the turn distance of its turn."""
+    n = len(targets)
+    acc_in = np.broadcast_to(np.asarray(acceptance, dtype=float), (n,))
     turns = [
         next_turn_angle(
-            targets[j - 1] if j else (float(start[0]), float(start[1])),
+            targets[j - 1] if j else origin,
             targets[j],
             targets[j + 1] if j + 1 < n else None,
         )
         for j in range(n)
     ]
-    acc_used = np.array(
+    return np.array(
         [guidance.acceptance(float(acc_in[j]), wp_radius, speed, turns[j]) for j in range(n)]
     )
 
-    x, y = follower.x, follower.y
-    ts = [0.0]
-    xs = [x]
-    ys = [y]
-    hs = [follower.chi]
-    rs = [follower.rate]
-    miss = np.full(n, np.nan)
-    miss_t = np.full(n, np.nan)
-    how = [""] * n
 
+@dataclass(eq=False)
+class _Log:
+    """What a flight records: the samples, per item its closest approach (m), when (s) and
+    how it was completed, the steps flown, and the item still measured after it is done."""
+
+    samples: list[tuple[float, float, float, float, float]]  # t, x, y, heading, turn rate
+    miss: np.ndarray
+    miss_t: np.ndarray
+    how: list[str]
+    step: int = 0
+    trailing: int = -1
+
+    @classmethod
+    def begin(cls, follower: L1Follower, n: int) -> _Log:
+        start = (0.0, follower.x, follower.y, follower.chi, follower.rate)
+        return cls([start], np.full(n, np.nan), np.full(n, np.nan), [""] * n)
+
+
+def _fly_items(
+    follower: L1Follower,
+    log: _Log,
+    targets: list[tuple[float, float]],
+    acc: list[float],
+    steps_max: int,
+    dt: float,
+) -> int:
+    """Fly the items in order, at most ``steps_max`` steps; the item current at the end."""
+    n = len(targets)
+    x, y = follower.x, follower.y
+    miss, miss_t, how, samples = log.miss, log.miss_t, log.how, log.samples
     prev = (x, y)
-    k = 0
-    step = 0
-    t = 0.0
+    k, step, t = 0, 0, 0.0
     if n:
         miss[0] = math.hypot(x - targets[0][0], y - targets[0][1])
         miss_t[0] = 0.0
     # After item j is done, its distance is still measured until it grows: the closest
     # approach usually comes just after entering the acceptance circle.
     trailing = -1
-    acc_list = acc_used.tolist()
-    reach = speed * dt  # no point of a step is nearer a target than its end minus this
+    reach = follower.speed * dt  # no point of a step is nearer a target than its end minus this
     d = math.hypot(x - targets[0][0], y - targets[0][1]) if n else 0.0
     while k < n:
         nxt = targets[k]
         # Plane::verify_nav_wp: update_waypoint gives this cycle's demand, then the item is
         # checked; a new item is steered for from the next cycle, one item per cycle.
         demand = follower.waypoint_demand(prev, nxt, dt)
-        if d <= acc_list[k]:
+        if d <= acc[k]:
             how[k] = "radius"
         elif past_finish_line(x, y, prev, nxt):
             how[k] = "finish_line"
@@ -507,11 +571,7 @@ def fly(
         x0, y0 = x, y
         x, y = follower.x, follower.y
         t = step * dt
-        ts.append(t)
-        xs.append(x)
-        ys.append(y)
-        hs.append(follower.chi)
-        rs.append(follower.rate)
+        samples.append((t, x, y, follower.chi, follower.rate))
         d = math.hypot(x - nxt[0], y - nxt[1])
         if d - reach < miss[k]:
             ds, f = segment_distance(nxt, x0, y0, x, y)
@@ -520,27 +580,30 @@ def fly(
                 miss_t[k] = t - dt + f * dt
         if trailing >= 0:
             trailing = _trail(miss, miss_t, trailing, targets[trailing], x0, y0, x, y, t, dt)
-    # Past the last item: on along its leg only to finish measuring it.
-    if k >= n and trailing >= 0:
-        a_pt = targets[n - 2] if n > 1 else (float(start[0]), float(start[1]))
-        while trailing >= 0 and step < steps_max:
-            follower.waypoint_step(a_pt, targets[n - 1], dt)
-            step += 1
-            x0, y0 = x, y
-            x, y = follower.x, follower.y
-            t = step * dt
-            trailing = _trail(miss, miss_t, trailing, targets[trailing], x0, y0, x, y, t, dt)
+    log.step, log.trailing = step, trailing
+    return k
 
-    return FlownPath(
-        times=np.asarray(ts),
-        positions=np.column_stack([xs, ys]),
-        headings=np.degrees(np.asarray(hs)) % 360.0,
-        turn_rates=np.degrees(np.asarray(rs)),
-        miss_m=miss,
-        closest_time_s=miss_t,
-        completed_by=tuple(how),
-        acceptance_m=acc_used,
-    )
+
+def _trail_on(
+    follower: L1Follower,
+    log: _Log,
+    a_pt: tuple[float, float],
+    targets: list[tuple[float, float]],
+    steps_max: int,
+    dt: float,
+) -> None:
+    """After the last item: fly on along its leg (not recorded) until the item still
+    measured stops coming closer."""
+    x, y = follower.x, follower.y
+    step, trailing = log.step, log.trailing
+    while trailing >= 0 and step < steps_max:
+        follower.waypoint_step(a_pt, targets[-1], dt)
+        step += 1
+        x0, y0 = x, y
+        x, y = follower.x, follower.y
+        t = step * dt
+        trailing = _trail(log.miss, log.miss_t, trailing, targets[trailing], x0, y0, x, y, t, dt)
+    log.step, log.trailing = step, trailing
 
 
 def _trail(
