@@ -469,6 +469,30 @@ def _to_local(model: BaseModel, problems: list[str]):
 
 
 def _semantic_problems(s: Scenario) -> list[str]:
+    """What only the whole scenario can tell: ids, time windows, the zones' polygons, and
+    points inside or too close to a zone."""
+    problems = _id_problems(s)
+    for i, t in enumerate(s.tasks):
+        if t.time_window is not None and t.time_window[1] < t.time_window[0]:
+            problems.append(
+                f"tasks[{i}].time_window: end {t.time_window[1]:g} s is before start "
+                f"{t.time_window[0]:g} s"
+            )
+    total = sum(len(z.polygon) for z in s.zones)
+    if total > MAX_TOTAL_ZONE_VERTICES:
+        problems.append(
+            f"no_fly_zones: {total} polygon vertices in all, more than the limit of "
+            f"{MAX_TOTAL_ZONE_VERTICES}"
+        )
+        return problems
+    polygons = _zone_polygons(s, problems)
+    if polygons:
+        problems += _points_near_zones(s, polygons)
+    return problems
+
+
+def _id_problems(s: Scenario) -> list[str]:
+    """No vehicles; duplicate ids in a section; a MAVLink system id used twice."""
     problems: list[str] = []
     if not s.vehicles:
         problems.append("vehicles: no vehicles (at least one is needed)")
@@ -490,21 +514,12 @@ def _semantic_problems(s: Scenario) -> list[str]:
                 f"vehicles[{sysids[v.system_id]}]"
             )
         sysids.setdefault(v.system_id, i)
+    return problems
 
-    for i, t in enumerate(s.tasks):
-        if t.time_window is not None and t.time_window[1] < t.time_window[0]:
-            problems.append(
-                f"tasks[{i}].time_window: end {t.time_window[1]:g} s is before start "
-                f"{t.time_window[0]:g} s"
-            )
 
-    total = sum(len(z.polygon) for z in s.zones)
-    if total > MAX_TOTAL_ZONE_VERTICES:
-        problems.append(
-            f"no_fly_zones: {total} polygon vertices in all, more than the limit of "
-            f"{MAX_TOTAL_ZONE_VERTICES}"
-        )
-        return problems
+def _zone_polygons(s: Scenario, problems: list[str]) -> list[tuple[int, NoFlyZone, Polygon]]:
+    """The zones whose polygons are valid (index, zone, polygon); the others' problems are
+    added to ``problems``."""
     polygons: list[tuple[int, NoFlyZone, Polygon]] = []
     for i, z in enumerate(s.zones):
         if len(z.polygon) < 3:
@@ -528,32 +543,35 @@ def _semantic_problems(s: Scenario) -> list[str]:
             problems.append(f"no_fly_zones[{i}].polygon: has zero area")
             continue
         polygons.append((i, z, poly))
+    return polygons
 
-    if polygons:
-        shapes = [p for _, _, p in polygons]
-        tree = shapely.STRtree(shapes)
-        for section, items in (("vehicles", s.vehicles), ("tasks", s.tasks)):
-            word = "starts" if section == "vehicles" else "lies"
-            for i, item in enumerate(items):
-                if not np.all(np.isfinite(item.position)):
+
+def _points_near_zones(s: Scenario, polygons: list[tuple[int, NoFlyZone, Polygon]]) -> list[str]:
+    """Starts and tasks inside a zone or closer to one than the safety distance."""
+    problems: list[str] = []
+    tree = shapely.STRtree([p for _, _, p in polygons])
+    for section, items in (("vehicles", s.vehicles), ("tasks", s.tasks)):
+        word = "starts" if section == "vehicles" else "lies"
+        for i, item in enumerate(items):
+            if not np.all(np.isfinite(item.position)):
+                continue
+            pt = ShapelyPoint(item.position)
+            near = tree.query(pt, predicate="dwithin", distance=s.safety_distance)
+            for k in sorted(near):
+                _, zone, poly = polygons[k]
+                if poly.covers(pt):
+                    problems.append(
+                        f"{section}[{i}].position: {section[:-1]} '{item.id}' {word} inside "
+                        f"no-fly zone '{zone.id}'"
+                    )
                     continue
-                pt = ShapelyPoint(item.position)
-                near = tree.query(pt, predicate="dwithin", distance=s.safety_distance)
-                for k in sorted(near):
-                    _, zone, poly = polygons[k]
-                    if poly.covers(pt):
-                        problems.append(
-                            f"{section}[{i}].position: {section[:-1]} '{item.id}' {word} inside "
-                            f"no-fly zone '{zone.id}'"
-                        )
-                    else:
-                        d = poly.distance(pt)
-                        if d < s.safety_distance:
-                            problems.append(
-                                f"{section}[{i}].position: {section[:-1]} '{item.id}' {word} "
-                                f"{d:.0f} m from no-fly zone '{zone.id}', closer than "
-                                f"safety_distance {s.safety_distance:g} m"
-                            )
+                d = poly.distance(pt)
+                if d < s.safety_distance:
+                    problems.append(
+                        f"{section}[{i}].position: {section[:-1]} '{item.id}' {word} "
+                        f"{d:.0f} m from no-fly zone '{zone.id}', closer than "
+                        f"safety_distance {s.safety_distance:g} m"
+                    )
     return problems
 
 

@@ -13,10 +13,11 @@ Pure computation: no files, no MAVLink. :func:`plan_scenario` returns a
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import itertools
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -26,7 +27,7 @@ from planner.objective import leg_lengths, objective_from_legs
 from planner.paths import CostMatrix, cost_matrix, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
 from planner.problem import Problem
-from planner.scenario import Scenario
+from planner.scenario import Scenario, Vehicle
 from planner.tracks.flight_check import check_flight
 from planner.tracks.flyable import flyable_track
 
@@ -49,41 +50,27 @@ def plan_scenario(
     if solver not in SOLVERS:  # before any work, not after the cost matrix
         names = ", ".join(sorted(SOLVERS))
         raise UnknownSolverError(f"unknown solver {solver!r}; choose one of: {names}")
-    timings: dict[str, float] = {}
-    t_start = time.perf_counter()
-
-    def stage(name: str) -> float:
-        if progress is not None:
-            progress(name)
-        return time.perf_counter()
-
-    t0 = stage("paths")
-    matrix = cost_matrix(scenario)
-    why = unreachable_message(scenario, matrix)
-    if why is not None:
-        raise UnreachableError(why)
-    timings["paths"] = time.perf_counter() - t0
-
-    t0 = stage("assign")
-    problem = Problem.from_scenario(scenario, matrix)  # with the turn model of its routes
-    assignment = solve(problem, solver=solver, seed=seed)
-    timings["assign"] = time.perf_counter() - t0
-
-    t0 = stage("smooth")
-    plans = tuple(
-        _vehicle_plan(scenario, problem, matrix, i, assignment.routes[i])
-        for i in range(len(scenario.vehicles))
-    )
-    timings["smooth"] = time.perf_counter() - t0
-
-    t0 = stage("fly")
-    plans = tuple(
-        dataclasses.replace(p, flight=check_flight(scenario, problem, i, p)) if p.has_tasks else p
-        for i, p in enumerate(plans)
-    )
-    timings["fly"] = time.perf_counter() - t0
-    timings["total"] = time.perf_counter() - t_start
-
+    clock = _Clock(progress)
+    with clock.stage("paths"):
+        matrix = cost_matrix(scenario)
+        why = unreachable_message(scenario, matrix)
+        if why is not None:
+            raise UnreachableError(why)
+    with clock.stage("assign"):
+        problem = Problem.from_scenario(scenario, matrix)  # with the turn model of its routes
+        assignment = solve(problem, solver=solver, seed=seed)
+    with clock.stage("smooth"):
+        plans = tuple(
+            _vehicle_plan(scenario, problem, matrix, i, assignment.routes[i])
+            for i in range(len(scenario.vehicles))
+        )
+    with clock.stage("fly"):
+        plans = tuple(
+            dataclasses.replace(p, flight=check_flight(scenario, problem, i, p))
+            if p.has_tasks
+            else p
+            for i, p in enumerate(plans)
+        )
     unassigned = sorted(assignment.unassigned)
     return PlanResult(
         scenario_name=scenario.name,
@@ -93,9 +80,29 @@ def plan_scenario(
         flown_objective=float(sum(p.flown_objective for p in plans)),
         unassigned=tuple(scenario.tasks[j].id for j in unassigned),
         unassigned_reasons={scenario.tasks[j].id: assignment.unassigned[j] for j in unassigned},
-        timings_s=timings,
+        timings_s=clock.timings(),
         problem=problem,
     )
+
+
+class _Clock:
+    """Each stage's wall time (s), and the total since the clock was made."""
+
+    def __init__(self, progress: Callable[[str], None] | None) -> None:
+        self._progress = progress
+        self._start = time.perf_counter()
+        self._timings: dict[str, float] = {}
+
+    @contextlib.contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        if self._progress is not None:
+            self._progress(name)
+        t0 = time.perf_counter()
+        yield
+        self._timings[name] = time.perf_counter() - t0
+
+    def timings(self) -> dict[str, float]:
+        return {**self._timings, "total": time.perf_counter() - self._start}
 
 
 def _vehicle_plan(
@@ -105,8 +112,9 @@ def _vehicle_plan(
     i: int,
     route: tuple[int, ...],
 ) -> VehiclePlan:
+    """Vehicle i's plan along its assigned ``route`` (task indices): the predicted legs, the
+    flyable track and its waypoints (:func:`flyable_track`), and the objective flown."""
     vehicle = scenario.vehicles[i]
-    n = len(scenario.vehicles)
     if not route:
         start = np.array([vehicle.position], dtype=float)
         return VehiclePlan(
@@ -118,15 +126,9 @@ def _vehicle_plan(
             predicted_objective=0.0,
             waypoints=start,
         )
-    # Point indices in scenario.points order: vehicle starts, then tasks.
-    stops = [i, *(n + j for j in route)]
     flies_home = scenario.mission.flies_home
-    if flies_home:
-        stops.append(i)
-    legs = [matrix.route(a, b) for a, b in itertools.pairwise(stops)]
-    predicted_legs = [float(leg.length) for leg in legs]
-    route_points = _join([np.asarray(leg.points, dtype=float) for leg in legs])
-
+    legs = _legs(scenario, matrix, i, route, flies_home)
+    predicted = float(sum(float(leg.length) for leg in legs))
     track, waypoints, on_task, _misses = flyable_track(scenario, vehicle, legs, flies_home, route)
     waypoints = np.asarray(waypoints, dtype=float)
     on_task = tuple(int(k) for k in on_task)
@@ -135,34 +137,48 @@ def _vehicle_plan(
             f"vehicle {vehicle.id}: sampling placed {len(on_task)} waypoints on its "
             f"{len(route)} tasks"
         )
-    seg = np.hypot(*np.diff(waypoints, axis=0).T)
-    along = np.concatenate([[0.0], np.cumsum(seg)])
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(waypoints, axis=0).T))])
     flown_legs = np.diff(np.concatenate([[0.0], along[list(on_task)]]))
-    waypoint_length = float(along[-1])
-    # The aircraft flies about the curve, which is longer than the chords between waypoints.
-    flown_length = max(waypoint_length, float(track.length))
-    if flown_length > vehicle.range:
-        raise PlanningError(
-            f"vehicle {vehicle.id}: its flyable track is {flown_length / 1000:.2f} km, "
-            f"longer than its range of {vehicle.range / 1000:.2f} km "
-            f"(predicted route {sum(predicted_legs) / 1000:.2f} km)"
-        )
+    _check_range(vehicle, max(float(along[-1]), float(track.length)), predicted)
     return VehiclePlan(
         vehicle=vehicle,
         task_indices=tuple(route),
         task_ids=tuple(scenario.tasks[j].id for j in route),
-        route_points=route_points,
-        predicted_length=float(sum(predicted_legs)),
+        route_points=_join([np.asarray(leg.points, dtype=float) for leg in legs]),
+        predicted_length=predicted,
         # with the turns flown on the legs (planner.turn_cost), as the assignment saw them
         predicted_objective=objective_from_legs(problem, i, route, leg_lengths(problem, i, route)),
         track=track,
         waypoints=waypoints,
         task_waypoint_indices=on_task,
-        waypoint_length=waypoint_length,
+        waypoint_length=float(along[-1]),
         flown_leg_lengths=tuple(float(x) for x in flown_legs),
         flown_objective=objective_from_legs(problem, i, route, flown_legs),
         notes=tuple(track.notes),
     )
+
+
+def _legs(
+    scenario: Scenario, matrix: CostMatrix, i: int, route: tuple[int, ...], flies_home: bool
+) -> list:
+    """Vehicle i's predicted legs: start -> each task of ``route`` (-> home)."""
+    n = len(scenario.vehicles)
+    # Point indices in scenario.points order: vehicle starts, then tasks.
+    stops = [i, *(n + j for j in route)]
+    if flies_home:
+        stops.append(i)
+    return [matrix.route(a, b) for a, b in itertools.pairwise(stops)]
+
+
+def _check_range(vehicle: Vehicle, flown_length: float, predicted: float) -> None:
+    """Refuse a track the vehicle cannot fly: the aircraft flies about the curve, longer
+    than the chords between its waypoints, so ``flown_length`` is the longer of the two."""
+    if flown_length > vehicle.range:
+        raise PlanningError(
+            f"vehicle {vehicle.id}: its flyable track is {flown_length / 1000:.2f} km, "
+            f"longer than its range of {vehicle.range / 1000:.2f} km "
+            f"(predicted route {predicted / 1000:.2f} km)"
+        )
 
 
 def _join(polylines: list[np.ndarray]) -> np.ndarray:

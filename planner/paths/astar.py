@@ -43,14 +43,7 @@ def astar(
         raise ValueError(f"lambda must be finite and >= 1, got {lam}")
     h = (lam * np.hypot(xy[:, 0] - goal_xy[0], xy[:, 1] - goal_xy[1])).tolist()
     goal_id = -1
-    g: dict[int, float] = {}
-    parent: dict[int, int] = {}
-    heap: list[tuple[float, float, int]] = []
-    for v, dist in start.items():
-        if dist < g.get(v, math.inf):
-            g[v] = dist
-            parent[v] = -2  # reached straight from the start
-            heapq.heappush(heap, (dist + h[v], dist, v))
+    g, parent, heap = _seed(start, h)
     closed: set[int] = set()
     best_goal = math.inf
     expansions = 0
@@ -79,10 +72,30 @@ def astar(
                 heapq.heappush(heap, (gw + h[w], gw, w))
     if not math.isfinite(best_goal):
         return None
+    return _walk_back(parent, goal_id), best_goal, expansions
+
+
+def _walk_back(parent: dict[int, int], goal_id: int) -> list[int]:
+    """The nodes from the start to the goal, following ``parent`` back from the goal."""
     path = []
     v = parent[goal_id]
     while v >= 0:
         path.append(v)
         v = parent[v]
     path.reverse()
-    return path, best_goal, expansions
+    return path
+
+
+def _seed(
+    start: dict[int, float], h: list[float]
+) -> tuple[dict[int, float], dict[int, int], list[tuple[float, float, int]]]:
+    """The search's costs, parents and open heap with the nodes the start sees."""
+    g: dict[int, float] = {}
+    parent: dict[int, int] = {}
+    heap: list[tuple[float, float, int]] = []
+    for v, dist in start.items():
+        if dist < g.get(v, math.inf):
+            g[v] = dist
+            parent[v] = -2  # reached straight from the start
+            heapq.heappush(heap, (dist + h[v], dist, v))
+    return g, parent, heap

@@ -191,6 +191,61 @@ def _grown_pieces(
     polygon is processed in one array pass.
     """
     pieces: list[list[np.ndarray]] = [[polys[k : k + 1]] for k in range(len(polys))]
+    g = _ring_edges(polys)
+    pts, rid = g.pts, g.rid
+    # Obstacle on the left of every ring, so the outward normal points to the right.
+    normal = np.column_stack([g.e[:, 1], -g.e[:, 0]]) / g.length[:, None]
+    off = d * normal
+    strips = shapely.polygons(np.stack([pts, pts[g.nxt], pts[g.nxt] + off, pts + off], axis=1))
+    n_in = normal[g.prv]  # normal of the edge arriving at vertex k
+    turn = np.arctan2(
+        n_in[:, 0] * normal[:, 1] - n_in[:, 1] * normal[:, 0],
+        np.einsum("ij,ij->i", n_in, normal),
+    )
+    corner = np.flatnonzero(turn > 1e-12)  # convex vertices carry an arc
+    a0 = np.arctan2(n_in[corner, 1], n_in[corner, 0])
+    m = np.maximum(1, np.ceil(turn[corner] / max_step - 1e-9)).astype(np.int64)
+    special, near = _corners_near(g, corner, d, max_step, keep_free)
+    fans = _fans(pts[corner[~special]], a0[~special], turn[corner[~special]], m[~special], d)
+    own_fan = {}
+    for k in np.flatnonzero(special).tolist():  # a free point may sit in a cap: its own tangent
+        c = pts[corner[k]]
+        angles = a0[k] + turn[corner[k]] * np.arange(m[k] + 1) / m[k]
+        angles = _with_free_points(c, angles, d, keep_free[near[rid[corner[k]]]])
+        own_fan[k] = Polygon(_tangent_polygon(c, angles, d))
+    # Assemble per polygon, ring by ring: strips, then special fans, then the other fans.
+    ring_of_corner = rid[corner]
+    fan_start = np.searchsorted(ring_of_corner[~special], np.arange(g.n_rings + 1))
+    corner_start = np.searchsorted(ring_of_corner, np.arange(g.n_rings + 1))
+    for r in np.flatnonzero(g.count).tolist():
+        out = pieces[g.owner[r]]
+        out.append(strips[g.start[r] : g.start[r + 1]])
+        own = [own_fan[k] for k in range(corner_start[r], corner_start[r + 1]) if special[k]]
+        out.append(_object_array(own))
+        out.append(fans[fan_start[r] : fan_start[r + 1]])
+    return [np.concatenate(p) for p in pieces]
+
+
+@dataclass(frozen=True, eq=False)
+class _Edges:
+    """Every ring of some polygons as flat arrays, zero-length edges dropped: vertex k is
+    ``pts[k]`` on ring ``rid[k]``, its edge ``e[k]`` (of ``length[k]``) runs to vertex
+    ``nxt[k]``, the edge arriving at it from ``prv[k]``; ring r has ``count[r]`` vertices from
+    ``start[r]`` and belongs to polygon ``owner[r]``."""
+
+    n_rings: int
+    owner: np.ndarray
+    pts: np.ndarray
+    e: np.ndarray
+    length: np.ndarray
+    rid: np.ndarray
+    count: np.ndarray
+    start: np.ndarray
+    nxt: np.ndarray
+    prv: np.ndarray
+
+
+def _ring_edges(polys: np.ndarray) -> _Edges:
     rings, owner = shapely.get_rings(polys, return_index=True)
     coords, rid = shapely.get_coordinates(rings, return_index=True)
     size = np.bincount(rid, minlength=len(rings)) - 1  # without the closing coordinate
@@ -211,49 +266,27 @@ def _grown_pieces(
     local = np.arange(len(pts)) - start[rid]
     nxt = start[rid] + (local + 1) % np.maximum(count, 1)[rid]
     prv = start[rid] + (local - 1) % np.maximum(count, 1)[rid]
-    # Obstacle on the left of every ring, so the outward normal points to the right.
-    normal = np.column_stack([e[:, 1], -e[:, 0]]) / length[:, None]
-    off = d * normal
-    strips = shapely.polygons(np.stack([pts, pts[nxt], pts[nxt] + off, pts + off], axis=1))
-    n_in = normal[prv]  # normal of the edge arriving at vertex k
-    turn = np.arctan2(
-        n_in[:, 0] * normal[:, 1] - n_in[:, 1] * normal[:, 0],
-        np.einsum("ij,ij->i", n_in, normal),
-    )
-    corner = np.flatnonzero(turn > 1e-12)  # convex vertices carry an arc
-    a0 = np.arctan2(n_in[corner, 1], n_in[corner, 0])
-    m = np.maximum(1, np.ceil(turn[corner] / max_step - 1e-9)).astype(np.int64)
+    return _Edges(len(rings), owner, pts, e, length, rid, count, start, nxt, prv)
+
+
+def _corners_near(
+    g: _Edges, corner: np.ndarray, d: float, max_step: float, keep_free: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which corners a free point may lie in a cap of, and which free points are near each
+    ring (its box grown by 2 d: only those can fall in one of its caps)."""
     special = np.zeros(len(corner), dtype=bool)
-    near = np.zeros((len(rings), len(keep_free)), dtype=bool)
-    if len(keep_free) and len(pts):
-        # Only points near a ring (its box grown by 2 d) can fall in one of its caps.
-        lo = np.full((len(rings), 2), np.inf)
-        hi = np.full((len(rings), 2), -np.inf)
-        np.minimum.at(lo, rid, pts)
-        np.maximum.at(hi, rid, pts)
+    near = np.zeros((g.n_rings, len(keep_free)), dtype=bool)
+    if len(keep_free) and len(g.pts):
+        lo = np.full((g.n_rings, 2), np.inf)
+        hi = np.full((g.n_rings, 2), -np.inf)
+        np.minimum.at(lo, g.rid, g.pts)
+        np.maximum.at(hi, g.rid, g.pts)
         lo, hi = lo - 2 * d, hi + 2 * d
         near = np.all((keep_free[None] >= lo[:, None]) & (keep_free[None] <= hi[:, None]), axis=2)
         reach = d / math.cos(0.5 * max_step) * (1 + 1e-6)
-        gap = np.hypot(*(pts[corner][:, None, :] - keep_free[None, :, :]).transpose(2, 0, 1))
-        special = ((gap < reach) & near[rid[corner]]).any(axis=1)
-    fans = _fans(pts[corner[~special]], a0[~special], turn[corner[~special]], m[~special], d)
-    own_fan = {}
-    for k in np.flatnonzero(special).tolist():  # a free point may sit in a cap: its own tangent
-        c = pts[corner[k]]
-        angles = a0[k] + turn[corner[k]] * np.arange(m[k] + 1) / m[k]
-        angles = _with_free_points(c, angles, d, keep_free[near[rid[corner[k]]]])
-        own_fan[k] = Polygon(_tangent_polygon(c, angles, d))
-    # Assemble per polygon, ring by ring: strips, then special fans, then the other fans.
-    ring_of_corner = rid[corner]
-    fan_start = np.searchsorted(ring_of_corner[~special], np.arange(len(rings) + 1))
-    corner_start = np.searchsorted(ring_of_corner, np.arange(len(rings) + 1))
-    for r in np.flatnonzero(count).tolist():
-        out = pieces[owner[r]]
-        out.append(strips[start[r] : start[r + 1]])
-        own = [own_fan[k] for k in range(corner_start[r], corner_start[r + 1]) if special[k]]
-        out.append(_object_array(own))
-        out.append(fans[fan_start[r] : fan_start[r + 1]])
-    return [np.concatenate(p) for p in pieces]
+        gap = np.hypot(*(g.pts[corner][:, None, :] - keep_free[None, :, :]).transpose(2, 0, 1))
+        special = ((gap < reach) & near[g.rid[corner]]).any(axis=1)
+    return special, near
 
 
 def _fans(c: np.ndarray, a0: np.ndarray, turn: np.ndarray, m: np.ndarray, d: float) -> np.ndarray:
@@ -442,60 +475,11 @@ def _blockers(polys: list[Polygon], pieces: list[np.ndarray]) -> list[np.ndarray
 
 
 def _arrays(geometry, shrunk, polys, pieces, raw, clearance, max_step, tol) -> Obstacles:
-    # Every ring (exteriors, then each polygon's holes) without its closing coordinate.
-    parts = shapely.get_parts(geometry)
-    parts = parts[(shapely.get_type_id(parts) == 3) & ~shapely.is_empty(parts)]  # polygons
-    all_rings = shapely.get_rings(parts)
-    coords, rid = shapely.get_coordinates(all_rings, return_index=True)
-    counts = np.bincount(rid, minlength=len(all_rings)) - 1
-    first = np.concatenate([[0], np.cumsum(counts + 1)[:-1]]).astype(np.int64)
-    local = np.arange(len(coords)) - first[rid]
-    used = counts >= 3
-    vertices = coords[(local < counts[rid]) & used[rid]]
-    sizes = counts[used].astype(np.int64)
-    rings = np.split(vertices, np.cumsum(sizes)[:-1]) if len(sizes) else []
-    start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-    ring = np.repeat(np.arange(len(rings)), sizes)
-    local = np.arange(len(vertices)) - start[ring]
-    nxt = start[ring] + (local + 1) % sizes[ring] if len(rings) else np.empty(0, np.int64)
-    prv = start[ring] + (local - 1) % sizes[ring] if len(rings) else np.empty(0, np.int64)
-
-    # Groups of up to 8 consecutive edges of one ring, each with a bounding box, prune the
-    # segment-edge tests to the edges that can possibly meet a segment.
-    group_size = 8
-    gstarts = [
-        s + o for s, n in zip(start[:-1], sizes, strict=True) for o in range(0, n, group_size)
-    ]
-    group_start = np.array([*gstarts, len(vertices)], dtype=np.int64)
-    if len(vertices):
-        last_end = nxt[group_start[1:] - 1]
-        sizes_g = np.diff(group_start) + 1
-        gidx = np.repeat(group_start[:-1] - np.cumsum(sizes_g) + sizes_g, sizes_g) + np.arange(
-            sizes_g.sum()
-        )
-        gidx[np.cumsum(sizes_g) - 1] = last_end
-        group_xy = vertices[gidx]
-        group_xy_start = np.concatenate([[0], np.cumsum(sizes_g)]).astype(np.int64)
-    else:
-        group_xy, group_xy_start = np.empty((0, 2)), np.zeros(1, dtype=np.int64)
-    if len(vertices):
-        a, b = vertices, vertices[nxt]
-        lo, hi = np.minimum(a, b), np.maximum(a, b)
-        gmin = np.minimum.reduceat(lo, group_start[:-1], axis=0) - tol
-        gmax = np.maximum.reduceat(hi, group_start[:-1], axis=0) + tol
-        group_bbox = np.hstack([gmin, gmax])
-    else:
-        group_bbox = np.empty((0, 4))
-
-    # Convex vertices (left turn with the obstacle on the left) are the graph nodes.
-    if len(vertices):
-        e_in = vertices - vertices[prv]
-        e_out = vertices[nxt] - vertices
-        cross = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
-        norm = np.hypot(*e_in.T) * np.hypot(*e_out.T)
-        nodes = np.flatnonzero(cross > 1e-12 * norm)
-    else:
-        nodes = np.empty(0, np.int64)
+    vertices, rings, ring, start, sizes, nxt, prv = _rings_of(geometry)
+    group_start, group_xy, group_xy_start, group_bbox = _edge_groups(
+        vertices, start, sizes, nxt, tol
+    )
+    nodes = _convex_vertices(vertices, nxt, prv)
     node_flag = _touching_nodes(vertices, ring, nodes, rings, tol)
     return Obstacles(
         geometry=geometry,
@@ -517,6 +501,67 @@ def _arrays(geometry, shrunk, polys, pieces, raw, clearance, max_step, tol) -> O
         zone_pieces=tuple(pieces),
         raw_union=raw,
     )
+
+
+def _rings_of(geometry: shapely.Geometry) -> tuple:
+    """Every ring (exteriors, then each polygon's holes) without its closing coordinate: the
+    vertices, the rings as arrays, each vertex's ring, each ring's start and size, and each
+    vertex's next and previous vertex on its ring."""
+    parts = shapely.get_parts(geometry)
+    parts = parts[(shapely.get_type_id(parts) == 3) & ~shapely.is_empty(parts)]  # polygons
+    all_rings = shapely.get_rings(parts)
+    coords, rid = shapely.get_coordinates(all_rings, return_index=True)
+    counts = np.bincount(rid, minlength=len(all_rings)) - 1
+    first = np.concatenate([[0], np.cumsum(counts + 1)[:-1]]).astype(np.int64)
+    local = np.arange(len(coords)) - first[rid]
+    used = counts >= 3
+    vertices = coords[(local < counts[rid]) & used[rid]]
+    sizes = counts[used].astype(np.int64)
+    rings = np.split(vertices, np.cumsum(sizes)[:-1]) if len(sizes) else []
+    start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    ring = np.repeat(np.arange(len(rings)), sizes)
+    local = np.arange(len(vertices)) - start[ring]
+    nxt = start[ring] + (local + 1) % sizes[ring] if len(rings) else np.empty(0, np.int64)
+    prv = start[ring] + (local - 1) % sizes[ring] if len(rings) else np.empty(0, np.int64)
+    return vertices, rings, ring, start, sizes, nxt, prv
+
+
+def _edge_groups(vertices, start, sizes, nxt, tol) -> tuple:
+    """Groups of up to 8 consecutive edges of one ring, each with a bounding box: they prune
+    the segment-edge tests to the edges that can possibly meet a segment. Returns each
+    group's first edge, the groups' vertices (with the last edge's end) and where each
+    group's start there, and the boxes (x0, y0, x1, y1, grown by ``tol``)."""
+    group_size = 8
+    gstarts = [
+        s + o for s, n in zip(start[:-1], sizes, strict=True) for o in range(0, n, group_size)
+    ]
+    group_start = np.array([*gstarts, len(vertices)], dtype=np.int64)
+    if not len(vertices):
+        return group_start, np.empty((0, 2)), np.zeros(1, dtype=np.int64), np.empty((0, 4))
+    last_end = nxt[group_start[1:] - 1]
+    sizes_g = np.diff(group_start) + 1
+    gidx = np.repeat(group_start[:-1] - np.cumsum(sizes_g) + sizes_g, sizes_g) + np.arange(
+        sizes_g.sum()
+    )
+    gidx[np.cumsum(sizes_g) - 1] = last_end
+    group_xy = vertices[gidx]
+    group_xy_start = np.concatenate([[0], np.cumsum(sizes_g)]).astype(np.int64)
+    a, b = vertices, vertices[nxt]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    gmin = np.minimum.reduceat(lo, group_start[:-1], axis=0) - tol
+    gmax = np.maximum.reduceat(hi, group_start[:-1], axis=0) + tol
+    return group_start, group_xy, group_xy_start, np.hstack([gmin, gmax])
+
+
+def _convex_vertices(vertices: np.ndarray, nxt: np.ndarray, prv: np.ndarray) -> np.ndarray:
+    """The graph nodes: the convex vertices (a left turn, the obstacle on the left)."""
+    if not len(vertices):
+        return np.empty(0, np.int64)
+    e_in = vertices - vertices[prv]
+    e_out = vertices[nxt] - vertices
+    cross = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
+    norm = np.hypot(*e_in.T) * np.hypot(*e_out.T)
+    return np.flatnonzero(cross > 1e-12 * norm)
 
 
 def _touching_nodes(vertices, ring, nodes, rings, tol) -> np.ndarray:

@@ -259,7 +259,6 @@ def visible_pairs(
     rel = q - p
     r = np.hypot(rel[:, 0], rel[:, 1])
     phi = np.arctan2(rel[:, 1], rel[:, 0])
-    blocked = np.zeros(n, dtype=bool)
     ambiguous = np.zeros(n, dtype=bool) if exact is None else exact.copy()
     none = np.full(n, -1, dtype=np.int64)
     pv = none if src_node is None else _vertex_of(obs, src_node[si])
@@ -270,25 +269,37 @@ def visible_pairs(
     if n * len(obs.vertices) <= _DIRECT:
         b, amb = _test_direct(obs, p, q, r, pv, qv)
         return _decide(obs, p, q, r, b, ambiguous | amb)
-    n_groups = len(obs.group_bbox)
-    if n * n_groups <= _SMALL:
+    if n * len(obs.group_bbox) <= _SMALL:
         # Few segments: the wedge set-up would cost more than testing every group's box.
-        seg, grp = np.divmod(np.arange(n * n_groups), n_groups)
-        gb = obs.group_bbox[grp]
-        ps, qs = p[seg], q[seg]
-        hit = (
-            (np.minimum(ps[:, 0], qs[:, 0]) <= gb[:, 2])
-            & (np.maximum(ps[:, 0], qs[:, 0]) >= gb[:, 0])
-            & (np.minimum(ps[:, 1], qs[:, 1]) <= gb[:, 3])
-            & (np.maximum(ps[:, 1], qs[:, 1]) >= gb[:, 1])
-        )
-        seg, grp = seg[hit], grp[hit]
-        count = obs.group_start[grp + 1] - obs.group_start[grp]
-        b, amb = _test_pairs(obs, p, q, r, pv, qv, seg, grp, count)
+        b, amb = _test_boxes(obs, p, q, r, pv, qv)
         return _decide(obs, p, q, r, b, ambiguous | amb)
+    blocked = _blocked_by_pieces(obs, src, si, r, phi)
+    b, amb = _test_wedges(obs, src, si, p, q, r, phi, pv, qv, np.flatnonzero(~blocked))
+    return _decide(obs, p, q, r, blocked | b, ambiguous | amb)
 
-    # 1. Blockers: a segment strictly through a convex piece of an obstacle is blocked.
-    live = np.arange(n)
+
+def _test_boxes(obs, p, q, r, pv, qv) -> tuple[np.ndarray, np.ndarray]:
+    """Blocked / ambiguous per segment, testing the edges of every group whose box it meets."""
+    n_groups = len(obs.group_bbox)
+    seg, grp = np.divmod(np.arange(len(p) * n_groups), n_groups)
+    gb = obs.group_bbox[grp]
+    ps, qs = p[seg], q[seg]
+    hit = (
+        (np.minimum(ps[:, 0], qs[:, 0]) <= gb[:, 2])
+        & (np.maximum(ps[:, 0], qs[:, 0]) >= gb[:, 0])
+        & (np.minimum(ps[:, 1], qs[:, 1]) <= gb[:, 3])
+        & (np.maximum(ps[:, 1], qs[:, 1]) >= gb[:, 1])
+    )
+    seg, grp = seg[hit], grp[hit]
+    count = obs.group_start[grp + 1] - obs.group_start[grp]
+    return _test_pairs(obs, p, q, r, pv, qv, seg, grp, count)
+
+
+def _blocked_by_pieces(obs, src, si, r, phi) -> np.ndarray:
+    """Step 1, blockers: a segment strictly through a convex piece of an obstacle is
+    blocked."""
+    blocked = np.zeros(len(si), dtype=bool)
+    live = np.arange(len(si))
     for seg, row, k, w in _wedge_pairs(obs.blocker_xy, obs.blocker_start, src, si, r, phi, live):
         definite = (
             ~w.full[row, k]
@@ -297,8 +308,14 @@ def visible_pairs(
             & (w.ang < w.dmax[row, k] - 1e-7)
         )
         blocked[seg[definite]] = True
-    # 2. Edge groups whose wedge the segment crosses and whose near side it reaches.
-    live = np.flatnonzero(~blocked)
+    return blocked
+
+
+def _test_wedges(obs, src, si, p, q, r, phi, pv, qv, live) -> tuple[np.ndarray, np.ndarray]:
+    """Step 2: the ``live`` segments against the edge groups whose wedge they cross and whose
+    near side they reach, in chunks of about ``_CHUNK`` edge tests."""
+    blocked = np.zeros(len(si), dtype=bool)
+    ambiguous = np.zeros(len(si), dtype=bool)
     for seg, row, grp, w in _wedge_pairs(obs.group_xy, obs.group_xy_start, src, si, r, phi, live):
         near = r[seg] > w.rmin[row, grp] - 10 * obs.tol
         seg, grp = seg[near], grp[near]
@@ -310,7 +327,7 @@ def visible_pairs(
                 b, amb = _test_pairs(obs, p, q, r, pv, qv, seg[s0:s1], grp[s0:s1], count[s0:s1])
                 blocked |= b
                 ambiguous |= amb
-    return _decide(obs, p, q, r, blocked, ambiguous)
+    return blocked, ambiguous
 
 
 def _decide(obs, p, q, r, blocked, ambiguous) -> np.ndarray:
