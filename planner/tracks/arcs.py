@@ -170,3 +170,36 @@ def chain(
                 pieces.append(Piece("line", p, q, leg=leg, slot=slot))
                 length += seg
     return length, pieces
+
+
+def unit(v: np.ndarray) -> np.ndarray:
+    """v / |v| (v itself when zero)."""
+    n = float(np.hypot(v[0], v[1]))
+    return v / n if n > 0 else v
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> float:
+    """z component of a x b (> 0: b turns left of a)."""
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
+def trim_start(pieces: list[Piece], c: float) -> list[Piece]:
+    """``pieces`` without their first ``c`` m (a line): a free start begins at the stop."""
+    first = pieces[0]
+    u = unit(first.q - first.p)
+    rest = float(np.hypot(*(first.q - first.p))) - c
+    out = list(pieces[1:])
+    if rest > 1e-9:
+        out.insert(0, Piece("line", first.p + c * u, first.q, leg=first.leg, slot=first.slot))
+    return out
+
+
+def trim_end(pieces: list[Piece], c: float) -> list[Piece]:
+    """``pieces`` without their last ``c`` m (a line): a free end stops at the stop."""
+    last = pieces[-1]
+    u = unit(last.q - last.p)
+    rest = float(np.hypot(*(last.q - last.p))) - c
+    out = list(pieces[:-1])
+    if rest > 1e-9:
+        out.append(Piece("line", last.p, last.q - c * u, leg=last.leg, slot=last.slot))
+    return out

@@ -51,12 +51,16 @@ clearance we control, turn it into control points, and check the spline itself:
    banned instead; a dip of a few centimetres inside a safety circle widens every safety circle.
    The rounds end when the choices run out, or after ``MAX_FIXES`` rounds or ``MAX_CHAINS``
    leg evaluations.
-6. **Re-planning.** Then the legs are re-planned with the path predictor at a wider clearance
-   (safety distance + min(r_min, safety distance); legs whose ends are closer to a zone than
-   that stay as they are) and smoothed once more. If that fails too, :class:`TrackError` (a
-   PlanningError) names the vehicle, the place and why.
+6. **Fallbacks.** When the rounds end without a track, :func:`planner.tracks.retry.fallbacks`
+   says what to try next, in order: without run-ins, at the minimum radius, the legs
+   re-planned with the path predictor at a wider clearance (safety distance + min(r_min,
+   safety distance); legs whose ends are closer to a zone than that stay as they are). If
+   nothing works, :class:`TrackError` (a PlanningError) names the vehicle, the place and why.
 
-The result has passed :func:`planner.tracks.track.check_track` before it is returned.
+In code: :meth:`_Smoother.run` is steps 1 to 5 in rounds (:meth:`~_Smoother._solve` chooses,
+:meth:`~_Smoother._spline` builds, :meth:`~_Smoother._fix` measures and fixes; no step
+raises to steer another), :func:`smooth_builds` step 6. Every track has passed
+:func:`planner.tracks.track.check_track` before it is returned.
 """
 
 from __future__ import annotations
@@ -71,7 +75,16 @@ import shapely
 
 from planner.errors import MavplanError, PlanningError
 from planner.tracks import bspline
-from planner.tracks.arcs import Piece, Turn, chain, piece_length
+from planner.tracks.arcs import (
+    Piece,
+    Turn,
+    chain,
+    cross,
+    piece_length,
+    trim_end,
+    trim_start,
+    unit,
+)
 from planner.tracks.control_points import control_points
 from planner.tracks.retry import Build, fallbacks
 from planner.tracks.track import (
@@ -85,11 +98,10 @@ from planner.tracks.turns import (
     Option,
     Stop,
     TurnParams,
-    cross,
     fillet_turn,
     safety_turn,
     stop_turns,
-    unit,
+    task_options,
 )
 
 #: Largest angle between consecutive control points on an arc.
@@ -122,14 +134,6 @@ def _leg_points(leg) -> np.ndarray:
 def _starts_straight(pieces: list[Piece], c: float) -> bool:
     """Whether ``pieces`` is one line at least ``c`` long."""
     return bool(pieces) and pieces[0].kind == "line" and _length(pieces[0]) >= c * (1 + 1e-9)
-
-
-def _sides(a: np.ndarray, b: np.ndarray) -> tuple[int, ...]:
-    """The side of a turn from direction a to b; both when they are within 3 deg."""
-    c, d = cross(a, b), float(a @ b)
-    if abs(math.atan2(c, d)) < math.radians(3.0):
-        return (1, -1)
-    return (1,) if c > 0 else (-1,)
 
 
 def _length(p: Piece) -> float:
@@ -246,39 +250,7 @@ class _Smoother:
                         for s in (1, -1)
                     ]
             return opts
-        return self._task_options(d_in, d_out, stop.extended)
-
-    @staticmethod
-    def _task_options(d_in: np.ndarray, d_out: np.ndarray, extended: bool) -> list[Option]:
-        """Ways through a task where the route turns from d_in to d_out.
-
-        Headings: the bisector, and for sharper turns the bisector rotated by 1/6 and 1/3 of
-        the turn either way (the shortest path through a point is not always symmetric about
-        it), plus both perpendiculars for turns above 90 deg (loops either way). The bisector
-        gets every combination of turn sides, the others the sides that fit them (both when
-        within 3 deg of the route). Extended: more headings, every side combination.
-        """
-        turn = math.acos(max(-1.0, min(1.0, float(d_in @ d_out))))
-        sign = 1.0 if cross(d_in, d_out) >= 0 else -1.0
-        base = math.atan2(d_in[1], d_in[0]) + sign * turn / 2  # the bisector
-        offsets = [0.0]
-        if turn > math.radians(40.0):
-            offsets += [f * turn for f in (-1 / 3, -1 / 6, 1 / 6, 1 / 3)]
-        heads = [base + o for o in offsets]
-        if turn > math.radians(90.0):
-            perp = math.atan2(d_in[1], d_in[0]) + math.pi / 2
-            heads += [perp, perp + math.pi]
-        if extended:
-            heads += [math.atan2(d_in[1], d_in[0]), math.atan2(d_out[1], d_out[0])]
-            heads += [base + math.radians(o) for o in (-45.0, 45.0, 180.0)]
-        options = []
-        for i, a in enumerate(heads):
-            h = np.array([math.cos(a), math.sin(a)])
-            every = extended or i == 0  # the bisector: every side combination (S-bends too)
-            sides_in = (1, -1) if every else _sides(d_in, h)
-            sides_out = (1, -1) if every else _sides(h, d_out)
-            options += [Option(tuple(h), si, so) for si in sides_in for so in sides_out]
-        return options
+        return task_options(d_in, d_out, stop.extended)
 
     # ---- build
 
@@ -537,31 +509,11 @@ class _Smoother:
             if k < len(legs_pieces):
                 pieces = legs_pieces[k]
                 if opt.heading is None:  # free start: the first line begins at the stop
-                    pieces = self._trim_start(pieces, c)
+                    pieces = trim_start(pieces, c)
                 if self.stops[k + 1].options[choice[k + 1]].heading is None:
-                    pieces = self._trim_end(pieces, self.stops[k + 1].half)
+                    pieces = trim_end(pieces, self.stops[k + 1].half)
                 path += pieces
         return path
-
-    @staticmethod
-    def _trim_start(pieces: list[Piece], c: float) -> list[Piece]:
-        first = pieces[0]
-        u = unit(first.q - first.p)
-        rest = float(np.hypot(*(first.q - first.p))) - c
-        out = list(pieces[1:])
-        if rest > 1e-9:
-            out.insert(0, Piece("line", first.p + c * u, first.q, leg=first.leg, slot=first.slot))
-        return out
-
-    @staticmethod
-    def _trim_end(pieces: list[Piece], c: float) -> list[Piece]:
-        last = pieces[-1]
-        u = unit(last.q - last.p)
-        rest = float(np.hypot(*(last.q - last.p))) - c
-        out = list(pieces[:-1])
-        if rest > 1e-9:
-            out.append(Piece("line", last.p, last.q - c * u, leg=last.leg, slot=last.slot))
-        return out
 
     def _shorten_run_in(self, stops: Sequence[Stop]) -> bool:
         """Halve the run-in of the first of ``stops`` that has one (no run-in below a tenth),

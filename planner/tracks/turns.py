@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planner.tracks.arcs import Turn
+from planner.tracks.arcs import Turn, cross, unit
 from planner.tracks.flight import Guidance  # the flight model's defaults, one place
 
 #: Turns at stops are planned this many times r_min: flying a turn at r_min leaves the
@@ -111,17 +111,6 @@ class TurnParams:
     inset: float = 0.0  # how far the spline runs inside its circles, relative to the radius
 
 
-def unit(v: np.ndarray) -> np.ndarray:
-    """v / |v| (v itself when zero)."""
-    n = float(np.hypot(v[0], v[1]))
-    return v / n if n > 0 else v
-
-
-def cross(a: np.ndarray, b: np.ndarray) -> float:
-    """z component of a x b (> 0: b turns left of a)."""
-    return float(a[0] * b[1] - a[1] * b[0])
-
-
 def fillet_turn(
     v: np.ndarray, d_in: np.ndarray, d_out: np.ndarray, side: int, params: TurnParams
 ) -> Turn:
@@ -162,3 +151,43 @@ def stop_turns(
         ctr = stop.xy + stop.post * h + opt.side_out * r * left
         t_out = Turn(float(ctr[0]), float(ctr[1]), r, opt.side_out, "task_out")
     return t_in, t_out
+
+
+def _sides(a: np.ndarray, b: np.ndarray) -> tuple[int, ...]:
+    """The side of a turn from direction a to b; both when they are within 3 deg."""
+    c, d = cross(a, b), float(a @ b)
+    if abs(math.atan2(c, d)) < math.radians(3.0):
+        return (1, -1)
+    return (1,) if c > 0 else (-1,)
+
+
+def task_options(d_in: np.ndarray, d_out: np.ndarray, extended: bool) -> list[Option]:
+    """Ways through a task where the route turns from d_in to d_out.
+
+    Headings: the bisector, and for sharper turns the bisector rotated by 1/6 and 1/3 of
+    the turn either way (the shortest path through a point is not always symmetric about
+    it), plus both perpendiculars for turns above 90 deg (loops either way). The bisector
+    gets every combination of turn sides, the others the sides that fit them (both when
+    within 3 deg of the route). Extended: more headings, every side combination.
+    """
+    turn = math.acos(max(-1.0, min(1.0, float(d_in @ d_out))))
+    sign = 1.0 if cross(d_in, d_out) >= 0 else -1.0
+    base = math.atan2(d_in[1], d_in[0]) + sign * turn / 2  # the bisector
+    offsets = [0.0]
+    if turn > math.radians(40.0):
+        offsets += [f * turn for f in (-1 / 3, -1 / 6, 1 / 6, 1 / 3)]
+    heads = [base + o for o in offsets]
+    if turn > math.radians(90.0):
+        perp = math.atan2(d_in[1], d_in[0]) + math.pi / 2
+        heads += [perp, perp + math.pi]
+    if extended:
+        heads += [math.atan2(d_in[1], d_in[0]), math.atan2(d_out[1], d_out[0])]
+        heads += [base + math.radians(o) for o in (-45.0, 45.0, 180.0)]
+    options = []
+    for i, a in enumerate(heads):
+        h = np.array([math.cos(a), math.sin(a)])
+        every = extended or i == 0  # the bisector: every side combination (S-bends too)
+        sides_in = (1, -1) if every else _sides(d_in, h)
+        sides_out = (1, -1) if every else _sides(h, d_out)
+        options += [Option(tuple(h), si, so) for si in sides_in for so in sides_out]
+    return options
