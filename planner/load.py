@@ -30,6 +30,7 @@ from shapely.validation import explain_validity
 from planner.errors import ScenarioError
 from planner.files import FileReadError, read_bounded
 from planner.frame import LocalFrame
+from planner.guidance import Guidance
 from planner.scenario import (  # noqa: F401  (the limits are part of this module's interface)
     MAX_CAPABILITIES,
     MAX_COORD_M,
@@ -52,7 +53,6 @@ from planner.scenario import (  # noqa: F401  (the limits are part of this modul
     Vehicle,
     id_problem,
 )
-from planner.tracks.flight import Guidance
 
 # -- the file's schema, derived from the scenario's dataclasses --------------
 

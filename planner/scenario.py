@@ -21,7 +21,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BeforeValidator, Field, Strict
 
 from planner.frame import LocalFrame
-from planner.tracks.flight import Guidance
+from planner.guidance import Guidance
 
 # -- limits ---------------------------------------------------------------------
 # Every number and string is bounded, so nothing downstream sees a value that breaks file

@@ -37,23 +37,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field
 
-#: Default roll time constant, s (AP_RollController: gains.tau, RLL2SRV_TCONST default 0.5).
-ROLL_TIME_CONSTANT = 0.5
-#: NAVL1_XTRACK_I default (AP_L1_Control var_info).
-XTRACK_I_GAIN = 0.02
-#: ArduPlane WP_RADIUS default, m.
-WP_RADIUS = 90.0
+# The guidance's parameters live with the vehicle's values; the law is here.
+from planner.guidance import ROLL_TIME_CONSTANT, WP_RADIUS, XTRACK_I_GAIN, Guidance  # noqa: F401
+
 #: The model's control step, s. ArduPlane navigates at 10 Hz; the model holds each demand
 #: for 0.2 s and switches to the next item's leg one step after it is done (as
 #: verify_nav_wp does one cycle after update_waypoint): more lag than the autopilot, never
 #: less, and it keeps the plan-time check of the paper's scenario to a few hundredths of a
 #: second. The planner's check and the simulator step with it alike, so their flights agree.
 NAV_DT = 0.2
+#: The guidance of a vehicle the scenario gives none (ArduPlane's defaults).
+DEFAULT_GUIDANCE = Guidance()
 #: Guidance laws the model implements.
 LAWS = ("l1",)
 
@@ -63,48 +60,6 @@ _CAPTURE_SINE = 0.7071  # sine_Nu1 limit: 45-degree capture angle
 _XTRACK_I_BAND = math.radians(5.0)
 _XTRACK_I_LIMIT = 0.1
 _TWO_PI = 2.0 * math.pi
-
-
-@dataclass(frozen=True)
-class Guidance:
-    """A vehicle's waypoint guidance: ArduPlane's L1 controller (NAVL1_PERIOD, NAVL1_DAMPING).
-
-    Scenario form: ``guidance: {law: l1, period: 20, damping: 0.75, wp_radius: 90}``
-    (ArduPlane's defaults). ``xtrack_i`` is NAVL1_XTRACK_I, ``roll_tau`` the roll time
-    constant.
-    """
-
-    # The bounds (a scenario file's, planner.load) are AP_L1_Control's var_info ranges.
-    law: Literal["l1"] = "l1"
-    period: Annotated[float, Field(gt=0, le=60, allow_inf_nan=False)] = 20.0  # s, NAVL1_PERIOD
-    damping: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 0.75  # NAVL1_DAMPING
-    # m, WP_RADIUS: acceptance of items without param2
-    wp_radius: Annotated[float, Field(gt=0, le=10000, allow_inf_nan=False)] = WP_RADIUS
-    xtrack_i: float = XTRACK_I_GAIN
-    roll_tau: float = ROLL_TIME_CONSTANT
-
-    def l1_distance(self, speed: float) -> float:
-        """L1 distance, m: ``damping * period * speed / pi`` (AP_L1_Control::update_waypoint)."""
-        return self.damping * self.period * speed / math.pi
-
-    def turn_distance(self, wp_radius: float, speed: float, turn_angle_deg: float) -> float:
-        """How early an item is taken for a turn of this angle, m.
-
-        ``AP_L1_Control::turn_distance(wp_radius, turn_angle)``: min(WP_RADIUS, L1)
-        for 90 degrees or more, linearly less for smaller turns (EAS2TAS taken as 1).
-        """
-        distance_90 = min(wp_radius, self.l1_distance(speed))
-        turn = abs(turn_angle_deg)
-        return distance_90 if turn >= 90.0 else distance_90 * turn / 90.0
-
-    def acceptance(
-        self, param2: float, wp_radius: float, speed: float, turn_angle_deg: float
-    ) -> float:
-        """An item's acceptance distance, m (``Plane::verify_nav_wp``): param2 if set,
-        otherwise :meth:`turn_distance`."""
-        if param2 > 0:
-            return float(param2)
-        return self.turn_distance(wp_radius, speed, turn_angle_deg)
 
 
 def next_turn_angle(
@@ -432,7 +387,7 @@ def fly(
     heading_deg: float,
     speed: float,
     max_turn_rate_deg: float,
-    guidance: Guidance = Guidance(),
+    guidance: Guidance = DEFAULT_GUIDANCE,
     acceptance: np.ndarray | float = 0.0,
     wp_radius: float | None = None,
     dt: float = NAV_DT,

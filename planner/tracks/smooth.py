@@ -73,8 +73,8 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
+import planner.tracks.bspline as bspline
 from planner.errors import MavplanError, PlanningError
-from planner.tracks import bspline
 from planner.tracks.arcs import (
     Piece,
     Turn,

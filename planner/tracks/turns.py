@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from planner.guidance import Guidance  # the flight model's defaults, one place
 from planner.tracks.arcs import Turn, cross, unit
-from planner.tracks.flight import Guidance  # the flight model's defaults, one place
 
 #: Turns at stops are planned this many times r_min: flying a turn at r_min leaves the
 #: autopilot no turn rate to correct its lag (an L1-guided 90 deg turn at r_min is flown 370 m
