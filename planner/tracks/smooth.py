@@ -140,6 +140,33 @@ def _length(p: Piece) -> float:
     return float(np.hypot(*(p.q - p.p)))
 
 
+def _stops(
+    legs: list[np.ndarray],
+    return_home: bool,
+    task_ids: Sequence[str] | None,
+    run_in: Callable[[float], float] | None,
+    run_in_scale: Sequence[float] | None,
+) -> list[Stop]:
+    """The points the track passes exactly: the start, each task (with its run-in and scale),
+    the end (the last task, or home)."""
+    n_tasks = len(legs) - (1 if return_home else 0)
+    ids = list(task_ids) if task_ids is not None else [f"#{m + 1}" for m in range(n_tasks)]
+    stops = [Stop(legs[0][0].copy(), "start", "its start")]
+    for m, leg in enumerate(legs):
+        last = m == len(legs) - 1
+        if last and return_home:
+            stops.append(Stop(leg[-1].copy(), "end", "home"))
+        else:
+            kind = "end" if last else "task"
+            stops.append(Stop(leg[-1].copy(), kind, f"task {ids[m]}"))
+    if run_in is not None:
+        for m, stop in enumerate(stops[1 : 1 + n_tasks]):
+            stop.run_in = run_in
+            if run_in_scale is not None:
+                stop.run_in_scale = float(run_in_scale[m])
+    return stops
+
+
 class _Smoother:
     """One vehicle's smoothing: its stops and their options, the length-minimising choice (DP),
     the control points, and the check-and-fix rounds of :meth:`run`."""
@@ -167,22 +194,8 @@ class _Smoother:
         self.union = shapely.union_all(zones) if zones else None
         self.notes: list[str] = []
         self.legs = legs
-        n_tasks = len(legs) - (1 if return_home else 0)
-        ids = list(task_ids) if task_ids is not None else [f"#{m + 1}" for m in range(n_tasks)]
-        self.stops: list[Stop] = [Stop(legs[0][0].copy(), "start", "its start")]
-        for m, leg in enumerate(legs):
-            last = m == len(legs) - 1
-            if last and return_home:
-                self.stops.append(Stop(leg[-1].copy(), "end", "home"))
-            else:
-                kind = "end" if last else "task"
-                self.stops.append(Stop(leg[-1].copy(), kind, f"task {ids[m]}"))
-        self.n_tasks = n_tasks
-        if run_in is not None:
-            for m, stop in enumerate(self.stops[1 : 1 + n_tasks]):
-                stop.run_in = run_in
-                if run_in_scale is not None:
-                    stop.run_in_scale = float(run_in_scale[m])
+        self.n_tasks = len(legs) - (1 if return_home else 0)
+        self.stops = _stops(legs, return_home, task_ids, run_in, run_in_scale)
         self.start_heading = None if start_heading is None else unit(np.array(start_heading))
         # Obstacle slots of each leg: zone-vertex turns, then wraps added by fixes.
         self.obstacle_vertices = [self._vertices(leg) for leg in legs]
