@@ -41,6 +41,7 @@ from planner.scenario import (  # noqa: F401  (the limits are part of this modul
     MAX_VEHICLES,
     MAX_ZONE_VERTICES,
     MAX_ZONES,
+    CapabilityList,
     Distance,
     Ident,
     IdText,
@@ -106,7 +107,7 @@ _Vehicle = file_model(
     form={
         "id": (Ident, ...),
         "range": (typing.get_type_hints(Vehicle, include_extras=True)["range"] | None, None),
-        "capabilities": (_listed(IdText, MAX_CAPABILITIES), []),
+        "capabilities": (CapabilityList, []),
         "guidance": (_Guidance, _Guidance()),
     },
 )

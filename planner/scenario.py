@@ -18,7 +18,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BeforeValidator, Field, Strict
+from pydantic import AfterValidator, BeforeValidator, Field, Strict
 
 from planner.frame import LocalFrame
 from planner.guidance import Guidance
@@ -97,6 +97,12 @@ Weight = Annotated[float, _finite(0, MAX_WEIGHT)]
 NameText = Annotated[str, Field(max_length=MAX_NAME_CHARS), BeforeValidator(_check_text)]
 _IdString = Annotated[str, Field(min_length=1, max_length=MAX_ID_CHARS)]
 IdText = Annotated[_IdString, BeforeValidator(_check_text)]
+#: A vehicle's capabilities as a file lists them (each checked as text, named as the list).
+CapabilityList = Annotated[
+    list[_IdString],
+    Field(max_length=MAX_CAPABILITIES),
+    AfterValidator(lambda v: [_check_text(c) for c in v]),
+]
 #: An id as a file writes it: an integer or a string (the values hold its text); _check_id
 #: checks its text.
 Ident = Annotated[
