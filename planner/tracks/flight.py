@@ -495,9 +495,7 @@ def _fly_items(
     if n:
         miss[0] = math.hypot(x - targets[0][0], y - targets[0][1])
         miss_t[0] = 0.0
-    # After item j is done, its distance is still measured until it grows: the closest
-    # approach usually comes just after entering the acceptance circle.
-    trailing = -1
+    trailing = -1  # an item done but still measured until its distance grows (see _trail)
     reach = follower.speed * dt  # no point of a step is nearer a target than its end minus this
     d = math.hypot(x - targets[0][0], y - targets[0][1]) if n else 0.0
     while k < n:
@@ -573,7 +571,8 @@ def _trail(
     t: float,
     dt: float,
 ) -> int:
-    """Measure item j (done) on one more step; return j, or -1 once moving away from it."""
+    """Measure item j (done) on one more step; return j, or -1 once moving away from it (the
+    closest approach usually comes just after entering the acceptance circle)."""
     d, f = segment_distance(p, x0, y0, x1, y1)
     if d < miss[j]:
         miss[j] = d

@@ -67,23 +67,29 @@ def check_flight(scenario: Scenario, problem: Problem, i: int, plan: VehiclePlan
         for tid, r in zip(plan.task_ids, rows, strict=True)
     )
     clearance = zone_clearance(scenario.zones, path.positions)
-    times = np.array([t.time_s for t in tasks])
-    if np.all(np.isfinite(times)):
-        legs = np.diff(np.concatenate([[0.0], times])) * vehicle.speed
-        values = values_from_legs(problem, i, plan.task_indices, legs)
-        objective = float(sum(v for v, t in zip(values, tasks, strict=True) if t.within))
-    else:
-        objective = 0.0
     return VehicleFlight(
         tasks=tasks,
         length_m=path.length,
         duration_s=path.duration,
         clearance_m=min(clearance.values(), default=math.inf),
         zone_clearance_m=clearance,
-        objective=objective,
+        objective=_flown_objective(problem, i, plan, tasks),
         completed=path.completed,
         path=path,
     )
+
+
+def _flown_objective(
+    problem: Problem, i: int, plan: VehiclePlan, tasks: tuple[TaskFlight, ...]
+) -> float:
+    """The objective of the tasks passed within their radius, at the flown arrival times
+    (0 when a task is never reached)."""
+    times = np.array([t.time_s for t in tasks])
+    if not np.all(np.isfinite(times)):
+        return 0.0
+    legs = np.diff(np.concatenate([[0.0], times])) * plan.vehicle.speed
+    values = values_from_legs(problem, i, plan.task_indices, legs)
+    return float(sum(v for v, t in zip(values, tasks, strict=True) if t.within))
 
 
 def _similarity(src: np.ndarray, dst: np.ndarray):
