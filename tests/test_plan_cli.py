@@ -12,8 +12,8 @@ from click.testing import CliRunner
 from shapely.geometry import shape
 
 from groundstation.cli import main
-from groundstation.plan_file import read_plan
-from groundstation.waypoints_file import read_waypoints
+from groundstation.formats.qgc_plan import read_plan
+from groundstation.formats.waypoints import read_waypoints
 from mavproto.items import Command
 from planner.load import load_scenario
 from tests.conftest import MISSIONS
@@ -37,7 +37,7 @@ def tiny_out(tmp_path_factory) -> Path:
 def test_writes_exactly_the_spec_files(tiny_out: Path) -> None:
     doc = json.loads((tiny_out / "plan.json").read_text())
     with_tasks = [v["id"] for v in doc["vehicles"] if v["tasks"]]
-    expected = {"plan.json", "plan.geojson", "plan.png"}
+    expected = {"plan.json", "plan.geojson", "plan.png", "plan.html"}
     expected |= {f"vehicle-{vid}.waypoints" for vid in with_tasks}
     expected |= {f"vehicle-{vid}.plan" for vid in with_tasks}
     assert {p.name for p in tiny_out.iterdir()} == expected
