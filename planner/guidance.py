@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
-from pydantic import Field
+from planner.bounds import Number
 
 #: Default roll time constant, s (AP_RollController: gains.tau, RLL2SRV_TCONST default 0.5).
 ROLL_TIME_CONSTANT = 0.5
@@ -31,10 +31,10 @@ class Guidance:
 
     # The bounds (a scenario file's, planner.load) are AP_L1_Control's var_info ranges.
     law: Literal["l1"] = "l1"
-    period: Annotated[float, Field(gt=0, le=60, allow_inf_nan=False)] = 20.0  # s, NAVL1_PERIOD
-    damping: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 0.75  # NAVL1_DAMPING
+    period: Annotated[float, Number(gt=0, le=60)] = 20.0  # s, NAVL1_PERIOD
+    damping: Annotated[float, Number(gt=0, le=1)] = 0.75  # NAVL1_DAMPING
     # m, WP_RADIUS: acceptance of items without param2
-    wp_radius: Annotated[float, Field(gt=0, le=10000, allow_inf_nan=False)] = WP_RADIUS
+    wp_radius: Annotated[float, Number(gt=0, le=10000)] = WP_RADIUS
     xtrack_i: float = XTRACK_I_GAIN
     roll_tau: float = ROLL_TIME_CONSTANT
 

@@ -14,6 +14,7 @@ import dataclasses
 import difflib
 import json
 import math
+import types
 import typing
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -22,11 +23,21 @@ from typing import Annotated, Any
 import numpy as np
 import shapely
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    Strict,
+    ValidationError,
+    create_model,
+)
 from shapely.geometry import Point as ShapelyPoint
 from shapely.geometry import Polygon
 from shapely.validation import explain_validity
 
+from planner.bounds import Check, Exact, Number, Size
 from planner.errors import ScenarioError
 from planner.files import FileReadError, read_bounded
 from planner.frame import LocalFrame
@@ -35,16 +46,14 @@ from planner.scenario import (  # noqa: F401  (the limits are part of this modul
     MAX_CAPABILITIES,
     MAX_COORD_M,
     MAX_ID_CHARS,
+    MAX_INT_ID,
     MAX_NAME_CHARS,
     MAX_TASKS,
     MAX_TOTAL_ZONE_VERTICES,
     MAX_VEHICLES,
     MAX_ZONE_VERTICES,
     MAX_ZONES,
-    CapabilityList,
     Distance,
-    Ident,
-    IdText,
     MissionSettings,
     NoFlyZone,
     Origin,
@@ -52,10 +61,53 @@ from planner.scenario import (  # noqa: F401  (the limits are part of this modul
     Scenario,
     Task,
     Vehicle,
+    check_id,
+    check_text,
     id_problem,
 )
 
 # -- the file's schema, derived from the scenario's dataclasses --------------
+
+
+_IdString = Annotated[str, Field(min_length=1, max_length=MAX_ID_CHARS)]
+#: An id as a file writes it: an integer or a string (the values hold its text).
+Ident = Annotated[
+    Annotated[int, Field(ge=-MAX_INT_ID, le=MAX_INT_ID)] | _IdString,
+    Field(union_mode="left_to_right"),
+    BeforeValidator(check_id),
+]
+#: A vehicle's capabilities as a file lists them (each checked as text, named as the list).
+CapabilityList = Annotated[
+    list[_IdString],
+    Field(max_length=MAX_CAPABILITIES),
+    AfterValidator(lambda v: [check_text(c) for c in v]),
+]
+
+
+def schema_type(t: Any) -> Any:
+    """Type ``t`` of a scenario dataclass with its :mod:`planner.bounds` markers as pydantic
+    constraints (through ``Annotated``, unions, tuples and lists)."""
+    origin = typing.get_origin(t)
+    args = typing.get_args(t)
+    if origin is Annotated:
+        return Annotated[(schema_type(args[0]), *(_constraint(m) for m in t.__metadata__))]
+    if origin in (typing.Union, types.UnionType):
+        return typing.Union[tuple(schema_type(a) for a in args)]  # noqa: UP007
+    if origin in (tuple, list):
+        return origin[tuple(a if a is Ellipsis else schema_type(a) for a in args)]
+    return t
+
+
+def _constraint(marker: Any) -> Any:
+    if isinstance(marker, Number):
+        return Field(ge=marker.ge, gt=marker.gt, le=marker.le, allow_inf_nan=False)
+    if isinstance(marker, Size):
+        return Field(min_length=marker.min, max_length=marker.max)
+    if isinstance(marker, Check):
+        return BeforeValidator(marker.fn)
+    if isinstance(marker, Exact):
+        return Strict()
+    return marker
 
 
 class _Strict(BaseModel):
@@ -89,8 +141,12 @@ def file_model(
             default = f.default
         elif f.default_factory is not dataclasses.MISSING:
             default = f.default_factory()
-        spec[keys.get(f.name, f.name)] = (hints[f.name], default)
+        spec[keys.get(f.name, f.name)] = (schema_type(hints[f.name]), default)
     return create_model(name, __base__=_Strict, **spec)
+
+
+def _hint(cls: type, name: str) -> Any:
+    return typing.get_type_hints(cls, include_extras=True)[name]
 
 
 def _listed(model: Any, limit: int) -> Any:
@@ -106,7 +162,10 @@ _Vehicle = file_model(
     "_Vehicle",
     form={
         "id": (Ident, ...),
-        "range": (typing.get_type_hints(Vehicle, include_extras=True)["range"] | None, None),
+        "range": (
+            schema_type(typing.get_type_hints(Vehicle, include_extras=True)["range"]) | None,
+            None,
+        ),
         "capabilities": (CapabilityList, []),
         "guidance": (_Guidance, _Guidance()),
     },
@@ -115,7 +174,7 @@ _Task = file_model(Task, "_Task", form={"id": (Ident, ...)})
 _Zone = file_model(
     NoFlyZone,
     "_Zone",
-    form={"id": (Ident, ...), "polygon": (_listed(Position, MAX_ZONE_VERTICES), ...)},
+    form={"id": (Ident, ...), "polygon": (_listed(schema_type(Position), MAX_ZONE_VERTICES), ...)},
 )
 _Scenario = file_model(
     Scenario,
@@ -124,7 +183,7 @@ _Scenario = file_model(
     keys={"frame_kind": "frame", "zones": "no_fly_zones"},
     form={
         "origin": (_Origin, ...),
-        "safety_distance": (Distance, 0.0),
+        "safety_distance": (schema_type(Distance), 0.0),
         "mission": (_Mission, _Mission()),
         "vehicles": (_listed(_Vehicle, MAX_VEHICLES), ...),
         "tasks": (_listed(_Task, MAX_TASKS), []),

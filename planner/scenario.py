@@ -6,7 +6,8 @@ converts geodetic input on the way in. Ids are strings (the file may write them
 as numbers; plan.json writes them as strings).
 
 These dataclasses are the one declaration of the scenario: each field's type carries the
-bounds a scenario file must keep (``Annotated`` pydantic constraints, with the limits below),
+bounds a scenario file must keep (``Annotated`` markers of :mod:`planner.bounds`, with the limits
+below),
 and :mod:`planner.load` derives the file's schema from them (:func:`planner.load.file_model`).
 """
 
@@ -18,8 +19,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BeforeValidator, Field, Strict
-
+from planner.bounds import Check, Exact, Number, Size
 from planner.frame import LocalFrame
 from planner.guidance import Guidance
 
@@ -70,7 +70,8 @@ def id_problem(text: str) -> str | None:
     return None
 
 
-def _check_id(v: Any) -> Any:
+def check_id(v: Any) -> Any:
+    """An id as a file writes it (an integer or a string), or ValueError saying why not."""
     if isinstance(v, bool):
         raise ValueError("must be an integer or a string")
     if isinstance(v, str) and v and len(v) <= MAX_ID_CHARS and (why := id_problem(v)):
@@ -78,38 +79,22 @@ def _check_id(v: Any) -> Any:
     return v
 
 
-def _check_text(v: Any) -> Any:
+def check_text(v: Any) -> Any:
+    """Printable text (or any other value), or ValueError."""
     if isinstance(v, str) and any(not ch.isprintable() for ch in v):
         raise ValueError("must not contain control characters (NUL, newline, ...)")
     return v
 
 
-def _finite(lo: float | None = None, hi: float | None = None, *, gt: float | None = None) -> Any:
-    return Field(ge=lo, le=hi, gt=gt, allow_inf_nan=False)
-
-
-Distance = Annotated[float, _finite(0, MAX_DISTANCE_M)]
-Coordinate = Annotated[float, _finite(-MAX_COORD_M, MAX_COORD_M)]
-Altitude = Annotated[float, _finite(-MAX_ALTITUDE_M, MAX_ALTITUDE_M)]
-Seconds = Annotated[float, _finite(0, MAX_SECONDS)]
-Weight = Annotated[float, _finite(0, MAX_WEIGHT)]
+Distance = Annotated[float, Number(ge=0, le=MAX_DISTANCE_M)]
+Coordinate = Annotated[float, Number(ge=-MAX_COORD_M, le=MAX_COORD_M)]
+Altitude = Annotated[float, Number(ge=-MAX_ALTITUDE_M, le=MAX_ALTITUDE_M)]
+Seconds = Annotated[float, Number(ge=0, le=MAX_SECONDS)]
+Weight = Annotated[float, Number(ge=0, le=MAX_WEIGHT)]
 #: Text of at most MAX_NAME_CHARS printable characters (a name, a connection string).
-NameText = Annotated[str, Field(max_length=MAX_NAME_CHARS), BeforeValidator(_check_text)]
-_IdString = Annotated[str, Field(min_length=1, max_length=MAX_ID_CHARS)]
-IdText = Annotated[_IdString, BeforeValidator(_check_text)]
-#: A vehicle's capabilities as a file lists them (each checked as text, named as the list).
-CapabilityList = Annotated[
-    list[_IdString],
-    Field(max_length=MAX_CAPABILITIES),
-    AfterValidator(lambda v: [_check_text(c) for c in v]),
-]
-#: An id as a file writes it: an integer or a string (the values hold its text); _check_id
-#: checks its text.
-Ident = Annotated[
-    Annotated[int, Field(ge=-MAX_INT_ID, le=MAX_INT_ID)] | _IdString,
-    Field(union_mode="left_to_right"),
-    BeforeValidator(_check_id),
-]
+NameText = Annotated[str, Size(max=MAX_NAME_CHARS), Check(check_text)]
+#: An id's or a capability's text.
+IdText = Annotated[str, Size(min=1, max=MAX_ID_CHARS), Check(check_text)]
 Position = tuple[Coordinate, Coordinate]
 Point = tuple[float, float]
 EndAction = Literal["none", "rtl", "loiter"]
@@ -117,19 +102,19 @@ EndAction = Literal["none", "rtl", "loiter"]
 
 @dataclass(frozen=True)
 class Origin:
-    lat: Annotated[float, _finite(-90, 90)]
-    lon: Annotated[float, _finite(-180, 180)]
+    lat: Annotated[float, Number(ge=-90, le=90)]
+    lon: Annotated[float, Number(ge=-180, le=180)]
     alt: Altitude = 0.0  # home altitude AMSL, m
 
 
 @dataclass(frozen=True)
 class MissionSettings:
     altitude: Altitude = 100.0  # m, relative to home, for every item
-    max_deviation: Annotated[float, _finite(hi=MAX_DISTANCE_M, gt=0)] = 50.0  # m, sampling
+    max_deviation: Annotated[float, Number(gt=0, le=MAX_DISTANCE_M)] = 50.0  # m, sampling
     acceptance_radius: Distance = 100.0  # m, param2 of items placed on tasks
     end: EndAction = "none"
-    return_home: Annotated[bool, Strict()] = False
-    takeoff: Annotated[bool, Strict()] = False  # emit NAV_TAKEOFF after home
+    return_home: Annotated[bool, Exact()] = False
+    takeoff: Annotated[bool, Exact()] = False  # emit NAV_TAKEOFF after home
 
     @property
     def flies_home(self) -> bool:
@@ -146,15 +131,15 @@ class MissionSettings:
 class Vehicle:
     id: str
     position: Position
-    speed: Annotated[float, _finite(MIN_SPEED, MAX_SPEED)]  # m/s
-    max_turn_rate: Annotated[float, _finite(MIN_TURN_RATE, MAX_TURN_RATE)]  # deg/s
+    speed: Annotated[float, Number(ge=MIN_SPEED, le=MAX_SPEED)]  # m/s
+    max_turn_rate: Annotated[float, Number(ge=MIN_TURN_RATE, le=MAX_TURN_RATE)]  # deg/s
     cost_weight: Weight = 0.0  # mu_i, objective cost per second
     # deg, compass (0 north, 90 east); a file may write any turn within +-10 turns
-    heading: Annotated[float, _finite(-3600, 3600)] | None = None
-    range: Annotated[float, _finite(hi=MAX_RANGE_M, gt=0)] = math.inf  # m (file: null = inf)
+    heading: Annotated[float, Number(ge=-3600, le=3600)] | None = None
+    range: Annotated[float, Number(gt=0, le=MAX_RANGE_M)] = math.inf  # m (file: null = inf)
     capabilities: frozenset[str] = frozenset()
     connection: NameText | None = None
-    system_id: Annotated[int, Field(ge=1, le=255)] | None = None
+    system_id: Annotated[int, Number(ge=1, le=255)] | None = None
     guidance: Guidance = field(default_factory=Guidance)  # its autopilot's (ArduPlane L1)
 
     @property
@@ -175,7 +160,7 @@ class Vehicle:
 class Task:
     id: str
     position: Position
-    score: Annotated[float, _finite(-MAX_SCORE, MAX_SCORE)]  # G_j
+    score: Annotated[float, Number(ge=-MAX_SCORE, le=MAX_SCORE)]  # G_j
     discount: Weight = 0.0  # eps_j, per second
     time_window: tuple[Seconds, Seconds] | None = None  # s
     requires: IdText | None = None  # capability

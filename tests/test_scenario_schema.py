@@ -9,6 +9,7 @@ import pytest
 from pydantic.fields import FieldInfo
 
 from planner import load
+from planner.bounds import Number
 from planner.errors import ScenarioError
 from planner.guidance import Guidance
 from planner.scenario import MissionSettings, NoFlyZone, Origin, Scenario, Task, Vehicle
@@ -40,7 +41,7 @@ def test_the_file_schema_keeps_the_declared_types_and_defaults(cls, model, keys,
         if f.name in skip or f.name in overridden:
             continue
         field = model.model_fields[keys.get(f.name, f.name)]
-        declared = FieldInfo.from_annotation(hints[f.name])
+        declared = FieldInfo.from_annotation(load.schema_type(hints[f.name]))
         # (FieldInfo compares by identity inside Optional: compare what they say)
         assert repr((field.annotation, field.metadata)) == repr(
             (declared.annotation, declared.metadata)
@@ -59,8 +60,8 @@ def _doc(**vehicle) -> dict:
 
 def test_a_bound_declared_on_the_dataclass_is_what_the_loader_enforces():
     hints = typing.get_type_hints(Vehicle, include_extras=True)
-    (bound,) = [m for m in hints["speed"].__metadata__ if getattr(m, "metadata", None)]
-    low = next(c.ge for c in bound.metadata if hasattr(c, "ge"))
+    (bound,) = [m for m in hints["speed"].__metadata__ if isinstance(m, Number)]
+    low = bound.ge
     assert load.parse_scenario(_doc(speed=low)).vehicles[0].speed == low
     with pytest.raises(ScenarioError, match=f"greater than or equal to {low:g}"):
         load.parse_scenario(_doc(speed=low / 2))
@@ -78,3 +79,28 @@ def test_values_are_built_from_the_file_field_by_field():
     )
     assert v.guidance == Guidance()
     assert s.mission == MissionSettings() and s.zones == () and s.safety_distance == 0.0
+
+
+def test_bound_markers_become_the_schema_constraints():
+    from typing import Annotated, Optional
+
+    from planner.bounds import Check, Exact, Size
+
+    t = load.schema_type(Optional[Annotated[float, Number(gt=0, le=5)]])  # noqa: UP045
+    (inner, _none) = typing.get_args(t)
+    (field,) = inner.__metadata__
+    assert (field.metadata[0].gt, field.metadata[1].le) == (0, 5)
+    text = load.schema_type(Annotated[str, Size(min=1, max=3), Check(str.strip)])
+    assert [type(m).__name__ for m in text.__metadata__] == ["FieldInfo", "BeforeValidator"]
+    assert type(load.schema_type(Annotated[bool, Exact()]).__metadata__[0]).__name__ == "Strict"
+
+
+def test_the_scenario_values_import_no_validation_library():
+    import subprocess
+    import sys
+
+    code = "import sys, planner.scenario, planner.tracks.flight; print('pydantic' in sys.modules)"
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert done.stdout.strip() == "False"
