@@ -908,12 +908,7 @@ def smooth_builds(
     route = _prepare(legs, return_home, task_ids)
     zone_list = zone_polygons(zones)
     if not route.flown:
-        start = route.all[0][:1].copy()
-        clearance = polyline_clearance(start, zone_list)
-        n = route.n_tasks
-        return Track(
-            vehicle_id, start, (0,) * n, 0.0, (0.0,) * len(route.all), 0.0, clearance, (), 0.0
-        )
+        return _standing_track(vehicle_id, route, zone_list)
     scales = None
     if run_in_scale is not None:
         scales = [float(run_in_scale[m]) for m in route.flown if m < route.n_tasks]
@@ -946,6 +941,14 @@ def smooth_builds(
         if build.reported:
             reported = built
     return reported
+
+
+def _standing_track(vehicle_id: str, route: _Legs, zones: list[shapely.Polygon]) -> Track:
+    """The track of a vehicle whose every task is where it starts: its start alone."""
+    start = route.all[0][:1].copy()
+    n = route.n_tasks
+    clearance = polyline_clearance(start, zones)
+    return Track(vehicle_id, start, (0,) * n, 0.0, (0.0,) * len(route.all), 0.0, clearance, (), 0.0)
 
 
 def _finish(
