@@ -22,7 +22,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from planner.scenario import MissionSettings, NoFlyZone, Origin, Scenario, Task, Vehicle
-from planner.turns import planned_radius, run_in_length
+from planner.tracks.turns import planned_radius, run_in_length
 
 
 def _convex_zones(rng: np.random.Generator, n_zones: int, size: float, safety: float) -> list:

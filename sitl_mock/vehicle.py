@@ -43,8 +43,8 @@ from mavproto.modes import (
 )
 from mavproto.profiles import AutopilotProfile, get_profile
 from planner.errors import MavplanError
-from planner.flight import NAV_DT, Guidance
 from planner.frame import LocalFrame
+from planner.tracks.flight import NAV_DT, Guidance
 from sitl_mock.faults import Faults, FaultyLink
 from sitl_mock.flight import Flight, Reached, Target, Track, Zone
 from sitl_mock.mission_server import MissionServer, ServerConfig

@@ -67,7 +67,7 @@ def random_scene(seed: int, rmin_factor: tuple[float, float] = (0.2, 2.5)) -> Sc
 
 
 def measure_track(points: np.ndarray, zones, windows: tuple[int, ...] = (1, 8, 64)) -> dict:
-    """Measured on the samples, independently of planner.track's check: the largest turning
+    """Measured on the samples, independently of planner.tracks.track's check: the largest turning
     rate (1/m, total heading change over a run of segments / the arc length between their
     midpoints, for several run lengths), the least distance (m) of the polyline to each raw
     zone taken alone, and the first direction (unit vector)."""

@@ -87,6 +87,7 @@ def test_every_track_is_flyable_measured_independently(tiny_scenario, tiny_plan)
     for plan in tiny_plan.vehicles:
         if not plan.has_tasks:
             continue
+        # measured here, not by check_track (which the smoothing has already passed)
         assert_measured_flyable(
             plan.track.points,
             plan.vehicle.r_min,
