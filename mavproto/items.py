@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -90,6 +91,26 @@ class MissionItem:
     @property
     def wire_y(self) -> int:
         return round(self.y * 1e7) if self.is_global else round(self.y * 1e4)
+
+    @classmethod
+    def from_params(
+        cls, seq: int, command: int, frame: int, params: Sequence[float], **fields: int
+    ) -> MissionItem:
+        """Build from the seven numbers the mission files list in order: param1-4, x, y, z."""
+        p1, p2, p3, p4, x, y, z = params
+        return cls(
+            seq=seq,
+            command=command,
+            frame=frame,
+            param1=p1,
+            param2=p2,
+            param3=p3,
+            param4=p4,
+            x=x,
+            y=y,
+            z=z,
+            **fields,
+        )
 
     @classmethod
     def from_wire(

@@ -254,18 +254,12 @@ def _parse_item(raw: Any, where: str, seq: int) -> MissionItem:
             f"{where}: type {clip(entry.get('type'))} is not supported (only SimpleItem)"
         )
     params = _numbers(_need(entry, "params", where), f"{where}.params", 7, allow_null=True)
-    return MissionItem(
-        seq=seq,
-        command=_integer(_need(entry, "command", where), f"{where}.command"),
-        frame=_integer(_need(entry, "frame", where), f"{where}.frame"),
+    return MissionItem.from_params(
+        seq,
+        _integer(_need(entry, "command", where), f"{where}.command"),
+        _integer(_need(entry, "frame", where), f"{where}.frame"),
+        params,
         autocontinue=int(bool(entry.get("autoContinue", True))),
-        param1=params[0],
-        param2=params[1],
-        param3=params[2],
-        param4=params[3],
-        x=params[4],
-        y=params[5],
-        z=params[6],
     )
 
 

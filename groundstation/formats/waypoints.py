@@ -183,19 +183,13 @@ def _item(
             raise ValueError(f"{name} is {flag}, expected 0 or 1")
     if seq < 0 or frame < 0 or command < 0:
         raise ValueError("seq, frame and command must not be negative")
-    item = MissionItem(
-        seq=seq,
-        command=command,
-        frame=frame,
+    item = MissionItem.from_params(
+        seq,
+        command,
+        frame,
+        params,
         current=current,
         autocontinue=autocontinue,
-        param1=params[0],
-        param2=params[1],
-        param3=params[2],
-        param4=params[3],
-        x=params[4],
-        y=params[5],
-        z=params[6],
         mission_type=mission_type,
     )
     # MISSION_ITEM_INT carries x/y as integers: a NaN or infinite position cannot be sent.
