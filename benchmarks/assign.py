@@ -22,8 +22,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._results import table, write_section
-from planner.assign import solve
-from planner.problem import random_problem
+from planner.assignment.problem import random_problem
+from planner.assignment.solve import solve
 
 SMALL = 20
 LARGE = ((20, 200), (50, 1000))

@@ -26,12 +26,12 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from benchmarks._results import median_time, table, write_section  # noqa: E402
+from planner.assignment.problem import Problem  # noqa: E402
 from planner.flight import NAV_DT, Guidance, fly  # noqa: E402
 from planner.flight_check import check_flight  # noqa: E402
 from planner.load import load_scenario  # noqa: E402
 from planner.paths import cost_matrix  # noqa: E402
 from planner.pipeline import plan_scenario  # noqa: E402
-from planner.problem import Problem  # noqa: E402
 
 SCENARIO = ROOT / "missions" / "paper-4x12.yaml"
 V, RATE = 200.0, 6.0

@@ -36,14 +36,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks._results import table, write_section  # noqa: E402
+from planner.assignment.objective import objective_from_legs  # noqa: E402
+from planner.assignment.problem import Problem  # noqa: E402
 from planner.errors import MavplanError  # noqa: E402
 from planner.flight import Guidance, fly  # noqa: E402
 from planner.load import load_scenario  # noqa: E402
-from planner.objective import objective_from_legs  # noqa: E402
 from planner.paths import cost_matrix  # noqa: E402
 from planner.pipeline import plan_scenario  # noqa: E402
 from planner.plan_result import PlanResult  # noqa: E402
-from planner.problem import Problem  # noqa: E402
 from planner.scenario import MissionSettings, NoFlyZone, Origin, Scenario, Task, Vehicle  # noqa: E402
 from planner.track import check_track, polyline_clearance, zone_polygons  # noqa: E402
 from tests.smooth_scenes import random_mission  # noqa: E402

@@ -6,7 +6,7 @@ twice on the same scene:
 
 - **pairwise**: the assignment and "predicted" on shortest-path legs (what mavplan did
   before; emulated by giving ``Problem.from_scenario`` the bare length matrix);
-- **turn-aware**: the default now (``planner.turn_cost``: turns at the start and at each
+- **turn-aware**: the default now (``planner.assignment.turn_cost``: turns at the start and at each
   task with the planned radius, run-ins, exact turn-straight-turn length on short legs).
 
 Columns: predicted and flown objective and their ratio (target >= 0.99 flown / predicted),
@@ -32,10 +32,10 @@ sys.path.insert(0, str(ROOT))
 from benchmarks._results import table, write_section  # noqa: E402
 from benchmarks.plan import PAPER, random_scenario  # noqa: E402
 from planner import pipeline  # noqa: E402
+from planner.assignment.objective import leg_lengths  # noqa: E402
+from planner.assignment.problem import Problem  # noqa: E402
 from planner.load import load_scenario  # noqa: E402
-from planner.objective import leg_lengths  # noqa: E402
 from planner.paths import cost_matrix  # noqa: E402
-from planner.problem import Problem  # noqa: E402
 
 
 @contextmanager

@@ -16,12 +16,12 @@ from collections.abc import Sequence
 import numpy as np
 import shapely
 
+from planner.assignment.objective import values_from_legs
+from planner.assignment.problem import Problem
 from planner.errors import PlanningError
 from planner.flight import fly
 from planner.frame import LocalFrame
-from planner.objective import values_from_legs
 from planner.plan_result import PlanResult, TaskFlight, VehicleFlight, VehiclePlan
-from planner.problem import Problem
 from planner.scenario import Scenario
 
 

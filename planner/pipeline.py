@@ -23,14 +23,14 @@ from collections.abc import Callable
 import numpy as np
 import shapely
 
-from planner.assign import SOLVERS, UnknownSolverError, solve
+from planner.assignment.objective import leg_lengths, objective_from_legs
+from planner.assignment.problem import Problem
+from planner.assignment.solve import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
 from planner.flight import WP_RADIUS, FlownPath, Guidance, fly
 from planner.flight_check import check_flight, clearance_floor, zone_clearance
-from planner.objective import leg_lengths, objective_from_legs
 from planner.paths import CostMatrix, PathPlanner, scenario_planner, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
-from planner.problem import Problem
 from planner.sample import sample_waypoints
 from planner.scenario import Scenario, Vehicle
 from planner.smooth import smooth_route
@@ -165,7 +165,7 @@ def _vehicle_plan(
         task_ids=tuple(scenario.tasks[j].id for j in route),
         route_points=route_points,
         predicted_length=float(sum(predicted_legs)),
-        # with the turns flown on the legs (planner.turn_cost), as the assignment saw them
+        # with the turns flown on the legs (assignment.turn_cost), as the assignment saw them
         predicted_objective=objective_from_legs(problem, i, route, leg_lengths(problem, i, route)),
         track=track,
         waypoints=waypoints,

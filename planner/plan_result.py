@@ -17,8 +17,8 @@ from planner.scenario import Vehicle
 from planner.track import Track
 
 if TYPE_CHECKING:
-    from planner.assign import Assignment
-    from planner.problem import Problem
+    from planner.assignment.problem import Problem
+    from planner.assignment.solve import Assignment
 
 
 @dataclass(frozen=True)

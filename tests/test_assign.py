@@ -10,12 +10,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.assign import SOLVERS, UnknownSolverError, solve
+from planner.assignment.exact import ExactTooLargeError, _split_step, solve_exact
+from planner.assignment.objective import objective, route_feasible, route_values
+from planner.assignment.problem import Problem, random_problem
+from planner.assignment.pso import decode, step
+from planner.assignment.solve import SOLVERS, UnknownSolverError, solve
 from planner.errors import MavplanError
-from planner.exact import ExactTooLargeError, _split_step, solve_exact
-from planner.objective import objective, route_feasible, route_values
-from planner.problem import Problem, random_problem
-from planner.pso import decode, step
 
 FAST = {"pso": {"particles": 12, "iterations": 15}, "lns": {"iterations": 30}}
 
@@ -115,7 +115,7 @@ def test_exact_refuses_large_problems() -> None:
 def test_exact_paper_size_is_fast_enough() -> None:
     # exact's own size test admits the paper's 4 x 12 and solves it without giving up (its
     # speed, 2 s target, is measured in benchmarks/assign.py, not asserted on a busy machine)
-    from planner.exact import fast_enough
+    from planner.assignment.exact import fast_enough
 
     p = random_problem(np.random.default_rng(7), 4, 12)
     assert fast_enough(p)

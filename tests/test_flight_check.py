@@ -12,6 +12,7 @@ from click.testing import CliRunner
 
 import planner.pipeline
 from groundstation.cli import main
+from planner.assignment.problem import Problem
 from planner.errors import ScenarioError
 from planner.flight import Guidance
 from planner.flight_check import (
@@ -25,7 +26,6 @@ from planner.flight_check import (
 from planner.load import parse_scenario
 from planner.paths import cost_matrix
 from planner.plan_result import PlanResult, VehiclePlan
-from planner.problem import Problem
 
 V, RATE = 200.0, 6.0
 R_MIN = V / math.radians(RATE)

@@ -268,9 +268,9 @@ def test_the_20x200_vehicle_that_cut_the_floor_is_flown_outside_it(monkeypatch):
     # 125 99 195) was flown 2938 m from zone Z5 (floor 2950 m), the L1 guidance cutting the
     # corner of a waypoint on the arc around it. Plan that vehicle alone on that route.
     from benchmarks.plan import random_scenario
+    from planner.assignment.problem import Problem
     from planner.flight_check import check_flight
     from planner.paths import scenario_planner
-    from planner.problem import Problem
 
     scenario = random_scenario(20, 200, seed=0, size=300_000.0)
     planner = scenario_planner(scenario)

@@ -10,7 +10,7 @@ import pytest
 from shapely.geometry import Point, shape
 
 from groundstation.geojson import plan_geojson
-from planner.assign import Assignment
+from planner.assignment.solve import Assignment
 from planner.plan_result import PlanResult, VehiclePlan
 from planner.scenario import Scenario
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from planner.objective import (
+from planner.assignment.objective import (
     InvalidPlanError,
     arrival_times,
     objective,
@@ -18,7 +18,7 @@ from planner.objective import (
     route_values,
     values_from_legs,
 )
-from planner.problem import Problem, ProblemError
+from planner.assignment.problem import Problem, ProblemError
 
 INF = math.inf
 
@@ -168,12 +168,12 @@ def test_from_scenario(tiny_scenario) -> None:
 @pytest.mark.parametrize("seed", range(5))
 def test_every_vectorised_value_form_equals_the_one_formula(seed) -> None:
     # pso's batch values, exact's single-task bounds and the broadcast value_at are all
-    # derived from planner.objective.task_value; held equal here, element by element, to
+    # derived from planner.assignment.objective.task_value; held equal here, element by element, to
     # scalar calls and to the paper's formula written out with math.exp.
-    from planner.exact import single_task_bounds
-    from planner.objective import task_value, value_at
-    from planner.problem import random_problem
-    from planner.pso import _values
+    from planner.assignment.exact import single_task_bounds
+    from planner.assignment.objective import task_value, value_at
+    from planner.assignment.problem import random_problem
+    from planner.assignment.pso import _values
 
     rng = np.random.default_rng(seed)
     p = random_problem(rng, 3, 9, windows=True, capabilities=True)

@@ -8,13 +8,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner.assign import solve
+from planner.assignment.exact import solve_exact
+from planner.assignment.objective import leg_lengths, objective, objective_from_legs
+from planner.assignment.problem import Problem
+from planner.assignment.solve import solve
 from planner.errors import PlanningError, UnreachableError
-from planner.exact import solve_exact
-from planner.objective import leg_lengths, objective, objective_from_legs
 from planner.paths import cost_matrix
 from planner.pipeline import STAGES, plan_scenario
-from planner.problem import Problem
 from planner.scenario import NoFlyZone, Scenario
 from planner.track import check_track
 
@@ -77,7 +77,7 @@ def test_flown_objective_is_recomputed_from_the_waypoint_polyline(tiny_scenario,
         assert plan.waypoint_length == pytest.approx(along[-1])
         total += flown
     assert tiny_plan.flown_objective == pytest.approx(total, rel=1e-12)
-    # predicted counts the turns flown (planner.turn_cost), so the two agree closely
+    # predicted counts the turns flown (planner.assignment.turn_cost), so the two agree closely
     assert tiny_plan.flown_objective == pytest.approx(tiny_plan.predicted_objective, rel=0.01)
 
 

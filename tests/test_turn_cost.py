@@ -1,4 +1,4 @@
-"""The turn-aware route length model (planner.turn_cost) and the solvers that use it."""
+"""The turn-aware route length model (planner.assignment.turn_cost) and the solvers that use it."""
 
 from __future__ import annotations
 
@@ -8,15 +8,12 @@ import numpy as np
 import pytest
 
 from benchmarks.plan import random_scenario
-from planner.assign import SOLVERS, _profitable, solve
-from planner.exact import solve_exact
-from planner.insertion import evaluate, evaluate_orders, insertion_gains
-from planner.objective import leg_lengths, objective
-from planner.paths import cost_matrix, scenario_planner
-from planner.pipeline import plan_scenario
-from planner.problem import Problem
-from planner.scenario import MissionSettings, Origin, Scenario, Task, Vehicle
-from planner.turn_cost import (
+from planner.assignment.exact import solve_exact
+from planner.assignment.insertion import evaluate, evaluate_orders, insertion_gains
+from planner.assignment.objective import leg_lengths, objective
+from planner.assignment.problem import Problem
+from planner.assignment.solve import SOLVERS, _profitable, solve
+from planner.assignment.turn_cost import (
     TrackGeometry,
     deflection,
     dubins_csc,
@@ -25,6 +22,9 @@ from planner.turn_cost import (
     stop_tables,
     track_geometry,
 )
+from planner.paths import cost_matrix, scenario_planner
+from planner.pipeline import plan_scenario
+from planner.scenario import MissionSettings, Origin, Scenario, Task, Vehicle
 
 R = 1000.0
 

@@ -1,6 +1,6 @@
 """Why a task is unassigned, in an operator's words: which vehicle came closest, by how much.
 
-The reasons themselves are :func:`planner.assign.unassigned_reasons`' (judged on the direct
+The reasons themselves are :func:`planner.assignment.unassigned_reasons`' (judged on the direct
 flight from each start); this module only measures the shortfall behind each one.
 """
 

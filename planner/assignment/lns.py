@@ -3,7 +3,7 @@
 Design (every step keeps the plan profitable: feasible routes, each task's value > 0):
 
 1. **Construction.** Best insertion and regret-2 insertion
-   (:mod:`planner.greedy`), each improved by local search (above 300 tasks:
+   (:mod:`planner.assignment.greedy`), each improved by local search (above 300 tasks:
    only the better one); the better is the start.
    Only improvements are ever kept as "best", so ``auto`` is never worse than
    the greedy baseline.
@@ -14,7 +14,7 @@ Design (every step keeps the plan profitable: feasible routes, each task's value
    ("remove unprofitable"), or insert an unassigned task that now gains;
    on small problems (<= 40 tasks) also *exact re-solves*
    (:func:`exact_moves`): one to three vehicles at a time, over their tasks and
-   the most promising unassigned ones (<= 12), solved by :mod:`planner.exact`.
+   the most promising unassigned ones (<= 12), solved by :mod:`planner.assignment.exact`.
    That finds chains insertion cannot: a vehicle does not wait, so a task whose
    window opens late is only reachable after other tasks, and no single
    insertion of it gains.
@@ -41,8 +41,8 @@ import time
 
 import numpy as np
 
-from planner.greedy import empty_routes, recreate
-from planner.insertion import (
+from planner.assignment.greedy import empty_routes, recreate
+from planner.assignment.insertion import (
     EPS_GAIN,
     RouteEval,
     clean,
@@ -51,7 +51,7 @@ from planner.insertion import (
     insertion_gains,
     removal_losses,
 )
-from planner.problem import Problem
+from planner.assignment.problem import Problem
 
 EXACT_MOVES_TASKS = 40  # exact re-solves in local search pay off on small problems only
 LARGE = 300  # tasks: above this, less local search and fewer LNS iterations
@@ -141,7 +141,7 @@ def exact_moves(
     This is what insertion cannot do: with time windows (no waiting), a task may
     only be reachable after a chain of others, so no single insertion gains.
     """
-    from planner.exact import ExactTooLargeError, single_task_bounds, solve_exact
+    from planner.assignment.exact import ExactTooLargeError, single_task_bounds, solve_exact
 
     n = problem.n_vehicles
     able = problem.capable & np.isfinite(problem.start_dist)

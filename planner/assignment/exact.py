@@ -1,7 +1,7 @@
 """Exact assignment for small problems: label setting per vehicle, then a DP over task subsets.
 
 Optimal over *profitable* plans (every assigned task has value > 0, routes
-feasible; see :mod:`planner.assign`).
+feasible; see :mod:`planner.assignment.solve`).
 
 1. Per vehicle, label setting over (task set S, last task j). A label is a
    partial route with distance flown d and value v; since
@@ -32,9 +32,9 @@ from functools import lru_cache
 
 import numpy as np
 
+from planner.assignment.objective import task_value, value_at
+from planner.assignment.problem import Problem
 from planner.errors import MavplanError
-from planner.objective import task_value, value_at
-from planner.problem import Problem
 
 MAX_TASKS = 14  # candidate tasks (3^14 = 4.8M subset pairs in the split DP)
 MAX_LABELS = 4_000_000  # labels of one vehicle, summed over layers
@@ -282,8 +282,8 @@ def single_task_bounds(problem: Problem) -> np.ndarray:
 
 
 def _incumbent(problem: Problem) -> list[list[int]]:
-    from planner.greedy import empty_routes, recreate
-    from planner.lns import local_search
+    from planner.assignment.greedy import empty_routes, recreate
+    from planner.assignment.lns import local_search
 
     rng = np.random.default_rng(0)
     plans = []
@@ -302,7 +302,7 @@ def solve_exact(problem: Problem, initial: list[list[int]] | None = None) -> lis
     the incumbent that the label bound prunes against; the optimum is never
     pruned, and the better of the two plans is returned.
     """
-    from planner.objective import objective
+    from planner.assignment.objective import objective
 
     # Exact on the pairwise model (route length = sum of the legs): turn terms depend on the
     # next task too, which the (task set, last task) labels cannot see.

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.assignment.turn_cost import TurnModel, scenario_turns
 from planner.errors import MavplanError
 from planner.scenario import Scenario
-from planner.turn_cost import TurnModel, scenario_turns
 
 
 class ProblemError(MavplanError):
@@ -40,7 +40,7 @@ class Problem:
     home_dist: np.ndarray  # (M, N) m, task -> vehicle i's start (return_home and range)
     return_home: bool
     # What flying the legs costs beyond their length (turns at the start and at each task,
-    # planner.turn_cost); None: the legs are the route (the SPEC's pairwise model).
+    # planner.assignment.turn_cost); None: the legs are the route (the SPEC's pairwise model).
     turns: TurnModel | None = None
 
     def __post_init__(self) -> None:
@@ -90,7 +90,7 @@ class Problem:
         ``lengths`` is the (P, P) cost matrix in ``scenario.points`` order
         (vehicle starts, then tasks), ``inf`` where no safe path exists: an array (the
         pairwise model), or a :class:`planner.paths.CostMatrix`, whose routes also give the
-        turn model (:mod:`planner.turn_cost`).
+        turn model (:mod:`planner.assignment.turn_cost`).
         """
         n, m = len(scenario.vehicles), len(scenario.tasks)
         turns = scenario_turns(scenario, lengths) if hasattr(lengths, "end_directions") else None

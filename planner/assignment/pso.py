@@ -33,8 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.objective import value_at
-from planner.problem import Problem
+from planner.assignment.objective import value_at
+from planner.assignment.problem import Problem
 
 
 def decode(

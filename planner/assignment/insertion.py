@@ -1,7 +1,7 @@
 """Vectorised route arithmetic shared by the heuristic solvers.
 
 Every heuristic keeps its plans *profitable*: each route is feasible (see
-:mod:`planner.objective`) and every task on it has value > 0. Three array
+:mod:`planner.assignment.objective`) and every task on it has value > 0. Three array
 kernels make that cheap:
 
 - :func:`evaluate` - one route's arrival times, values, length;
@@ -12,7 +12,7 @@ kernels make that cheap:
 - :func:`evaluate_orders` - the value of many orderings of one route at once
   (used for 2-opt / or-opt / swap).
 
-Range tests here are strict (``<= range``); :func:`planner.objective.objective`
+Range tests here are strict (``<= range``); :func:`planner.assignment.objective.objective`
 adds a 1e-9 relative slack, so a plan accepted here always validates there.
 """
 
@@ -23,9 +23,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from planner.objective import value_at
-from planner.problem import Problem
-from planner.turn_cost import RouteTurns
+from planner.assignment.objective import value_at
+from planner.assignment.problem import Problem
+from planner.assignment.turn_cost import RouteTurns
 
 EPS_GAIN = 1e-9  # a move must gain more than this to count (avoids cycling on round-off)
 
@@ -41,7 +41,9 @@ class RouteEval:
     length: float  # total, including the leg home when return_home
     value: float
     feasible: bool  # legs finite, range kept, every value > 0
-    turns: RouteTurns | None = None  # the turn terms (planner.turn_cost), with a turn model
+    turns: RouteTurns | None = (
+        None  # the turn terms (planner.assignment.turn_cost), with a turn model
+    )
     base: np.ndarray | None = None  # (L or L + 1,) shortest-path length of each leg
 
 

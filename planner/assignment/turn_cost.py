@@ -145,7 +145,7 @@ SHORT_LEG_RADII = math.inf
 @dataclass(frozen=True, eq=False)
 class TurnModel:
     """Leg end directions and per-vehicle geometry of one problem (index order of
-    :class:`planner.problem.Problem`). Angles are math headings (rad, atan2(dy, dx)); NaN where
+    :class:`.problem.Problem`). Angles are math headings (rad, atan2(dy, dx)); NaN where
     a leg has no direction (zero length, unreachable) or a vehicle no initial heading.
 
     A task's heading is its route turn split by eq. (2): ``arr + theta_in(delta)`` towards
@@ -192,7 +192,7 @@ class TurnModel:
         return None
 
     def restrict(self, v: np.ndarray, t: np.ndarray) -> TurnModel:
-        """The model of a sub-problem (see :meth:`planner.problem.Problem.restrict`)."""
+        """The model of a sub-problem (see :meth:`planner.assignment.problem.Problem.restrict`)."""
         vt, tt, tv = np.ix_(v, t), np.ix_(t, t), np.ix_(t, v)
         return TurnModel(
             start_dep=self.start_dep[vt],

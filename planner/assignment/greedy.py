@@ -1,4 +1,4 @@
-"""Best-insertion construction: the greedy baseline, and the "recreate" step of :mod:`planner.lns`.
+"""Best-insertion construction: the greedy baseline, and the "recreate" step of :mod:`.lns`.
 
 Starting from empty (or partial) routes, repeatedly insert the (task,
 vehicle, position) with the largest objective gain (:func:`recreate` with
@@ -7,15 +7,15 @@ task is the one that loses most if it does not get its best vehicle (regret-2:
 best gain minus the best gain on any other vehicle, or minus 0 when it has
 none), which places constrained tasks first. Only the route that received a
 task has its gains recomputed, so a full construction costs one vectorised
-:func:`planner.insertion.insertion_gains` call per insertion.
+:func:`planner.assignment.insertion.insertion_gains` call per insertion.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from planner.insertion import EPS_GAIN, RouteEval, evaluate, insertion_gains
-from planner.problem import Problem
+from planner.assignment.insertion import EPS_GAIN, RouteEval, evaluate, insertion_gains
+from planner.assignment.problem import Problem
 
 
 def recreate(

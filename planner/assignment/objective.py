@@ -23,8 +23,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from planner.assignment.problem import Problem
 from planner.errors import MavplanError
-from planner.problem import Problem
 
 # Relative slack on the range test so that a route exactly at its range is not
 # rejected by round-off in the summation order.
@@ -64,7 +64,7 @@ def leg_lengths(problem: Problem, vehicle: int, route: Sequence[int]) -> np.ndar
     """Lengths of start->j_1, j_1->j_2, ..., and, when ``return_home``, j_k->start.
 
     With a turn model (``problem.turns``) each leg also carries the turns flown on it
-    (:mod:`planner.turn_cost`). An empty route has no legs (the vehicle stays home).
+    (:mod:`planner.assignment.turn_cost`). An empty route has no legs (the vehicle stays home).
     """
     r = np.asarray(route, dtype=np.intp)
     if len(r) == 0:

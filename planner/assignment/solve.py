@@ -1,18 +1,18 @@
 """Task assignment (paper section 3): the solver registry and :func:`solve`.
 
-Solvers (all return plans that validate with :func:`planner.objective.objective`):
+Solvers (all return plans that validate with :func:`planner.assignment.objective.objective`):
 
 - ``auto`` (default): ``exact`` when the problem is small enough to be proven
   fast (<= 12 candidate tasks and <= 20 vehicles, or <= 14 and <= 6: ~0.1 s at
   the paper's 4 x 12),
   otherwise construction + local search + large-neighbourhood search
-  (:mod:`planner.lns`), deterministic for a seed.
-- ``pso``: the paper's improved PSO, eq. (2) and (3) (:mod:`planner.pso`).
-- ``exact``: the proven optimum for small problems (:mod:`planner.exact`).
-- ``greedy``: best-insertion baseline (:mod:`planner.greedy`).
+  (:mod:`planner.assignment.lns`), deterministic for a seed.
+- ``pso``: the paper's improved PSO, eq. (2) and (3) (:mod:`planner.assignment.pso`).
+- ``exact``: the proven optimum for small problems (:mod:`planner.assignment.exact`).
+- ``greedy``: best-insertion baseline (:mod:`planner.assignment.greedy`).
 - ``regret``: regret-2 insertion; ``lns``: the heuristic of ``auto`` forced.
 
-With a turn model (``Problem.turns``, :mod:`planner.turn_cost`: what the turns at the start
+With a turn model (``Problem.turns``, :mod:`.turn_cost`: what the turns at the start
 and at each task add to the legs) the heuristics (``auto``'s LNS, ``greedy``, ``regret``,
 ``lns``) search it directly; ``exact`` and ``pso`` search the pairwise model (``exact`` stays
 exact on it) and their plans are then evaluated, and made profitable, on the turn-aware one;
@@ -31,9 +31,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from planner.assignment.objective import objective
+from planner.assignment.problem import Problem
 from planner.errors import MavplanError
-from planner.objective import objective
-from planner.problem import Problem
 
 
 class UnknownSolverError(MavplanError):
@@ -43,7 +43,7 @@ class UnknownSolverError(MavplanError):
 @dataclass(frozen=True)
 class Assignment:
     routes: tuple[tuple[int, ...], ...]  # per vehicle (scenario order), task indices in order
-    objective: float  # predicted objective (SPEC.md), from planner.objective
+    objective: float  # predicted objective (SPEC.md), from planner.assignment.objective
     solver: str
     seed: int
     unassigned: dict[int, str] = field(default_factory=dict)  # task index -> reason
@@ -55,7 +55,7 @@ class Assignment:
 
 
 def _auto(problem: Problem, seed: int, **options: object) -> list[list[int]]:
-    from planner import exact, lns
+    from planner.assignment import exact, lns
 
     if exact.fast_enough(problem):
         try:
@@ -73,37 +73,37 @@ def _auto(problem: Problem, seed: int, **options: object) -> list[list[int]]:
 def _profitable(problem: Problem, routes: Sequence[Sequence[int]]) -> list[list[int]]:
     """``routes`` made feasible and profitable on ``problem``'s own model (a no-op for the
     solvers that search it; a pairwise plan may lose tasks the turns make unprofitable)."""
-    from planner.insertion import clean
+    from planner.assignment.insertion import clean
 
     return [clean(problem, i, list(r)).tasks.tolist() for i, r in enumerate(routes)]
 
 
 def _pso(problem: Problem, seed: int, **options: object) -> list[list[int]]:
-    from planner.pso import solve_pso
+    from planner.assignment.pso import solve_pso
 
     return solve_pso(problem, seed=seed, **options)  # type: ignore[arg-type]
 
 
 def _exact(problem: Problem, seed: int, **options: object) -> list[list[int]]:
-    from planner.exact import solve_exact
+    from planner.assignment.exact import solve_exact
 
     return solve_exact(problem, **options)  # type: ignore[arg-type]
 
 
 def _greedy(problem: Problem, seed: int, **options: object) -> list[list[int]]:
-    from planner.greedy import solve_greedy
+    from planner.assignment.greedy import solve_greedy
 
     return solve_greedy(problem)
 
 
 def _regret(problem: Problem, seed: int, **options: object) -> list[list[int]]:
-    from planner.greedy import solve_greedy
+    from planner.assignment.greedy import solve_greedy
 
     return solve_greedy(problem, regret=True)
 
 
 def _lns(problem: Problem, seed: int, **options: object) -> list[list[int]]:
-    from planner.lns import solve_lns
+    from planner.assignment.lns import solve_lns
 
     return solve_lns(problem, seed=seed, **options)  # type: ignore[arg-type]
 
@@ -155,7 +155,7 @@ def unassigned_reasons(problem: Problem, routes: Sequence[Sequence[int]]) -> dic
 def solve(problem: Problem, solver: str = "auto", seed: int = 0, **options: object) -> Assignment:
     """Assign tasks to vehicles with ``solver`` (a key of :data:`SOLVERS`), seeded by ``seed``.
 
-    The returned plan is validated by :func:`planner.objective.objective`
+    The returned plan is validated by :func:`planner.assignment.objective.objective`
     (which raises for an invalid plan), so an invalid plan is never returned.
     """
     try:
