@@ -23,9 +23,10 @@ from collections.abc import Callable
 import numpy as np
 import shapely
 
+from planner.assignment import registry, solve
+from planner.assignment.budget import check_time_limit
 from planner.assignment.objective import leg_lengths, objective_from_legs
 from planner.assignment.problem import Problem
-from planner.assignment.solve import SOLVERS, UnknownSolverError, solve
 from planner.errors import PlanningError, UnreachableError
 from planner.flight import WP_RADIUS, FlownPath, Guidance, fly
 from planner.flight_check import check_flight, clearance_floor, zone_clearance
@@ -45,6 +46,7 @@ def plan_scenario(
     solver: str = "auto",
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
+    time_limit_s: float | None = None,
 ) -> PlanResult:
     """Plan ``scenario`` end to end; the same scenario, solver and seed give the same plan.
 
@@ -53,9 +55,9 @@ def plan_scenario(
     (naming the vehicle) when no valid plan can be made, e.g. a smoothed track
     longer than its vehicle's range.
     """
-    if solver not in SOLVERS:  # before any work, not after the cost matrix
-        names = ", ".join(sorted(SOLVERS))
-        raise UnknownSolverError(f"unknown solver {solver!r}; choose one of: {names}")
+    registry.get(solver)  # an unknown solver or bad time limit fails before any work
+    if time_limit_s is not None:
+        check_time_limit(time_limit_s)
     timings: dict[str, float] = {}
     t_start = time.perf_counter()
 
@@ -75,7 +77,7 @@ def plan_scenario(
 
     t0 = stage("assign")
     problem = Problem.from_scenario(scenario, matrix)  # with the turn model of its routes
-    assignment = solve(problem, solver=solver, seed=seed)
+    assignment = solve(problem, solver=solver, seed=seed, time_limit_s=time_limit_s)
     timings["assign"] = time.perf_counter() - t0
 
     t0 = stage("smooth")

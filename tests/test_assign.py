@@ -10,11 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from planner.assignment import UnknownSolverError, solve, solvers
 from planner.assignment.exact import ExactTooLargeError, _split_step, solve_exact
 from planner.assignment.objective import objective, route_feasible, route_values
 from planner.assignment.problem import Problem, random_problem
 from planner.assignment.pso import decode, step
-from planner.assignment.solve import SOLVERS, UnknownSolverError, solve
 from planner.errors import MavplanError
 
 FAST = {"pso": {"particles": 12, "iterations": 15}, "lns": {"iterations": 30}}
@@ -127,7 +127,7 @@ def test_exact_paper_size_is_fast_enough() -> None:
     seed=st.integers(0, 10_000),
     n=st.integers(1, 3),
     m=st.integers(0, 7),
-    solver=st.sampled_from(sorted(SOLVERS)),
+    solver=st.sampled_from(sorted(solvers())),
 )
 def test_every_solver_returns_a_valid_profitable_plan(
     seed: int, n: int, m: int, solver: str
@@ -165,9 +165,12 @@ def test_same_seed_same_plan() -> None:
 
 def test_unknown_solver_lists_the_names() -> None:
     p = variant(1, 2, 3)
-    with pytest.raises(UnknownSolverError, match=r"auto.*exact.*greedy.*pso") as err:
+    with pytest.raises(UnknownSolverError) as err:
         solve(p, "simplex")
     assert "'simplex'" in str(err.value)
+    # every registered solver is offered, in the registry's order, and nothing else
+    offered = str(err.value).split("choose one of: ", 1)[1].split(", ")
+    assert offered == list(solvers()) and {"auto", "exact", "greedy", "pso"} <= set(offered)
     assert issubclass(UnknownSolverError, MavplanError)
 
 
@@ -194,7 +197,7 @@ def test_unassigned_reasons() -> None:
         home_dist=np.full((6, 1), 100.0),
         return_home=False,
     )
-    for solver in SOLVERS:
+    for solver in solvers():
         a = solve(p, solver, **FAST.get(solver, {}))
         assert a.routes == ((0,),)
         assert a.unassigned == {

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from benchmarks.plan import random_scenario
+from planner.assignment import solve, solvers
 from planner.assignment.exact import solve_exact
 from planner.assignment.insertion import evaluate, evaluate_orders, insertion_gains
+from planner.assignment.insertion import profitable as _profitable
 from planner.assignment.objective import leg_lengths, objective
 from planner.assignment.problem import Problem
-from planner.assignment.solve import SOLVERS, _profitable, solve
 from planner.assignment.turn_cost import (
     TrackGeometry,
     deflection,
@@ -279,12 +280,12 @@ def test_incremental_insertion_equals_evaluating_every_insertion(zoned) -> None:
 
 def test_solvers_are_valid_on_the_turn_model_and_deterministic(zoned) -> None:
     _, problem = zoned
-    for name in SOLVERS:
+    for name in solvers():
         if name == "exact":
             continue  # 24 tasks: too many for exact; see the next test
-        a = solve(problem, name, seed=2)
+        a = solve(problem, name, seed=2, time_limit_s=0.5)
         assert a.objective == pytest.approx(objective(problem, a.routes))
-        assert solve(problem, name, seed=2).routes == a.routes
+        assert solve(problem, name, seed=2, time_limit_s=0.5).routes == a.routes
 
 
 def test_exact_is_exact_on_the_pairwise_model(zoned) -> None:

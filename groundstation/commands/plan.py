@@ -1,4 +1,5 @@
-"""`mavplan plan SCENARIO --out DIR [--solver NAME] [--seed N]`: plan, write mission files."""
+"""`mavplan plan SCENARIO --out DIR [--solver NAME] [--seed N] [--time-limit S]`: plan, write
+mission files."""
 
 from __future__ import annotations
 
@@ -24,6 +25,27 @@ STAGE_TEXT = {
 }
 
 
+class _SolverOption(click.Option):
+    """--solver, whose help lists the registered solvers (imported only when help is shown)."""
+
+    def get_help_record(self, ctx: click.Context):
+        from planner.assignment import help_text
+
+        self.help = f"Assignment solver. {help_text()}."
+        return super().get_help_record(ctx)
+
+
+def _time_limit(ctx: click.Context, param: click.Parameter, value: float | None):
+    if value is None:
+        return None
+    from planner.assignment.budget import TimeLimitError, check_time_limit
+
+    try:
+        return check_time_limit(value)
+    except TimeLimitError as exc:
+        raise click.BadParameter(str(exc)) from None
+
+
 @click.command("plan")
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option(
@@ -34,13 +56,21 @@ STAGE_TEXT = {
     type=click.Path(file_okay=False),
     help="Directory for the mission files and plan.json/.geojson/.png.",
 )
-@click.option(
-    "--solver",
-    default="auto",
-    show_default=True,
-    help="Assignment solver: auto, pso, exact, lns, greedy, regret.",
-)
+@click.option("--solver", cls=_SolverOption, default="auto", show_default=True)
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed.")
+@click.option(
+    "--time-limit",
+    "time_limit",
+    type=float,
+    default=None,
+    callback=_time_limit,
+    metavar="SECONDS",
+    help=(
+        "Search budget of the assignment (auto, lns), default 8. Counted in work units "
+        "calibrated to about SECONDS on a 2-core reference machine, not wall time: the "
+        "same scenario, seed and limit give the same plan on any machine."
+    ),
+)
 @click.option(
     "--allow-misses",
     is_flag=True,
@@ -55,7 +85,13 @@ STAGE_TEXT = {
     help="Refuse the plan (exit 1, nothing written) if any task is left unassigned.",
 )
 def command(
-    scenario: str, out_dir: str, solver: str, seed: int, allow_misses: bool, require_all: bool
+    scenario: str,
+    out_dir: str,
+    solver: str,
+    seed: int,
+    time_limit: float | None,
+    allow_misses: bool,
+    require_all: bool,
 ) -> None:
     """Plan SCENARIO and write one mission per vehicle with tasks into --out DIR.
 
@@ -82,7 +118,9 @@ def command(
         from planner.pipeline import plan_scenario
 
         loaded = load_scenario(scenario)
-        result = plan_scenario(loaded, solver=solver, seed=seed, progress=progress)
+        result = plan_scenario(
+            loaded, solver=solver, seed=seed, progress=progress, time_limit_s=time_limit
+        )
         if require_all and result.unassigned:
             raise UnassignedError(_require_all_message(result, loaded))
         if not allow_misses:

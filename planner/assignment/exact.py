@@ -32,8 +32,10 @@ from functools import lru_cache
 
 import numpy as np
 
+from planner.assignment.bound import single_task_bounds
 from planner.assignment.objective import task_value, value_at
 from planner.assignment.problem import Problem
+from planner.assignment.registry import Solution, register
 from planner.errors import MavplanError
 
 MAX_TASKS = 14  # candidate tasks (3^14 = 4.8M subset pairs in the split DP)
@@ -265,25 +267,9 @@ def _route(layers: list, tasks: np.ndarray, layer: int, idx: int) -> list[int]:
     return route[::-1]
 
 
-def single_task_bounds(problem: Problem) -> np.ndarray:
-    """Per task, an upper bound of its value in any plan: the best direct flight from any start.
-
-    Valid because the value decreases with time (discount, cost weight >= 0) and
-    no route reaches a task earlier than the direct flight (nor before its
-    window opens); inf where that does not hold.
-    """
-    t = problem.start_dist / problem.speed[:, None]
-    t = np.maximum(t, problem.window[:, 0][None, :])
-    v = value_at(problem, np.arange(problem.n_vehicles)[:, None], np.arange(problem.n_tasks), t)
-    ub = np.clip(np.max(v, axis=0, initial=0.0), 0.0, None)
-    if np.any(problem.discount < 0) or np.any(problem.cost_weight < 0):
-        ub = np.full(problem.n_tasks, np.inf)
-    return ub
-
-
 def _incumbent(problem: Problem) -> list[list[int]]:
     from planner.assignment.greedy import empty_routes, recreate
-    from planner.assignment.lns import local_search
+    from planner.assignment.local_search import local_search
 
     rng = np.random.default_rng(0)
     plans = []
@@ -380,3 +366,8 @@ def solve_exact(problem: Problem, initial: list[list[int]] | None = None) -> lis
         layer, idx = where[lm]
         routes[i] = _route(layers, own_tasks, int(layer), int(idx))
     return routes if objective(problem, routes) >= objective(problem, heuristic) else heuristic
+
+
+@register("exact", "the proven optimum for small problems (pairwise model)", rank=10)
+def exact_solver(problem: Problem, *, seed: int = 0, **options) -> Solution:
+    return Solution(solve_exact(problem, **options), optimal=problem.turns is None)

@@ -23,6 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from planner.assignment.budget import meter
 from planner.assignment.objective import value_at
 from planner.assignment.problem import Problem
 from planner.assignment.turn_cost import RouteTurns
@@ -68,6 +69,7 @@ def evaluate(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEv
     if len(r) == 0:
         e = np.zeros(0)
         return RouteEval(r, e, e, e, 0.0, 0.0, True)
+    meter.add(len(r))
     legs, terms, base = _legs(problem, i, r[None])
     legs = legs[0]
     d = np.cumsum(legs[: len(r)])
@@ -107,34 +109,17 @@ def insertion_gains(
     With a turn model an insertion between prev and next also changes the turns at both:
     prev's arrival moves by its new turn-in (shift s1), next's by the detour (s2), every
     later task by the detour plus next's new turn-out (s3); each is O(1) per (task,
-    position) from the cached turn terms of the route.
+    position) from the cached turn terms of the route. The tasks after the successor all
+    move by the same time, so their value change is O(1) per (task, position) too
+    (:func:`_later_change`).
     """
     cand = np.asarray(cand, dtype=np.intp)
-    k_count = len(cand)
-    r = route.tasks
-    n = len(r)
-    speed = problem.speed[i]
+    k_count, n = len(cand), len(route.tasks)
     if k_count == 0:
         return np.zeros(0), np.zeros(0, dtype=np.intp)
-    home = problem.return_home
-    # distances into the candidate from each position's predecessor, and out to its successor
-    d_in = np.empty((k_count, n + 1))
-    d_in[:, 0] = problem.start_dist[i, cand]
-    d_out = np.empty((k_count, n + 1))
-    if n:
-        d_in[:, 1:] = problem.task_dist[r[None, :], cand[:, None]]
-        d_out[:, :n] = problem.task_dist[cand[:, None], r[None, :]]
-    d_out[:, n] = problem.home_dist[cand, i] if home else 0.0
-    d_prev = np.concatenate(([0.0], route.d))  # arrival at each position's predecessor
-    svc_prev = np.concatenate(([0.0], np.cumsum(problem.service[r])))
-    s1 = np.zeros((k_count, n + 1))  # shift of the predecessor's arrival (m)
-    s3_extra = np.zeros((k_count, n + 1))  # change of the leg after the successor (m)
-    turns = problem.turns
-    if turns is None:
-        at_k = d_prev + d_in  # arrival at the candidate
-        out_k = d_out  # from the candidate's arrival to the successor's
-    else:
-        at_k, out_k = _turned_insertion(problem, i, route, cand, d_in, d_out, s1, s3_extra)
+    meter.add(k_count * (n + 1))
+    at_k, out_k, s1, s3_extra = _insertion_legs(problem, i, route, cand)
+    speed, r = problem.speed[i], route.tasks
     # arrival at the successor moves by s2, everything after its departure by s3
     s2 = np.zeros((k_count, n + 1))
     if n:
@@ -143,33 +128,111 @@ def insertion_gains(
     new_length = np.empty((k_count, n + 1))
     new_length[:, :n] = route.length + s3[:, :n]
     new_length[:, n] = at_k[:, n] + out_k[:, n]
-    t_k = at_k / speed + svc_prev
-    v_k = value_at(problem, i, cand[:, None], t_k)
+    svc_prev = np.concatenate(([0.0], np.cumsum(problem.service[r])))
+    v_k = value_at(problem, i, cand[:, None], at_k / speed + svc_prev)
     ok = (v_k > 0) & np.isfinite(new_length) & (new_length <= problem.range[i])
     gain = v_k.copy()
     if n:
         svc_k = problem.service[cand][:, None]
         # the successor (position p's task p)
-        t_q = route.t[None, :] + s2[:, :n] / speed + svc_k
-        v_q = value_at(problem, i, r[None, :], t_q)
+        v_q = value_at(problem, i, r[None, :], route.t[None, :] + s2[:, :n] / speed + svc_k)
         gain[:, :n] += v_q - route.vals[None, :]
         ok[:, :n] &= v_q > 0
-        if turns is not None:  # the predecessor (position p's task p - 1)
+        if problem.turns is not None:  # the predecessor (position p's task p - 1)
             v_p = value_at(problem, i, r[None, :], route.t[None, :] + s1[:, 1:] / speed)
             gain[:, 1:] += v_p - route.vals[None, :]
             ok[:, 1:] &= v_p > 0
-        if n > 1:  # every task after the successor
-            later = _upper(n - 1)  # (p, m): task m + 1 > p, for p < n - 1
-            shift = s3[:, : n - 1] / speed + svc_k  # (K, n - 1)
-            new_t = route.t[None, None, 1:] + shift[:, :, None]  # (K, p, m)
-            new_v = value_at(problem, i, r[None, None, 1:], new_t)
-            diff = np.where(later, new_v - route.vals[1:], 0.0).sum(axis=2)
-            still = np.all(np.where(later, new_v > 0, True), axis=2)
+        if n > 1:  # every task after the successor moves by the same time
+            diff, still = _later_change(problem, i, route, s3[:, : n - 1] / speed + svc_k)
             gain[:, : n - 1] += diff
             ok[:, : n - 1] &= still
     gain = np.where(ok, gain, -np.inf)
     pos = np.argmax(gain, axis=1)
     return gain[np.arange(k_count), pos], pos
+
+
+def _insertion_legs(problem: Problem, i: int, route: RouteEval, cand: np.ndarray):
+    """Per (candidate, position): arrival distance at the candidate, the length from there to
+    the successor's arrival, and the shifts s1 (predecessor) and s3 - s2 (after the successor)
+    that turns add (zero without a turn model)."""
+    r, n, k_count = route.tasks, len(route.tasks), len(cand)
+    # distances into the candidate from each position's predecessor, and out to its successor
+    d_in = np.empty((k_count, n + 1))
+    d_in[:, 0] = problem.start_dist[i, cand]
+    d_out = np.empty((k_count, n + 1))
+    if n:
+        d_in[:, 1:] = problem.task_dist[r[None, :], cand[:, None]]
+        d_out[:, :n] = problem.task_dist[cand[:, None], r[None, :]]
+    d_out[:, n] = problem.home_dist[cand, i] if problem.return_home else 0.0
+    s1 = np.zeros((k_count, n + 1))  # shift of the predecessor's arrival (m)
+    s3_extra = np.zeros((k_count, n + 1))  # change of the leg after the successor (m)
+    if problem.turns is None:
+        return np.concatenate(([0.0], route.d))[None, :] + d_in, d_out, s1, s3_extra
+    at_k, out_k = _turned_insertion(problem, i, route, cand, d_in, d_out, s1, s3_extra)
+    return at_k, out_k, s1, s3_extra
+
+
+def _later_change(
+    problem: Problem, i: int, route: RouteEval, shift: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """For shifts (K, P) of the arrival times of route tasks p + 1.. (P = L - 1 positions p):
+    the change of their summed value and whether all stay profitable.
+
+    When the route's tasks share one discount eps >= 0 and mu >= 0 (the paper's case), this is
+    O(1) per cell from suffix sums: every task's ``G exp(-eps t)`` is scaled by
+    ``exp(-eps shift)`` and its ``mu t`` grows by ``mu shift``; each stays profitable while the
+    shift keeps it within its window and before its value's zero (suffix minima of slack).
+    Otherwise every later task is evaluated (O(L) per cell)."""
+    r, t = route.tasks, route.t
+    eps = problem.discount[r]
+    mu = float(problem.cost_weight[i])
+    if not (np.all(eps == eps[0]) and eps[0] >= 0 and mu >= 0):
+        return _later_change_direct(problem, i, route, shift)
+    later = r[1:]
+    decay = problem.score[later] * np.exp(-eps[0] * np.minimum(t[1:], 1e18))
+    tail = np.cumsum(decay[::-1])[::-1]  # (L - 1,) sum over tasks p + 1.. for position p
+    count = np.arange(len(later), 0, -1)
+    diff = tail[None, :] * np.expm1(-eps[0] * shift) - mu * count[None, :] * shift
+    win = problem.window[later]
+    close = _suffix_min(win[:, 1] - t[1:])
+    opens = -_suffix_min(t[1:] - win[:, 0])
+    zero = _suffix_min(zero_times(problem)[i, later] - t[1:])
+    still = (shift <= close[None, :]) & (shift < zero[None, :]) & (shift >= opens[None, :])
+    return diff, still
+
+
+def _suffix_min(a: np.ndarray) -> np.ndarray:
+    return np.minimum.accumulate(a[::-1])[::-1]
+
+
+def _later_change_direct(problem, i, route, shift):
+    """:func:`_later_change` by evaluating every later task (any discounts)."""
+    r, n = route.tasks, len(route.tasks)
+    later = _upper(n - 1)  # (p, m): task m + 1 > p, for p < n - 1
+    new_t = route.t[None, None, 1:] + shift[:, :, None]  # (K, p, m)
+    new_v = value_at(problem, i, r[None, None, 1:], new_t)
+    diff = np.where(later, new_v - route.vals[1:], 0.0).sum(axis=2)
+    still = np.all(np.where(later, new_v > 0, True), axis=2)
+    return diff, still
+
+
+@lru_cache(maxsize=8)
+def zero_times(problem: Problem) -> np.ndarray:
+    """(N, M): the time after which vehicle i's value of task j is <= 0 (before Theta), a
+    slight underestimate (Newton from t = 0 on the convex, decreasing ``task_value``; -inf
+    where the value is never > 0). Assumes discount >= 0 and cost weight >= 0."""
+    g = problem.score[None, :]
+    eps = problem.discount[None, :]
+    mu = problem.cost_weight[:, None]
+    t = np.zeros((problem.n_vehicles, problem.n_tasks))
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        for _ in range(60):
+            e = g * np.exp(-eps * t)
+            f, df = e - mu * t, -eps * e - mu
+            t = np.where(df < 0, t - f / df, np.inf)
+        zero = np.where(g > 0, np.where(mu > 0, t, np.inf), -np.inf)
+    # back off by a relative 1e-9 so that "before the zero" implies value > 0
+    return np.nan_to_num(zero, nan=-np.inf) * (1 - 1e-9) - 1e-9
 
 
 def _turned_insertion(problem, i, route, cand, d_in, d_out, s1, s3_extra):
@@ -256,6 +319,7 @@ def evaluate_orders(problem: Problem, i: int, orders: np.ndarray) -> np.ndarray:
     c, n = orders.shape
     if n == 0:
         return np.zeros(c)
+    meter.add(c * n)
     legs, _, _ = _legs(problem, i, orders)
     d = np.cumsum(legs, axis=1)
     svc = np.cumsum(problem.service[orders], axis=1) - problem.service[orders]
@@ -306,3 +370,9 @@ def improve_order(problem: Problem, i: int, route: RouteEval, max_rounds: int = 
             return route
         route = evaluate(problem, i, route.tasks[perms[best]])
     return route
+
+
+def profitable(problem: Problem, routes) -> list[list[int]]:
+    """``routes`` made feasible and profitable on ``problem``'s own model (a no-op for the
+    solvers that search it; a pairwise plan may lose tasks the turns make unprofitable)."""
+    return [clean(problem, i, list(r)).tasks.tolist() for i, r in enumerate(routes)]

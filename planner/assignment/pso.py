@@ -35,6 +35,7 @@ import numpy as np
 
 from planner.assignment.objective import value_at
 from planner.assignment.problem import Problem
+from planner.assignment.registry import Solution, register
 
 
 def decode(
@@ -154,3 +155,8 @@ def solve_pso(
             g_best, g_fit = p_best[g].copy(), float(p_fit[g])
             g_routes = routes[g].copy()  # p_fit[g] beat every earlier fitness: improved just now
     return [[int(j) for j in row if j >= 0] for row in g_routes]
+
+
+@register("pso", "the paper's improved PSO, eq. (2) and (3)", rank=20)
+def pso_solver(problem: Problem, *, seed: int = 0, **options) -> Solution:
+    return Solution(solve_pso(problem, seed=seed, **options))
