@@ -169,11 +169,13 @@ def gap(value: float | None, best: float) -> str:
     return "-" if value is None else f"{100.0 * (best - value) / abs(best):.2f}"
 
 
-def reference(seconds: float) -> None:
+def reference(seconds: float, quick: bool) -> None:
     """Long ``auto`` runs on every instance; the best-known file keeps the best ever."""
     known = json.loads(BEST_KNOWN.read_text()) if BEST_KNOWN.exists() else {}
     cache: dict = {}
     for n, m, seed, hard in INSTANCES:
+        if quick and m > 200:
+            continue
         k = key(n, m, seed, hard)
         t0 = time.perf_counter()
         a = solve(
@@ -263,6 +265,6 @@ if __name__ == "__main__":
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     if args.reference:
-        reference(args.reference)
+        reference(args.reference, args.quick)
     else:
         main(args.quick)

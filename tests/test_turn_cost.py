@@ -315,9 +315,11 @@ def test_two_phase_lns_is_deterministic_and_never_below_its_pairwise_start() -> 
     # above 40 tasks the LNS searches the pairwise model first, then the turn-aware one
     sc = random_scenario(5, 60, 5, seed=7, size=200_000.0)
     problem = Problem.from_scenario(sc, scenario_planner(sc).cost_matrix(sc.points))
-    a = solve(problem, "auto", seed=4)
-    assert solve(problem, "auto", seed=4).routes == a.routes
-    pairwise = solve(problem.pairwise(), "auto", seed=4)
+    # the pairwise phase gets PAIRWISE_SHARE (3/4) of the budget: the same search as a
+    # pairwise solve with 3/4 of the time limit
+    a = solve(problem, "auto", seed=4, time_limit_s=1.0)
+    assert solve(problem, "auto", seed=4, time_limit_s=1.0).routes == a.routes
+    pairwise = solve(problem.pairwise(), "auto", seed=4, time_limit_s=0.75)
     start = objective(problem, _profitable(problem, pairwise.routes))
     assert a.objective >= start - 1e-9
     assert a.objective == pytest.approx(objective(problem, a.routes))
