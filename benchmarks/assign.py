@@ -90,7 +90,6 @@ def ortools_plan(problem: Problem, seconds: float, rounds: int = 2) -> float | N
         from ortools.constraint_solver import pywrapcp, routing_enums_pb2
     except ImportError:
         return None
-    m = problem.n_tasks
     t_direct = problem.start_dist.min(axis=0) / problem.speed.max()
     arrival = np.maximum(t_direct, problem.window[:, 0])
     best = 0.0
@@ -142,7 +141,7 @@ def _ortools_round(pywrapcp, enums, problem: Problem, arrival: np.ndarray, secon
     for j in range(m):
         idx = manager.NodeToIndex(j)
         routing.AddDisjunction([idx], int(prize[j] * VALUE_SCALE))
-        coeff = max(1, int(round(slope[j] * VALUE_SCALE / TICKS_PER_S)))
+        coeff = max(1, round(slope[j] * VALUE_SCALE / TICKS_PER_S))
         time_dim.SetCumulVarSoftUpperBound(idx, 0, coeff)
         allowed = [i for i in range(n) if problem.capable[i, j]]
         routing.VehicleVar(idx).SetValues([-1, *allowed])

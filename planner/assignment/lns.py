@@ -56,7 +56,7 @@ SCORES = (33.0, 9.0, 13.0)  # new best, better than current, accepted worse
 REGRETS = (1, 2, 3)  # the insertions: best, regret-2, regret-3
 # stop early after this many iterations without a new best (small problems converge long
 # before their budget is spent): max(STALL_MIN, STALL_PER_TASK * tasks)
-STALL_MIN, STALL_PER_TASK = 300, 8
+STALL_MIN, STALL_PER_TASK = 300, 50
 
 
 @dataclass
