@@ -132,42 +132,17 @@ def _vehicle_routes(
     where = np.full((size, 2), -1, dtype=np.int64)
     if m == 0:
         return best, [], where
-    speed, limit = problem.speed[i], problem.range[i]
-    dist = problem.task_dist[np.ix_(tasks, tasks)]
-    sp_t = sp[np.ix_(tasks, tasks)]
-    service = problem.service[tasks]
-    bits = np.int64(1) << np.arange(m, dtype=np.int64)
-    svc_of = np.zeros(size)
-    for b in range(m):
-        svc_of[bits[b] : 2 * bits[b]] = svc_of[: bits[b]] + service[b]
-    if problem.return_home:
-        home_exact = problem.home_dist[tasks, i]
-        home_lb = np.min(sp_t + home_exact[None, :], axis=1)
-    else:
-        home_exact = home_lb = np.zeros(m)
-    opens = problem.window[tasks, 0]
-    # bound: a plan through a label is worth at most v + the best single-task value of every
-    # task not yet in it; labels whose bound is below the incumbent cannot be in a better plan
-    ub = np.zeros(m) if task_ub is None else task_ub[tasks]
-    ub_of = np.zeros(size)
-    for b in range(m):
-        ub_of[bits[b] : 2 * bits[b]] = ub_of[: bits[b]] + ub[b]
-    ub_all = float(task_ub.sum()) if task_ub is not None else 0.0
-    monotone = np.all(problem.discount[tasks] >= 0) and problem.cost_weight[i] >= 0
-
-    def values(last: np.ndarray, t: np.ndarray) -> np.ndarray:
-        return value_at(problem, i, tasks[last], t)
-
+    ctx = _LabelContext(problem, i, tasks, sp, task_ub, incumbent)
     # layer 1
     d = problem.start_dist[i, tasks]
-    v = values(np.arange(m), d / speed)
-    keep = (v > 0) & (d + home_lb <= limit)
-    mask, last, dd, vv = bits[keep], np.flatnonzero(keep), d[keep], v[keep]
-    parent = np.full(len(mask), -1, dtype=np.int64)
+    v = ctx.values(np.arange(m), d / ctx.speed)
+    keep = (v > 0) & (d + ctx.home_lb <= ctx.limit)
+    labels = (ctx.bits[keep], np.flatnonzero(keep), d[keep], v[keep])
+    parent = np.full(len(labels[0]), -1, dtype=np.int64)
     layers: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     total = 0
-    while len(mask):
-        layer = len(layers)
+    while len(labels[0]):
+        mask, last, _, _ = labels
         layers.append((mask, last, parent))
         total += len(mask)
         if total > MAX_LABELS:
@@ -175,44 +150,93 @@ def _vehicle_routes(
                 f"exact solver: more than {MAX_LABELS} labels for vehicle {i}; "
                 "use --solver auto for a problem this size"
             )
-        # complete routes: record the best per mask
-        length = dd + home_exact[last]
-        done = length <= limit
-        if done.any():
-            mk, val = mask[done], vv[done]
-            idx = np.flatnonzero(done)
-            order = np.lexsort((-val, mk))
-            mk, val, idx = mk[order], val[order], idx[order]
-            first = np.r_[True, mk[1:] != mk[:-1]]
-            mk, val, idx = mk[first], val[first], idx[first]
-            better = val > best[mk]
-            best[mk[better]] = val[better]
-            where[mk[better], 0] = layer
-            where[mk[better], 1] = idx[better]
-        # extend every label by every task not yet in it
+        ctx.record_complete(labels, len(layers) - 1, best, where)
+        labels, parent = ctx.extend(labels)
+    return best, layers, where
+
+
+class _LabelContext:
+    """The per-vehicle arrays of :func:`_vehicle_routes` and its two steps per layer."""
+
+    def __init__(self, problem, i, tasks, sp, task_ub, incumbent) -> None:
+        m = len(tasks)
+        size = 1 << m
+        self.problem, self.i, self.tasks, self.m = problem, i, tasks, m
+        self.incumbent, self.use_ub = incumbent, task_ub is not None
+        self.speed, self.limit = problem.speed[i], problem.range[i]
+        self.dist = problem.task_dist[np.ix_(tasks, tasks)]
+        self.sp_t = sp[np.ix_(tasks, tasks)]
+        self.bits = np.int64(1) << np.arange(m, dtype=np.int64)
+        # bound: a plan through a label is worth at most v + the best single-task value of
+        # every task not yet in it; labels below the incumbent cannot be in a better plan
+        ub = np.zeros(m) if task_ub is None else task_ub[tasks]
+        self.svc_of, self.ub_of = np.zeros(size), np.zeros(size)
+        for b in range(m):
+            lo, hi = self.bits[b], 2 * self.bits[b]
+            self.svc_of[lo:hi] = self.svc_of[:lo] + problem.service[tasks][b]
+            self.ub_of[lo:hi] = self.ub_of[:lo] + ub[b]
+        self.ub_all = float(task_ub.sum()) if task_ub is not None else 0.0
+        if problem.return_home:
+            self.home_exact = problem.home_dist[tasks, i]
+            self.home_lb = np.min(self.sp_t + self.home_exact[None, :], axis=1)
+        else:
+            self.home_exact = self.home_lb = np.zeros(m)
+        self.opens = problem.window[tasks, 0]
+        self.monotone = np.all(problem.discount[tasks] >= 0) and problem.cost_weight[i] >= 0
+
+    def values(self, last: np.ndarray, t: np.ndarray) -> np.ndarray:
+        return value_at(self.problem, self.i, self.tasks[last], t)
+
+    def record_complete(self, labels, layer: int, best: np.ndarray, where: np.ndarray) -> None:
+        """Complete routes (home within range): keep the best label per mask."""
+        mask, last, dd, vv = labels
+        done = dd + self.home_exact[last] <= self.limit
+        if not done.any():
+            return
+        mk, val, idx = mask[done], vv[done], np.flatnonzero(done)
+        order = np.lexsort((-val, mk))
+        mk, val, idx = mk[order], val[order], idx[order]
+        first = np.r_[True, mk[1:] != mk[:-1]]
+        mk, val, idx = mk[first], val[first], idx[first]
+        better = val > best[mk]
+        best[mk[better]] = val[better]
+        where[mk[better], 0] = layer
+        where[mk[better], 1] = idx[better]
+
+    def extend(self, labels):
+        """Every label extended by every task not yet in it, dominated labels dropped:
+        the next layer's (mask, last, d, v) and parents."""
+        mask, last, dd, vv = labels
+        m = self.m
         lab = np.repeat(np.arange(len(mask)), m)
         nxt = np.tile(np.arange(m), len(mask))
-        free = (mask[lab] & bits[nxt]) == 0
+        free = (mask[lab] & self.bits[nxt]) == 0
         lab, nxt = lab[free], nxt[free]
-        nd = dd[lab] + dist[last[lab], nxt]
-        nt = nd / speed + svc_of[mask[lab]]
-        nv = values(nxt, nt)
-        ok = (nv > 0) & (nd + home_lb[nxt] <= limit)
+        nd = dd[lab] + self.dist[last[lab], nxt]
+        nv = self.values(nxt, nd / self.speed + self.svc_of[mask[lab]])
+        ok = (nv > 0) & (nd + self.home_lb[nxt] <= self.limit)
         lab, nxt, nd, nv = lab[ok], nxt[ok], nd[ok], nv[ok] + vv[lab[ok]]
-        nmask = mask[lab] | bits[nxt]
-        if task_ub is not None:
-            hope = nv + ub_all - ub_of[nmask] >= incumbent
+        nmask = mask[lab] | self.bits[nxt]
+        if self.use_ub:
+            hope = nv + self.ub_all - self.ub_of[nmask] >= self.incumbent
             lab, nxt, nd, nv, nmask = lab[hope], nxt[hope], nd[hope], nv[hope], nmask[hope]
         # dominance within each (mask, last) group
         group = nmask * m + nxt
         order = np.lexsort((-nv, nd, group))
         lab, nxt, nd, nv, nmask, group = (a[order] for a in (lab, nxt, nd, nv, nmask, group))
-        if monotone and not np.any(opens > 0):
+        keep = self._undominated(nxt, nd, nv, nmask, group)
+        return (nmask[keep], nxt[keep], nd[keep], nv[keep]), lab[keep]
+
+    def _undominated(self, nxt, nd, nv, nmask, group) -> np.ndarray:
+        """Labels sorted by (group, d, -v) that no earlier window-safe label of their group
+        dominates (value >= and d <=), and not a repeat of the same d."""
+        if self.monotone and not np.any(self.opens > 0):
             safe = np.ones(len(nd), dtype=bool)
-        elif monotone:
+        elif self.monotone:
             # window-safe: d >= (open_k - service(S)) * speed - sp(j, k) for every k not in S
-            need = (opens[None, :] - svc_of[nmask][:, None]) * speed - sp_t[nxt]
-            outside = (nmask[:, None] & bits[None, :]) == 0
+            need = (self.opens[None, :] - self.svc_of[nmask][:, None]) * self.speed
+            need = need - self.sp_t[nxt]
+            outside = (nmask[:, None] & self.bits[None, :]) == 0
             threshold = np.max(np.where(outside, need, -np.inf), axis=1, initial=-np.inf)
             safe = nd >= threshold
         else:
@@ -227,9 +251,7 @@ def _vehicle_routes(
         prev = np.r_[0, run[:-1]]
         prev[new_group] = 0
         same_d = np.r_[False, nd[1:] == nd[:-1]] & ~new_group
-        keep = ~((prev >= rank) | same_d)
-        mask, last, dd, vv, parent = nmask[keep], nxt[keep], nd[keep], nv[keep], lab[keep]
-    return best, layers, where
+        return ~((prev >= rank) | same_d)
 
 
 def _split_step(
@@ -311,61 +333,77 @@ def solve_exact(problem: Problem, initial: list[list[int]] | None = None) -> lis
     incumbent = objective(problem, heuristic)
     incumbent -= 1e-9 * abs(incumbent) + 1e-9
     task_ub = single_task_bounds(problem)
+    per_vehicle = [
+        _vehicle_closure(problem, i, tasks, np.isin(tasks, cand[i]), sp, task_ub, incumbent)
+        for i in range(n)
+    ]
+    routes = _split_routes(per_vehicle, m)
+    return routes if objective(problem, routes) >= objective(problem, heuristic) else heuristic
+
+
+def _vehicle_closure(problem, i, tasks, own, sp, task_ub, incumbent):
+    """Vehicle i's best route per task subset over global masks (bits over ``tasks``), its
+    subset-max closure g and the subset achieving each closure value; and what
+    :func:`_route` needs to rebuild a route."""
+    m = len(tasks)
     size = 1 << m
-    closures, argsub, found, exact_masks = [], [], [], []
-    for i in range(n):
-        own = np.isin(tasks, cand[i])
-        best, layers, where = _vehicle_routes(problem, i, tasks[own], sp, task_ub, incumbent)
-        # re-index vehicle-local masks (bits over tasks[own]) to global masks over ``tasks``
-        local_bits = np.flatnonzero(own)
-        local = np.arange(len(best))
-        glob = np.zeros(len(best), dtype=np.int64)
-        for b, gb in enumerate(local_bits):
-            glob |= ((local >> b) & 1) << gb
-        g = np.full(size, -np.inf)
-        g[glob] = best
-        exact_masks.append(glob[np.isfinite(best)])
-        arg = np.full(size, -1, dtype=np.int64)
-        arg[glob] = glob
-        arg[0] = 0
-        # subset-max closure, carrying which subset achieves it
-        for b in range(m):
-            g2 = g.reshape(-1, 2, 1 << b)
-            a2 = arg.reshape(-1, 2, 1 << b)
-            better = g2[:, 0, :] > g2[:, 1, :]
-            g2[:, 1, :] = np.where(better, g2[:, 0, :], g2[:, 1, :])
-            a2[:, 1, :] = np.where(better, a2[:, 0, :], a2[:, 1, :])
-        closures.append(g)
-        argsub.append(arg)
-        local_of = np.full(size, -1, dtype=np.int64)
-        local_of[glob] = local
-        found.append((layers, where, local_of, tasks[own]))
-    f = closures[0]
+    best, layers, where = _vehicle_routes(problem, i, tasks[own], sp, task_ub, incumbent)
+    # re-index vehicle-local masks (bits over tasks[own]) to global masks over ``tasks``
+    local = np.arange(len(best))
+    glob = np.zeros(len(best), dtype=np.int64)
+    for b, gb in enumerate(np.flatnonzero(own)):
+        glob |= ((local >> b) & 1) << gb
+    g = np.full(size, -np.inf)
+    g[glob] = best
+    arg = np.full(size, -1, dtype=np.int64)
+    arg[glob] = glob
+    arg[0] = 0
+    # subset-max closure, carrying which subset achieves it
+    for b in range(m):
+        g2 = g.reshape(-1, 2, 1 << b)
+        a2 = arg.reshape(-1, 2, 1 << b)
+        better = g2[:, 0, :] > g2[:, 1, :]
+        g2[:, 1, :] = np.where(better, g2[:, 0, :], g2[:, 1, :])
+        a2[:, 1, :] = np.where(better, a2[:, 0, :], a2[:, 1, :])
+    local_of = np.full(size, -1, dtype=np.int64)
+    local_of[glob] = local
+    return {
+        "g": g,
+        "arg": arg,
+        "masks": glob[np.isfinite(best)],
+        "rebuild": (layers, where, local_of, tasks[own]),
+    }
+
+
+def _split_routes(per_vehicle: list[dict], m: int) -> list[list[int]]:
+    """The split DP over the vehicles' closures (module docstring, step 3) and the routes of
+    the optimal split."""
+    n, size = len(per_vehicle), 1 << m
+    f = per_vehicle[0]["g"]
     choice = []
     for i in range(1, n - 1):
-        f, first_hit = _split_step(f, closures[i], exact_masks[i], m)
+        f, first_hit = _split_step(f, per_vehicle[i]["g"], per_vehicle[i]["masks"], m)
         choice.append(first_hit)
     if n > 1:  # the last vehicle: only S = every task is needed
-        t = exact_masks[n - 1]
+        t = per_vehicle[n - 1]["masks"]
         last = np.full(size, -1, dtype=np.int64)
-        last[size - 1] = t[int(np.argmax(f[(size - 1) ^ t] + closures[n - 1][t]))]
+        last[size - 1] = t[int(np.argmax(f[(size - 1) ^ t] + per_vehicle[n - 1]["g"][t]))]
         choice.append(last)
-    routes: list[list[int]] = [[] for _ in range(n)]
     s = size - 1
     share = [0] * n
     for i in range(n - 1, 0, -1):
         share[i] = int(choice[i - 1][s])
         s ^= share[i]
     share[0] = s
+    routes: list[list[int]] = [[] for _ in range(n)]
     for i in range(n):
-        exact_mask = int(argsub[i][share[i]])
+        exact_mask = int(per_vehicle[i]["arg"][share[i]])
         if exact_mask <= 0:
             continue
-        layers, where, local_of, own_tasks = found[i]
-        lm = int(local_of[exact_mask])
-        layer, idx = where[lm]
+        layers, where, local_of, own_tasks = per_vehicle[i]["rebuild"]
+        layer, idx = where[int(local_of[exact_mask])]
         routes[i] = _route(layers, own_tasks, int(layer), int(idx))
-    return routes if objective(problem, routes) >= objective(problem, heuristic) else heuristic
+    return routes
 
 
 @register("exact", "the proven optimum for small problems (pairwise model)", rank=10)
