@@ -20,7 +20,7 @@ from planner.errors import MavplanError
 #: The default ``--time-limit`` (s): 20 x 200 stays within 10 s of assignment compute.
 DEFAULT_TIME_LIMIT_S = 8.0
 #: Work units per second of the LNS on the reference machine (calibrated, see the docstring).
-UNITS_PER_SECOND = 6.0e6
+UNITS_PER_SECOND = 8.0e6
 #: Units charged per kernel call, whatever its size (the interpreter's fixed cost).
 CALL_UNITS = 600
 #: The largest accepted time limit (one day).

@@ -13,7 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.assignment.insertion import EPS_GAIN, RouteEval, evaluate, insertion_gains
+from planner.assignment.insertion import (
+    EPS_GAIN,
+    RouteEval,
+    batch_applies,
+    evaluate,
+    insertion_gains,
+    insertion_gains_many,
+)
 from planner.assignment.problem import Problem
 from planner.assignment.registry import Solution, register
 
@@ -52,8 +59,15 @@ def recreate(
         if len(idx):
             gains[i, idx], where[i, idx] = insertion_gains(problem, i, routes[i], pool[idx])
 
-    for i in range(n):
-        refresh(i)
+    if batch_applies(problem):  # every route in one call
+        rows = np.flatnonzero(allowed.any(axis=1))
+        if len(rows):
+            gains[rows], where[rows] = insertion_gains_many(
+                problem, routes, rows, pool, allowed[rows]
+            )
+    else:
+        for i in range(n):
+            refresh(i)
     while True:
         k = _next_task(gains, active, k_regret, noise, rng)
         if k < 0:

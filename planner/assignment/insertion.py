@@ -376,3 +376,138 @@ def profitable(problem: Problem, routes) -> list[list[int]]:
     """``routes`` made feasible and profitable on ``problem``'s own model (a no-op for the
     solvers that search it; a pairwise plan may lose tasks the turns make unprofitable)."""
     return [clean(problem, i, list(r)).tasks.tolist() for i, r in enumerate(routes)]
+
+
+@lru_cache(maxsize=8)
+def batch_applies(problem: Problem) -> bool:
+    """True when :func:`insertion_gains_many` applies: no turn model, one discount >= 0 for
+    every task and cost weights >= 0 (the paper's model)."""
+    eps = problem.discount
+    return (
+        problem.turns is None
+        and (len(eps) == 0 or bool(np.all(eps == eps[0]) and eps[0] >= 0))
+        and bool(np.all(problem.cost_weight >= 0))
+    )
+
+
+def insertion_gains_many(
+    problem: Problem,
+    routes: list[RouteEval],
+    vehicles: np.ndarray,
+    cand: np.ndarray,
+    allowed: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`insertion_gains` of candidates ``cand`` (K,) into the routes of ``vehicles``
+    (V,) at once, where ``allowed`` (V, K); (gain (V, K), position (V, K)), -inf where not
+    allowed. The same arithmetic on routes padded to one length, in one call instead of V
+    (the interpreter's per-call cost dominates at these sizes). Needs :func:`batch_applies`.
+    """
+    vehicles, cand = np.asarray(vehicles, dtype=np.intp), np.asarray(cand, dtype=np.intp)
+    nv, k_count = len(vehicles), len(cand)
+    tasks, t, vals, d, lens, length = _padded(routes, vehicles)
+    width = tasks.shape[1]
+    meter.add(nv * k_count * (width + 1))
+    pad = np.arange(width)[None, :] < lens[:, None]  # (V, L) real route entries
+    speed = problem.speed[vehicles]
+    pos = np.arange(width + 1)[None, :]
+    is_end = pos == lens[:, None]  # (V, L + 1)
+    succ = np.concatenate((tasks, np.zeros((nv, 1), dtype=np.intp)), axis=1)  # (p < n)
+    d_in, d_out = _many_legs(problem, vehicles, cand, tasks, succ, is_end)
+    d_prev = np.concatenate((np.zeros((nv, 1)), d), axis=1)
+    svc = problem.service[tasks] * pad
+    svc_prev = np.concatenate((np.zeros((nv, 1)), np.cumsum(svc, axis=1)), axis=1)
+    at_k = d_prev[:, None, :] + d_in
+    d_succ = np.concatenate((d, np.zeros((nv, 1))), axis=1)
+    s2 = at_k + d_out - d_succ[:, None, :]  # shift of the successor's arrival (m), p < n
+    new_length = np.where(is_end[:, None, :], at_k + d_out, length[:, None, None] + s2)
+    sp = speed[:, None, None]
+    v_k = value_at(
+        problem, vehicles[:, None, None], cand[None, :, None], at_k / sp + svc_prev[:, None, :]
+    )
+    valid = pos <= lens[:, None]
+    ok = valid[:, None, :] & allowed[:, :, None] & (v_k > 0) & np.isfinite(new_length)
+    ok &= new_length <= problem.range[vehicles][:, None, None]
+    gain = v_k.copy()
+    inner = (pos < lens[:, None])[:, None, :]  # positions with a successor
+    if width:
+        svc_k = problem.service[cand][None, :, None]
+        t_succ = np.concatenate((t, np.zeros((nv, 1))), axis=1)[:, None, :]
+        shift = s2 / sp + svc_k
+        succ_t = succ[:, None, :]
+        v_q = value_at(problem, vehicles[:, None, None], succ_t, t_succ + shift)
+        vals_succ = np.concatenate((vals, np.zeros((nv, 1))), axis=1)[:, None, :]
+        gain = np.where(inner, gain + v_q - vals_succ, gain)
+        ok &= ~inner | (v_q > 0)
+        diff, still = _later_many(problem, vehicles, tasks, t, pad, shift)
+        gain += diff
+        ok &= still
+    gain = np.where(ok, gain, -np.inf)
+    best = np.argmax(gain, axis=2)
+    return np.take_along_axis(gain, best[:, :, None], axis=2)[:, :, 0], best
+
+
+def _padded(routes: list[RouteEval], vehicles: np.ndarray):
+    """The routes of ``vehicles`` as (V, L) arrays padded with zeros: tasks, arrival times,
+    values, distances; and the lengths (V,) and route lengths (V,)."""
+    lens = np.array([len(routes[v].tasks) for v in vehicles], dtype=np.intp)
+    nv, width = len(vehicles), int(lens.max(initial=0))
+    tasks = np.zeros((nv, width), dtype=np.intp)
+    t, vals, d = (np.zeros((nv, width)) for _ in range(3))
+    for row, v in enumerate(vehicles):
+        r, n = routes[v], lens[row]
+        tasks[row, :n], t[row, :n], vals[row, :n], d[row, :n] = r.tasks, r.t, r.vals, r.d
+    return tasks, t, vals, d, lens, np.array([routes[v].length for v in vehicles])
+
+
+def _many_legs(problem, vehicles, cand, tasks, succ, is_end):
+    """(V, K, L + 1): the distance into each candidate from each position's predecessor
+    (the start at position 0) and out of it to the successor (home, or 0, at the end)."""
+    nv, k_count = len(vehicles), len(cand)
+    prev = np.concatenate((np.zeros((nv, 1), dtype=np.intp), tasks), axis=1)
+    first = (np.arange(tasks.shape[1] + 1) == 0)[None, None, :]
+    d_in = np.where(
+        first,
+        problem.start_dist[vehicles][:, cand][:, :, None],
+        problem.task_dist[prev[:, None, :], cand[None, :, None]],
+    )
+    home = (
+        problem.home_dist[cand][:, vehicles].T if problem.return_home else np.zeros((nv, k_count))
+    )
+    d_out = np.where(
+        is_end[:, None, :],
+        home[:, :, None],
+        problem.task_dist[cand[None, :, None], succ[:, None, :]],
+    )
+    return d_in, d_out
+
+
+def _later_many(problem, vehicles, tasks, t, pad, shift):
+    """:func:`_later_change` for padded routes: (V, K, L + 1) value change of the tasks after
+    each position's successor and whether they stay profitable (positions without later
+    tasks: 0 and True)."""
+    nv = len(tasks)
+    eps = float(problem.discount[0])
+    mu = problem.cost_weight[vehicles]
+    # later tasks of position p are p + 1 .. n - 1: suffix sums from index p + 1
+    decay = np.where(pad, problem.score[tasks] * np.exp(-eps * np.minimum(t, 1e18)), 0.0)
+    tail = np.cumsum(decay[:, ::-1], axis=1)[:, ::-1]  # sum over m >= p
+    tail = np.concatenate((tail[:, 1:], np.zeros((nv, 2))), axis=1)  # over m >= p + 1
+    count = np.concatenate(
+        (np.cumsum(pad[:, ::-1], axis=1)[:, ::-1][:, 1:], np.zeros((nv, 2))), axis=1
+    )
+    win = problem.window[tasks]
+    inf = np.inf
+
+    def suffix_min(a):
+        a = np.where(pad, a, inf)
+        out = np.minimum.accumulate(a[:, ::-1], axis=1)[:, ::-1]
+        return np.concatenate((out[:, 1:], np.full((nv, 2), inf)), axis=1)
+
+    close = suffix_min(win[..., 1] - t)
+    opens = -suffix_min(t - win[..., 0])
+    zero = suffix_min(zero_times(problem)[vehicles[:, None], tasks] - t)
+    diff = tail[:, None, :] * np.expm1(-eps * shift) - (mu[:, None] * count)[:, None, :] * shift
+    still = (shift <= close[:, None, :]) & (shift < zero[:, None, :])
+    still &= shift >= opens[:, None, :]
+    has = (count > 0)[:, None, :]
+    return np.where(has, diff, 0.0), ~has | still
