@@ -192,7 +192,8 @@ def _later_change(
     decay = problem.score[later] * np.exp(-eps[0] * np.minimum(t[1:], 1e18))
     tail = np.cumsum(decay[::-1])[::-1]  # (L - 1,) sum over tasks p + 1.. for position p
     count = np.arange(len(later), 0, -1)
-    diff = tail[None, :] * np.expm1(-eps[0] * shift) - mu * count[None, :] * shift
+    with np.errstate(invalid="ignore"):  # an unreachable leg's inf shift: masked by ``ok``
+        diff = tail[None, :] * np.expm1(-eps[0] * shift) - mu * count[None, :] * shift
     win = problem.window[later]
     close = _suffix_min(win[:, 1] - t[1:])
     opens = -_suffix_min(t[1:] - win[:, 0])
@@ -506,7 +507,8 @@ def _later_many(problem, vehicles, tasks, t, pad, shift):
     close = suffix_min(win[..., 1] - t)
     opens = -suffix_min(t - win[..., 0])
     zero = suffix_min(zero_times(problem)[vehicles[:, None], tasks] - t)
-    diff = tail[:, None, :] * np.expm1(-eps * shift) - (mu[:, None] * count)[:, None, :] * shift
+    with np.errstate(invalid="ignore"):  # an unreachable leg's inf shift: masked by ``ok``
+        diff = tail[:, None, :] * np.expm1(-eps * shift) - (mu[:, None] * count)[:, None, :] * shift
     still = (shift <= close[:, None, :]) & (shift < zero[:, None, :])
     still &= shift >= opens[:, None, :]
     has = (count > 0)[:, None, :]
