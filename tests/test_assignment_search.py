@@ -198,3 +198,24 @@ def test_removal_and_reinsertion_keep_every_route_feasible(seed, op, q, hard) ->
     assert all(r.feasible for r in trial)
     value = objective(p, [r.tasks.tolist() for r in trial])  # raises for an invalid plan
     assert value == pytest.approx(sum(r.value for r in trial))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_batched_insertion_gains_equal_the_per_route_ones(seed: int) -> None:
+    from planner.assignment.insertion import clean, insertion_gains, insertion_gains_many
+
+    kw = {"windows": seed % 2 == 0, "service": seed % 3 == 0, "return_home": seed % 2 == 1}
+    p = problem(seed, 4, 30, range_factor=3.0 if seed % 3 == 1 else None, **kw)
+    rng = np.random.default_rng(seed)
+    routes = recreate(p, empty_routes(p), np.arange(p.n_tasks))
+    # thin the routes (one left empty) so that there are candidates and positions everywhere
+    routes = [clean(p, i, r.tasks[:: 2 + (i % 2)] if i else []) for i, r in enumerate(routes)]
+    assigned = np.concatenate([r.tasks for r in routes])
+    cand = np.setdiff1d(np.arange(p.n_tasks), assigned)
+    allowed = rng.random((p.n_vehicles, len(cand))) < 0.8
+    gains, _ = insertion_gains_many(p, routes, np.arange(p.n_vehicles), cand, allowed)
+    for i, r in enumerate(routes):
+        one, _ = insertion_gains(p, i, r, cand)
+        one = np.where(allowed[i], one, -np.inf)
+        assert np.array_equal(np.isfinite(one), np.isfinite(gains[i]))
+        assert np.allclose(one[np.isfinite(one)], gains[i][np.isfinite(one)], rtol=1e-9, atol=1e-7)

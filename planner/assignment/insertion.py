@@ -24,7 +24,7 @@ from functools import lru_cache
 import numpy as np
 
 from planner.assignment.budget import meter
-from planner.assignment.objective import value_at
+from planner.assignment.objective import decayed_score, task_value, value_at
 from planner.assignment.problem import Problem
 from planner.assignment.turn_cost import RouteTurns
 
@@ -189,7 +189,7 @@ def _later_change(
     if not (np.all(eps == eps[0]) and eps[0] >= 0 and mu >= 0):
         return _later_change_direct(problem, i, route, shift)
     later = r[1:]
-    decay = problem.score[later] * np.exp(-eps[0] * np.minimum(t[1:], 1e18))
+    decay = decayed_score(problem.score[later], eps[0], t[1:])
     tail = np.cumsum(decay[::-1])[::-1]  # (L - 1,) sum over tasks p + 1.. for position p
     count = np.arange(len(later), 0, -1)
     with np.errstate(invalid="ignore"):  # an unreachable leg's inf shift: masked by ``ok``
@@ -228,8 +228,8 @@ def zero_times(problem: Problem) -> np.ndarray:
     t = np.zeros((problem.n_vehicles, problem.n_tasks))
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         for _ in range(60):
-            e = g * np.exp(-eps * t)
-            f, df = e - mu * t, -eps * e - mu
+            f = task_value(g, eps, mu, t)
+            df = -eps * decayed_score(g, eps, t) - mu  # the derivative of task_value
             t = np.where(df < 0, t - f / df, np.inf)
         zero = np.where(g > 0, np.where(mu > 0, t, np.inf), -np.inf)
     # back off by a relative 1e-9 so that "before the zero" implies value > 0
@@ -490,7 +490,7 @@ def _later_many(problem, vehicles, tasks, t, pad, shift):
     eps = float(problem.discount[0])
     mu = problem.cost_weight[vehicles]
     # later tasks of position p are p + 1 .. n - 1: suffix sums from index p + 1
-    decay = np.where(pad, problem.score[tasks] * np.exp(-eps * np.minimum(t, 1e18)), 0.0)
+    decay = np.where(pad, decayed_score(problem.score[tasks], eps, t), 0.0)
     tail = np.cumsum(decay[:, ::-1], axis=1)[:, ::-1]  # sum over m >= p
     tail = np.concatenate((tail[:, 1:], np.zeros((nv, 2))), axis=1)  # over m >= p + 1
     count = np.concatenate(

@@ -42,7 +42,13 @@ def task_value(score, discount, cost_weight, t):
     # then <= 0 or outside the window, so no solver takes it)
     t = np.minimum(np.asarray(t, dtype=float), 1e18)
     with np.errstate(invalid="ignore", over="ignore"):
-        return score * np.exp(-discount * t) - cost_weight * t
+        return decayed_score(score, discount, t) - cost_weight * t
+
+
+def decayed_score(score, discount, t):
+    """``G exp(-eps t)``: the decaying part of :func:`task_value` (a delay of s scales it by
+    ``exp(-eps s)``, which the O(1) insertion deltas of :mod:`.insertion` use)."""
+    return score * np.exp(-discount * np.minimum(t, 1e18))
 
 
 def value_at(problem: Problem, vehicle, tasks, t) -> np.ndarray:
