@@ -244,21 +244,9 @@ def _turned_insertion(problem, i, route, cand, d_in, d_out, s1, s3_extra):
     successor's arrival) per (candidate, position)."""
     turns = problem.turns
     r, n, k_count = route.tasks, len(route.tasks), len(cand)
-    home = problem.return_home
     shape = (k_count, n + 1)
-    nan = np.full(shape, np.nan)
-    dep_pk, arr_pk, dir_pk = nan.copy(), nan.copy(), np.zeros(shape, dtype=bool)
-    dep_pk[:, 0], arr_pk[:, 0] = turns.start_dep[i, cand], turns.start_arr[i, cand]
-    dir_pk[:, 0] = turns.start_direct[i, cand]
-    dep_kq, arr_kq, dir_kq = nan.copy(), nan.copy(), np.zeros(shape, dtype=bool)
-    if n:
-        rr, cc = r[None, :], cand[:, None]
-        dep_pk[:, 1:], arr_pk[:, 1:] = turns.task_dep[rr, cc], turns.task_arr[rr, cc]
-        dir_pk[:, 1:] = turns.task_direct[rr, cc]
-        dep_kq[:, :n], arr_kq[:, :n] = turns.task_dep[cc, rr], turns.task_arr[cc, rr]
-        dir_kq[:, :n] = turns.task_direct[cc, rr]
-    if home:
-        dep_kq[:, n], dir_kq[:, n] = turns.home_dep[cand, i], turns.home_direct[cand, i]
+    angles = _insertion_angles(turns, i, r, cand, problem.return_home)
+    dep_pk, arr_pk, dir_pk, dep_kq, arr_kq, dir_kq = angles
     h0 = turns.heading[i]
     # headings after the insertion: through the predecessor, k and the successor
     h_prev = np.full(shape, h0)
@@ -297,6 +285,26 @@ def _turned_insertion(problem, i, route, cand, d_in, d_out, s1, s3_extra):
         s3_extra[:, :n] = np.where(has[None, :], out[1] - legs[mm], 0.0)
     at_k = np.concatenate(([0.0], route.d))[None, :] + s1 + leg_pk
     return at_k, leg_kq
+
+
+def _insertion_angles(turns, i: int, r: np.ndarray, cand: np.ndarray, home: bool):
+    """(dep, arr, direct) of the legs predecessor -> k and k -> successor, per (candidate,
+    position); NaN / False where there is no such leg."""
+    n, shape = len(r), (len(cand), len(r) + 1)
+    nan = np.full(shape, np.nan)
+    dep_pk, arr_pk, dir_pk = nan.copy(), nan.copy(), np.zeros(shape, dtype=bool)
+    dep_pk[:, 0], arr_pk[:, 0] = turns.start_dep[i, cand], turns.start_arr[i, cand]
+    dir_pk[:, 0] = turns.start_direct[i, cand]
+    dep_kq, arr_kq, dir_kq = nan.copy(), nan.copy(), np.zeros(shape, dtype=bool)
+    if n:
+        rr, cc = r[None, :], cand[:, None]
+        dep_pk[:, 1:], arr_pk[:, 1:] = turns.task_dep[rr, cc], turns.task_arr[rr, cc]
+        dir_pk[:, 1:] = turns.task_direct[rr, cc]
+        dep_kq[:, :n], arr_kq[:, :n] = turns.task_dep[cc, rr], turns.task_arr[cc, rr]
+        dir_kq[:, :n] = turns.task_direct[cc, rr]
+    if home:
+        dep_kq[:, n], dir_kq[:, n] = turns.home_dep[cand, i], turns.home_direct[cand, i]
+    return dep_pk, arr_pk, dir_pk, dep_kq, arr_kq, dir_kq
 
 
 @lru_cache(maxsize=256)
