@@ -49,7 +49,7 @@ from planner.assignment.removal import OPERATORS
 LARGE = 300  # tasks: above this, one local search on the construction
 NEAREST_VEHICLES = 6  # in re-insertion, a task only tries the vehicles passing nearest
 PAIRWISE_SHARE = 0.75  # with a turn model: the share of the budget on the pairwise model
-T_START, T_END = 0.05, 0.002  # annealing temperatures, times the mean task value
+T_START, T_END = 0.2, 0.005  # annealing temperatures, times the mean task value
 SEGMENT = 50  # iterations between updates of the adaptive weights
 REACTION = 0.1
 SCORES = (33.0, 9.0, 13.0)  # new best, better than current, accepted worse
