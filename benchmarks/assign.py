@@ -228,6 +228,7 @@ def main(quick: bool) -> None:
             + [f"{gap(values[s], best)} ({walls[s]:.1f} s)" for s in values]
         )
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    plan_line = "" if quick else whole_plan()
     headers = ["instance", "best known", "bound gap %", *values.keys()]
     mean = ", ".join(
         f"{name}: {statistics.mean(g[:4] if not quick else g):.2f}%" for name, g in gaps.items()
@@ -244,9 +245,39 @@ matrix and evaluator, {PEER_LIMIT_S:g} s, prizes re-estimated once.
 
 Mean gap over the 20 x 200 instances: {mean}.
 `auto` at {PEER_LIMIT_S:g} s beats OR-Tools at {PEER_LIMIT_S:g} s on {sum(beats)} of {len(beats)}
-instances. Peak RSS of the whole run: {rss:.0f} MB.
+instances. Peak RSS of this benchmark process: {rss:.0f} MB. {plan_line}
 """
     write_section("assign", "Task assignment on large fleets (benchmarks/assign.py)", body)
+
+
+WHOLE_PLAN = """
+import json, resource, sys, time
+sys.path.insert(0, {root!r})
+from benchmarks.plan import random_scenario
+from planner.pipeline import plan_scenario
+sc = random_scenario(50, 1000, seed=0)
+t0 = time.perf_counter()
+r = plan_scenario(sc, seed=0)
+wall = time.perf_counter() - t0
+rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(json.dumps({{"wall": wall, "timings": r.timings_s, "rss_mb": rss}}))
+"""
+
+
+def whole_plan() -> str:
+    """``plan_scenario`` on the 50 x 1000 scenario (turn model, default time limit) in a
+    fresh process: wall time per stage and peak RSS."""
+    import subprocess
+
+    code = WHOLE_PLAN.format(root=str(ROOT))
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=True
+    )
+    doc = json.loads(out.stdout.strip().splitlines()[-1])
+    stages = ", ".join(f"{k} {v:.1f} s" for k, v in doc["timings"].items())
+    return (
+        f"whole plan (plan_scenario, 50 x 1000, seed 0): {stages}; peak RSS {doc['rss_mb']:.0f} MB"
+    )
 
 
 def _ortools_version() -> str:

@@ -5,10 +5,12 @@ count *work units*: one unit per (candidate task, route position) cell that
 :func:`planner.assignment.insertion.insertion_gains` evaluates, and per route order that
 :func:`planner.assignment.insertion.evaluate_orders` evaluates, plus a fixed
 :data:`CALL_UNITS` per call for the interpreter's overhead. A time limit of T seconds is
-``T * UNITS_PER_SECOND`` units, a rate measured once on the reference machine (2 cores, the
-LNS on 20 x 200 and 50 x 1000 instances; ``benchmarks/assign.py`` prints the measured
-seconds per limit). So the same problem, seed and time limit give the same plan on any
-machine, taking about T seconds on the reference one (more on a slower or busier one).
+``T * UNITS_PER_SECOND`` units, a rate measured once on the reference machine (2 cores:
+the ALNS on the 20 x 200 instances of ``benchmarks/assign.py`` ran 8.5e6 units per CPU
+second). So the same problem, seed and time limit give the same plan on any machine, in
+about T seconds of CPU on the reference one (more on a slower or busier one); construction
+and the final set partitioning and local search come on top (about 0.3 s at 20 x 200, 2 s
+at 50 x 1000). Small problems stop earlier, once the search stalls (:mod:`.lns`).
 """
 
 from __future__ import annotations

@@ -9,6 +9,9 @@ all ``<= 1``), started from the search's best plan, so it is never worse than th
 HiGHS runs single-threaded with a node limit (deterministic) and a generous time limit as
 a safety net only (:data:`TIME_LIMIT_S`; hitting it keeps the best incumbent, which is
 still valid). The pool keeps, per vehicle, the :data:`PER_VEHICLE` best routes.
+
+Measured (5 s budgets): +2.3 (0.01 %) on a 20 x 200 instance, +12.4 (0.1 %) on one with
+windows and capabilities, 0 at 50 x 1000, for 0.01-0.05 s of CPU: small, but it pays.
 """
 
 from __future__ import annotations
