@@ -25,6 +25,9 @@ DEFAULT_TIME_LIMIT_S = 8.0
 UNITS_PER_SECOND = 8.0e6
 #: Units charged per kernel call, whatever its size (the interpreter's fixed cost).
 CALL_UNITS = 600
+#: Units per cell on a turn-aware problem (its kernels cost about this much more per cell:
+#: measured on the 20 x 200 pipeline instance, 1.1e6 against 8.5e6 units per CPU second).
+TURN_WEIGHT = 8
 #: The largest accepted time limit (one day).
 MAX_TIME_LIMIT_S = 86_400.0
 
@@ -55,8 +58,8 @@ class Meter:
     def __init__(self) -> None:
         self.used = 0
 
-    def add(self, cells: int) -> None:
-        self.used += CALL_UNITS + int(cells)
+    def add(self, cells: int, turns: bool = False) -> None:
+        self.used += (CALL_UNITS + int(cells)) * (TURN_WEIGHT if turns else 1)
 
 
 #: The one meter every kernel charges; a search reads it before and after.

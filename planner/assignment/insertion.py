@@ -69,7 +69,7 @@ def evaluate(problem: Problem, i: int, tasks: np.ndarray | list[int]) -> RouteEv
     if len(r) == 0:
         e = np.zeros(0)
         return RouteEval(r, e, e, e, 0.0, 0.0, True)
-    meter.add(len(r))
+    meter.add(len(r), problem.turns is not None)
     legs, terms, base = _legs(problem, i, r[None])
     legs = legs[0]
     d = np.cumsum(legs[: len(r)])
@@ -117,7 +117,7 @@ def insertion_gains(
     k_count, n = len(cand), len(route.tasks)
     if k_count == 0:
         return np.zeros(0), np.zeros(0, dtype=np.intp)
-    meter.add(k_count * (n + 1))
+    meter.add(k_count * (n + 1), problem.turns is not None)
     at_k, out_k, s1, s3_extra = _insertion_legs(problem, i, route, cand)
     speed, r = problem.speed[i], route.tasks
     # arrival at the successor moves by s2, everything after its departure by s3
@@ -328,7 +328,7 @@ def evaluate_orders(problem: Problem, i: int, orders: np.ndarray) -> np.ndarray:
     c, n = orders.shape
     if n == 0:
         return np.zeros(c)
-    meter.add(c * n)
+    meter.add(c * n, problem.turns is not None)
     legs, _, _ = _legs(problem, i, orders)
     d = np.cumsum(legs, axis=1)
     svc = np.cumsum(problem.service[orders], axis=1) - problem.service[orders]
