@@ -34,8 +34,8 @@ import numpy as np
 from shapely.geometry import LineString
 
 from groundstation.formats.geojson import DECIMALS, plan_geojson
+from planner.assignment.objective import arrival_times
 from planner.errors import MavplanError
-from planner.objective import arrival_times
 from planner.plan_result import PlanResult, VehiclePlan
 from planner.scenario import Scenario
 

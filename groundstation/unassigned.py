@@ -3,7 +3,7 @@
 :func:`explain_unassigned` is the full clause the plan command prints; :func:`short_unassigned`
 the few words plan.png writes beside the task. Both measure the same shortfall (one place).
 
-The reasons themselves are :func:`planner.assign.unassigned_reasons`' (judged on the direct
+The reasons themselves are :func:`planner.assignment.unassigned_reasons`' (judged on the direct
 flight from each start); this module only measures the shortfall behind each one.
 """
 

@@ -21,12 +21,13 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from planner.assign import SOLVERS, UnknownSolverError, solve
+from planner.assignment import registry, solve
+from planner.assignment.budget import check_time_limit
+from planner.assignment.objective import leg_lengths, objective_from_legs
+from planner.assignment.problem import Problem
 from planner.errors import PlanningError, UnreachableError
-from planner.objective import leg_lengths, objective_from_legs
 from planner.paths import CostMatrix, cost_matrix, unreachable_message
 from planner.plan_result import PlanResult, VehiclePlan
-from planner.problem import Problem
 from planner.scenario import Scenario, Vehicle
 from planner.tracks.flight_check import check_flight
 from planner.tracks.flyable import flyable_track
@@ -39,6 +40,7 @@ def plan_scenario(
     solver: str = "auto",
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
+    time_limit_s: float | None = None,
 ) -> PlanResult:
     """Plan ``scenario`` end to end; the same scenario, solver and seed give the same plan.
 
@@ -47,9 +49,9 @@ def plan_scenario(
     (naming the vehicle) when no valid plan can be made, e.g. a smoothed track
     longer than its vehicle's range.
     """
-    if solver not in SOLVERS:  # before any work, not after the cost matrix
-        names = ", ".join(sorted(SOLVERS))
-        raise UnknownSolverError(f"unknown solver {solver!r}; choose one of: {names}")
+    registry.get(solver)  # an unknown solver or bad time limit fails before any work
+    if time_limit_s is not None:
+        check_time_limit(time_limit_s)
     clock = _Clock(progress)
     with clock.stage("paths"):
         matrix = cost_matrix(scenario)
@@ -58,7 +60,7 @@ def plan_scenario(
             raise UnreachableError(why)
     with clock.stage("assign"):
         problem = Problem.from_scenario(scenario, matrix)  # with the turn model of its routes
-        assignment = solve(problem, solver=solver, seed=seed)
+        assignment = solve(problem, solver=solver, seed=seed, time_limit_s=time_limit_s)
     with clock.stage("smooth"):
         plans = tuple(
             _vehicle_plan(scenario, problem, matrix, i, assignment.routes[i])
@@ -146,7 +148,7 @@ def _vehicle_plan(
         task_ids=tuple(scenario.tasks[j].id for j in route),
         route_points=_join([np.asarray(leg.points, dtype=float) for leg in legs]),
         predicted_length=predicted,
-        # with the turns flown on the legs (planner.turn_cost), as the assignment saw them
+        # with the turns flown on the legs (assignment.turn_cost), as the assignment saw them
         predicted_objective=objective_from_legs(problem, i, route, leg_lengths(problem, i, route)),
         track=track,
         waypoints=waypoints,

@@ -17,8 +17,8 @@ from planner.tracks.flight import FlownPath
 from planner.tracks.track import Track
 
 if TYPE_CHECKING:
-    from planner.assign import Assignment
-    from planner.problem import Problem
+    from planner.assignment.problem import Problem
+    from planner.assignment.solve import Assignment
 
 
 @dataclass(frozen=True)

@@ -74,6 +74,7 @@ def option_table(command: click.Command) -> str:
         if not isinstance(param, click.Option) or param.hidden:
             continue
         names = ", ".join(f"`{o}`" for o in [*param.opts, *param.secondary_opts])
+        param.get_help_record(click.Context(command))  # help computed when shown (--solver)
         meaning = _cell(param.help or "")
         if param.multiple:
             meaning += " (repeatable)"

@@ -12,11 +12,11 @@ from click.testing import CliRunner
 
 import planner.pipeline
 from groundstation.cli import main
+from planner.assignment.problem import Problem
 from planner.errors import ScenarioError
 from planner.load import parse_scenario
 from planner.paths import cost_matrix
 from planner.plan_result import PlanResult, VehiclePlan
-from planner.problem import Problem
 from planner.tracks.flight import Guidance
 from planner.tracks.flight_check import (
     check_flight,

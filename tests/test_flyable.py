@@ -242,20 +242,32 @@ def test_zone_dense_scenes_are_flown_outside_the_clearance_floor(seed):
 
 @pytest.mark.timeout(300)
 def test_the_loop_widens_a_track_whose_flown_path_cuts_the_floor(monkeypatch):
-    # Seed 0 of the scenes above: vehicle 2 turns next to zone Z1 with its track 3119 m off,
-    # and overshoots to 2954 m (floor 2950: inside the loop's 10 m margin). Without the
-    # clearance retries it stays there; with them the track is rebuilt wider.
+    # Seed 0 of the scenes above: vehicle 2 on the route (tasks 6 16 5 7 18 1) turns next to
+    # zone Z1 with its track 3119 m off, and overshoots to 2954 m (floor 2950: inside the
+    # loop's 10 m margin). Without the clearance retries it stays there; with them the track
+    # is rebuilt wider. The route is pinned: the solver's choice of routes may change.
+    from planner.assignment.problem import Problem
+    from planner.paths import cost_matrix
     from planner.synthetic import random_scenario
+    from planner.tracks.flight_check import check_flight
 
     scenario = random_scenario(3, 20, n_zones=8, seed=0, size=100_000.0)
+    matrix = cost_matrix(scenario)
+    problem = Problem.from_scenario(scenario, matrix)
+    route = tuple(int(t) - 1 for t in ("6", "16", "5", "7", "18", "1"))
+
+    def flown(i: int = 1):
+        plan = pipeline._vehicle_plan(scenario, problem, matrix, i, route)
+        return plan, check_flight(scenario, problem, i, plan)
+
     floor = clearance_floor(scenario)
-    widened = plan_scenario(scenario)
-    _no_clearance_retries(monkeypatch)
-    plain = plan_scenario(scenario)
     margin = retry.LOOP_CLEARANCE_MARGIN
-    assert _min_flown_clearance(plain) < floor + margin
-    assert _min_flown_clearance(widened) >= floor + margin
-    assert any("heading at task" in n for n in widened.vehicle("2").notes)
+    widened, flight = flown()
+    assert flight.clearance_m >= floor + margin
+    assert any("heading at task" in n for n in widened.notes)
+    _no_clearance_retries(monkeypatch)
+    _, plain = flown()
+    assert plain.clearance_m < floor + margin
 
 
 @pytest.mark.timeout(300)
@@ -263,8 +275,8 @@ def test_the_20x200_vehicle_that_cut_the_floor_is_flown_outside_it(monkeypatch):
     # The benchmark's random-300km 20x200 (seed 0): vehicle 8's route (tasks 55 37 192 131
     # 125 99 195) was flown 2938 m from zone Z5 (floor 2950 m), the L1 guidance cutting the
     # corner of a waypoint on the arc around it. Plan that vehicle alone on that route.
+    from planner.assignment.problem import Problem
     from planner.paths import scenario_planner
-    from planner.problem import Problem
     from planner.synthetic import random_scenario
     from planner.tracks.flight_check import check_flight
 

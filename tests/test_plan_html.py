@@ -25,8 +25,8 @@ from playwright.sync_api import Browser, Page, Route, sync_playwright
 from groundstation.cli import main
 from groundstation.plan_html import TileUrlError, script_json
 from groundstation.plan_output import write_plan_outputs
+from planner.assignment.objective import arrival_times
 from planner.load import load_scenario
-from planner.objective import arrival_times
 from planner.pipeline import plan_scenario
 from tests.conftest import MISSIONS, ROOT
 

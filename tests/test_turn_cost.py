@@ -1,4 +1,4 @@
-"""The turn-aware route length model (planner.turn_cost) and the solvers that use it."""
+"""The turn-aware route length model (planner.assignment.turn_cost) and the solvers that use it."""
 
 from __future__ import annotations
 
@@ -7,16 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from planner.assign import SOLVERS, _profitable, solve
-from planner.exact import solve_exact
-from planner.insertion import evaluate, evaluate_orders, insertion_gains
-from planner.objective import leg_lengths, objective
-from planner.paths import cost_matrix, scenario_planner
-from planner.pipeline import plan_scenario
-from planner.problem import Problem
-from planner.scenario import MissionSettings, Origin, Scenario, Task, Vehicle
-from planner.synthetic import random_scenario
-from planner.turn_cost import (
+from planner.assignment import solve, solvers
+from planner.assignment.exact import solve_exact
+from planner.assignment.insertion import evaluate, evaluate_orders, insertion_gains
+from planner.assignment.insertion import profitable as _profitable
+from planner.assignment.objective import leg_lengths, objective
+from planner.assignment.problem import Problem
+from planner.assignment.turn_cost import (
     TrackGeometry,
     deflection,
     dubins_csc,
@@ -25,6 +22,10 @@ from planner.turn_cost import (
     stop_tables,
     track_geometry,
 )
+from planner.paths import cost_matrix, scenario_planner
+from planner.pipeline import plan_scenario
+from planner.scenario import MissionSettings, Origin, Scenario, Task, Vehicle
+from planner.synthetic import random_scenario
 
 R = 1000.0
 
@@ -279,12 +280,12 @@ def test_incremental_insertion_equals_evaluating_every_insertion(zoned) -> None:
 
 def test_solvers_are_valid_on_the_turn_model_and_deterministic(zoned) -> None:
     _, problem = zoned
-    for name in SOLVERS:
+    for name in solvers():
         if name == "exact":
             continue  # 24 tasks: too many for exact; see the next test
-        a = solve(problem, name, seed=2)
+        a = solve(problem, name, seed=2, time_limit_s=0.5)
         assert a.objective == pytest.approx(objective(problem, a.routes))
-        assert solve(problem, name, seed=2).routes == a.routes
+        assert solve(problem, name, seed=2, time_limit_s=0.5).routes == a.routes
 
 
 def test_exact_is_exact_on_the_pairwise_model(zoned) -> None:
@@ -314,9 +315,11 @@ def test_two_phase_lns_is_deterministic_and_never_below_its_pairwise_start() -> 
     # above 40 tasks the LNS searches the pairwise model first, then the turn-aware one
     sc = random_scenario(5, 60, 5, seed=7, size=200_000.0)
     problem = Problem.from_scenario(sc, scenario_planner(sc).cost_matrix(sc.points))
-    a = solve(problem, "auto", seed=4)
-    assert solve(problem, "auto", seed=4).routes == a.routes
-    pairwise = solve(problem.pairwise(), "auto", seed=4)
+    # the pairwise phase gets PAIRWISE_SHARE (3/4) of the budget: the same search as a
+    # pairwise solve with 3/4 of the time limit
+    a = solve(problem, "auto", seed=4, time_limit_s=1.0)
+    assert solve(problem, "auto", seed=4, time_limit_s=1.0).routes == a.routes
+    pairwise = solve(problem.pairwise(), "auto", seed=4, time_limit_s=0.75)
     start = objective(problem, _profitable(problem, pairwise.routes))
     assert a.objective >= start - 1e-9
     assert a.objective == pytest.approx(objective(problem, a.routes))

@@ -1,4 +1,5 @@
-"""`mavplan plan SCENARIO --out DIR [--solver NAME] [--seed N]`: plan, write mission files."""
+"""`mavplan plan SCENARIO --out DIR [--solver NAME] [--seed N] [--time-limit S]`: plan, write
+mission files."""
 
 from __future__ import annotations
 
@@ -38,6 +39,27 @@ def _tile_url(ctx: click.Context, param: click.Parameter, value: str | None) -> 
         raise click.BadParameter(str(exc), param_hint="'--tiles'") from None
 
 
+class _SolverOption(click.Option):
+    """--solver, whose help lists the registered solvers (imported only when help is shown)."""
+
+    def get_help_record(self, ctx: click.Context):
+        from planner.assignment import help_text
+
+        self.help = f"Assignment solver. {help_text()}."
+        return super().get_help_record(ctx)
+
+
+def _time_limit(ctx: click.Context, param: click.Parameter, value: float | None):
+    if value is None:
+        return None
+    from planner.assignment.budget import TimeLimitError, check_time_limit
+
+    try:
+        return check_time_limit(value)
+    except TimeLimitError as exc:
+        raise click.BadParameter(str(exc)) from None
+
+
 @click.command("plan")
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option(
@@ -48,13 +70,21 @@ def _tile_url(ctx: click.Context, param: click.Parameter, value: str | None) -> 
     type=click.Path(file_okay=False),
     help="Directory for the mission files and plan.json/.geojson/.png/.html.",
 )
-@click.option(
-    "--solver",
-    default="auto",
-    show_default=True,
-    help="Assignment solver: auto, pso, exact, lns, greedy, regret.",
-)
+@click.option("--solver", cls=_SolverOption, default="auto", show_default=True)
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed.")
+@click.option(
+    "--time-limit",
+    "time_limit",
+    type=float,
+    default=None,
+    callback=_time_limit,
+    metavar="SECONDS",
+    help=(
+        "Search budget of the assignment (auto, lns), default 8. Counted in work units "
+        "calibrated to about SECONDS on a 2-core reference machine, not wall time: the "
+        "same scenario, seed and limit give the same plan on any machine."
+    ),
+)
 @click.option(
     "--allow-misses",
     is_flag=True,
@@ -82,6 +112,7 @@ def command(
     out_dir: str,
     solver: str,
     seed: int,
+    time_limit: float | None,
     allow_misses: bool,
     require_all: bool,
     tiles: str | None,
@@ -113,6 +144,7 @@ def command(
             out_dir,
             solver=solver,
             seed=seed,
+            time_limit=time_limit,
             allow_misses=allow_misses,
             require_all=require_all,
             tiles=tiles,
@@ -132,6 +164,7 @@ def _plan_and_write(
     *,
     solver: str,
     seed: int,
+    time_limit: float | None,
     allow_misses: bool,
     require_all: bool,
     tiles: str | None,
@@ -146,7 +179,9 @@ def _plan_and_write(
     from planner.pipeline import plan_scenario
 
     loaded = load_scenario(scenario)
-    result = plan_scenario(loaded, solver=solver, seed=seed, progress=progress)
+    result = plan_scenario(
+        loaded, solver=solver, seed=seed, progress=progress, time_limit_s=time_limit
+    )
     if require_all and result.unassigned:
         raise UnassignedError(_require_all_message(result, loaded))
     if not allow_misses:

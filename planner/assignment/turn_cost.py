@@ -2,9 +2,10 @@
 
 The path predictor's legs are polylines with corners; a fixed-wing vehicle flies them with
 turns of a planned radius r, a straight run-in into each task and a short straight out of it
-(:mod:`planner.smooth`, geometry from :mod:`planner.turns`). Where the route turns, the flown
-track is longer than the polyline; where two stops are close, it may have to loop. This
-module models that, so that the assignment optimises, and "predicted" reports, what is flown.
+(:mod:`planner.tracks.smooth`, geometry from :mod:`planner.tracks.turns`). Where the route
+turns, the flown track is longer than the polyline; where two stops are close, it may have
+to loop. This module models that, so that the assignment optimises, and "predicted" reports,
+what is flown.
 
 **Headings through the stops.** A vehicle that flies straight along direction a, turns by
 theta on a circle of radius r onto heading h and then flies a straight of length s to a point
@@ -63,8 +64,9 @@ class TrackGeometry:
 
 
 def track_geometry(vehicle) -> TrackGeometry:
-    """The geometry :mod:`planner.smooth` builds ``vehicle``'s track with, as the pipeline
-    asks for it (:func:`planner.turns.planned_radius` and :func:`planner.turns.run_in_length`).
+    """The geometry :mod:`planner.tracks.smooth` builds ``vehicle``'s track with, as the
+    pipeline asks for it (:func:`planner.tracks.turns.planned_radius` and
+    :func:`planner.tracks.turns.run_in_length`).
 
     Stop turns have radius ``r_plan / (1 - inset)`` (``_Smoother._params``: the spline runs
     inside its circles by ``inset``); each task is entered on a straight of
@@ -145,7 +147,7 @@ SHORT_LEG_RADII = math.inf
 @dataclass(frozen=True, eq=False)
 class TurnModel:
     """Leg end directions and per-vehicle geometry of one problem (index order of
-    :class:`planner.problem.Problem`). Angles are math headings (rad, atan2(dy, dx)); NaN where
+    :class:`.problem.Problem`). Angles are math headings (rad, atan2(dy, dx)); NaN where
     a leg has no direction (zero length, unreachable) or a vehicle no initial heading.
 
     A task's heading is its route turn split by eq. (2): ``arr + theta_in(delta)`` towards
@@ -192,7 +194,7 @@ class TurnModel:
         return None
 
     def restrict(self, v: np.ndarray, t: np.ndarray) -> TurnModel:
-        """The model of a sub-problem (see :meth:`planner.problem.Problem.restrict`)."""
+        """The model of a sub-problem (see :meth:`planner.assignment.problem.Problem.restrict`)."""
         vt, tt, tv = np.ix_(v, t), np.ix_(t, t), np.ix_(t, v)
         return TurnModel(
             start_dep=self.start_dep[vt],
@@ -239,7 +241,7 @@ class TurnModel:
         hb = np.where(free_b, arr, h_b)
         theta_out = np.fmax(deflection(ha, dep), 0.0)  # NaN (no direction): no turn
         theta_in = np.fmax(deflection(arr, hb), 0.0)
-        # the run-in, at most half the leg (planner.smooth: half the distance between stops)
+        # the run-in, at most half the leg (planner.tracks.smooth: half the distance between stops)
         pre = np.where(
             free_b, 0.0, np.maximum(c, np.minimum(_lookup(self.run_in[i], theta_in), d / 2))
         )
@@ -404,7 +406,7 @@ def dubins_csc(
 ) -> np.ndarray:
     """Length of the shortest turn-straight-turn path (Dubins' LSL, RSR, LSR, RSL) of radius
     ``radius`` from the origin, heading ``h_a``, to (dx, dy), heading ``h_b`` (rad, arrays,
-    broadcast). These are the paths :mod:`planner.smooth` joins its circles with (Shkel and
+    broadcast). These are the paths :mod:`planner.tracks.smooth` joins its circles with (Shkel and
     Lumelsky 2001, normalised form)."""
     dx, dy, h_a, h_b = np.broadcast_arrays(
         *(np.asarray(v, dtype=float) for v in (dx, dy, h_a, h_b))

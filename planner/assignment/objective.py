@@ -23,8 +23,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from planner.assignment.problem import Problem
 from planner.errors import MavplanError
-from planner.problem import Problem
 
 # Relative slack on the range test so that a route exactly at its range is not
 # rejected by round-off in the summation order.
@@ -42,7 +42,13 @@ def task_value(score, discount, cost_weight, t):
     # then <= 0 or outside the window, so no solver takes it)
     t = np.minimum(np.asarray(t, dtype=float), 1e18)
     with np.errstate(invalid="ignore", over="ignore"):
-        return score * np.exp(-discount * t) - cost_weight * t
+        return decayed_score(score, discount, t) - cost_weight * t
+
+
+def decayed_score(score, discount, t):
+    """``G exp(-eps t)``: the decaying part of :func:`task_value` (a delay of s scales it by
+    ``exp(-eps s)``, which the O(1) insertion deltas of :mod:`.insertion` use)."""
+    return score * np.exp(-discount * np.minimum(t, 1e18))
 
 
 def value_at(problem: Problem, vehicle, tasks, t) -> np.ndarray:
@@ -64,7 +70,7 @@ def leg_lengths(problem: Problem, vehicle: int, route: Sequence[int]) -> np.ndar
     """Lengths of start->j_1, j_1->j_2, ..., and, when ``return_home``, j_k->start.
 
     With a turn model (``problem.turns``) each leg also carries the turns flown on it
-    (:mod:`planner.turn_cost`). An empty route has no legs (the vehicle stays home).
+    (:mod:`planner.assignment.turn_cost`). An empty route has no legs (the vehicle stays home).
     """
     r = np.asarray(route, dtype=np.intp)
     if len(r) == 0:
