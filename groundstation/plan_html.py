@@ -123,7 +123,7 @@ def _summary(scenario: Scenario, result: PlanResult) -> str:
     assigned = sum(len(p.task_indices) for p in result.vehicles)
     return (
         f"objective {result.predicted_objective:.2f} predicted, {result.flown_objective:.2f} "
-        f"flown; {assigned} of {len(scenario.tasks)} tasks assigned; solver "
+        f"along the waypoints; {assigned} of {len(scenario.tasks)} tasks assigned; solver "
         f"{result.assignment.solver} (seed {result.assignment.seed})"
     )
 

@@ -511,7 +511,7 @@ def _title(scenario: Scenario, result: PlanResult | None) -> str:
     if result is not None:
         title += (
             f": objective {result.predicted_objective:.2f} predicted, "
-            f"{result.flown_objective:.2f} flown"
+            f"{result.flown_objective:.2f} along the waypoints"
         )
         assigned = sum(len(p.task_indices) for p in result.vehicles)
         title += f"\n{assigned} of {len(scenario.tasks)} tasks assigned"

@@ -319,7 +319,7 @@ def _print_summary(console: Console, result, out_dir: str, n_files: int) -> None
         ("track km", "right"),
         ("wps", "right"),
         ("obj. pred.", "right"),
-        ("obj. flown", "right"),
+        ("obj. wps", "right"),
         ("worst miss m", "right"),
     ):
         table.add_column(name, justify=justify)
@@ -337,7 +337,7 @@ def _print_summary(console: Console, result, out_dir: str, n_files: int) -> None
     console.print(table)
     console.print(
         f"objective {result.predicted_objective:.2f} predicted, {result.flown_objective:.2f} "
-        f"flown; solver {result.assignment.solver} seed {result.assignment.seed}; "
+        f"along the waypoints; solver {result.assignment.solver} seed {result.assignment.seed}; "
         f"compute {result.timings_s['total']:.2f} s",
         highlight=False,
     )
@@ -348,7 +348,8 @@ def _print_summary(console: Console, result, out_dir: str, n_files: int) -> None
         objective = sum(f.objective for f in flights)
         console.print(
             f"flight check (each vehicle's guidance): {n_tasks - len(result.misses)} of "
-            f"{n_tasks} tasks passed within {radius:g} m; objective {objective:.2f} as flown",
+            f"{n_tasks} tasks passed within {radius:g} m; objective {objective:.2f} as flown by "
+            "the guidance",
             highlight=False,
         )
     for vid, task in result.misses:
