@@ -1,67 +1,4 @@
-"""Flyable tracks: the paper's B-spline smoothing (section 4), with its constraints guaranteed.
-
-The paper builds the control points of a cubic B-spline from the predicted route: around each
-turning vertex B it draws the safety circle of radius R_s, takes the tangents from the
-neighbours A and C to that circle (they meet at B'), and adds collinear "extension points" so
-the curve passes through the start, the tasks and the end (along the tangent at the start and
-end, perpendicular to BB' at a vertex): {A1, A, A2, B1, B', B2, C1, C, C2}. That alone bounds
-neither the curvature (a reversal at a task, tasks closer than 2 r_min, r_min > R_s, a start
-heading away from the route) nor the clearance (a spline cuts inside its control polygon). So
-we build the same kind of path, lines tangent to circles, in a form whose curvature and
-clearance we control, turn it into control points, and check the spline itself:
-
-1. **Turns.** The route's turning vertices lie on the zones grown by R_s; consecutive ones around
-   the same raw zone point P (the bevels of one grown corner) make one turn, flown on the paper's
-   safety circle about P: radius R_s' = R_s plus the spline's inset (see 4). When the planned radius
-   r_p exceeds R_s', the circle gets radius r_p and its centre is pushed into the zone so it still
-   contains the safety circle of P. Each task (and the start, along the vehicle heading) becomes a
-   straight through it, between a turn of radius r_p *into* it and one *out of* it (left or right
-   each). r_p is ``turn_radius`` (the pipeline plans 1.5 r_min,
-   :func:`planner.tracks.turns.planned_radius`: an autopilot needs turn rate to spare) and at least
-   r_min (1 + ``TURN_MARGIN``). The straight reaches c past the stop (the run-out) and
-   ``run_in(turn)`` before it (the run-in, :func:`planner.tracks.turns.run_in_length`: leg-by-leg
-   guidance settles on the line before the task), at least c; a run-in no zone lets fit is halved
-   until it fits (noted), as the last resort after every other heading.
-2. **Tangents** (:mod:`planner.tracks.arcs`). Consecutive circles are joined by the tangent line
-   that fits both turning directions (Dubins' LSL / RSR / LSR / RSL): "the tangents from A and C to
-   the safety circle of B", generalised to chains of circles. A zone circle the taut line would wrap
-   by more than pi, while the line without it clears it, is dropped; a pushed circle that overlaps
-   its neighbour too much for any tangent is dropped too (step 5 wraps if needed).
-3. **Choices.** Each task's heading and turn sides are chosen by dynamic programming over the
-   whole route, minimising its length, among: the bisector of the route's turn, the bisector
-   rotated by 1/6 and 1/3 of the turn either way, and for turns above 90 deg both
-   perpendiculars (a Dubins-style loop around either side); more headings and every side
-   combination only when a check rejects these. Tasks closer than 2 r_min get S-bends or
-   loops from the same geometry, never a kink. A turn of angle a at a task costs about
-   0.08 r_min (60 deg), 0.23 (90), 0.49 (120), 0.91 (150), 1.47 (180) of extra length at
-   r_min without run-ins; with the pipeline's geometry (1.5 r_min, run-in 1.5 L1, L1 =
-   0.5 r_min as at 200 m/s, 6 deg/s): 0.16 (60), 0.51 (90), 1.07 (120), 1.85 (150), 2.86 (180).
-4. **Control points** (:mod:`planner.tracks.control_points`). Each stop gives the paper's extension
-   triple ``X - c h, X, X + c h``: the spline passes exactly through X with heading h. Between stops
-   the lines and arcs are resampled at one even spacing <= c, i.e. at most ``ARC_STEP_DEG`` apart on
-   the tightest circle. A uniform cubic B-spline over points on a circle runs inside it by about r
-   (1 - cos step) / 3 and turns correspondingly tighter, so all radii carry that inset: the bounds
-   hold on the spline, not only on the circles.
-5. **Check and fix.** The spline is sampled (``SAMPLES_PER_SPAN`` per curved span) and
-   measured: analytic curvature at the samples, exact distance of the sampled polyline to the
-   raw zones. Too much curvature: the turn margin doubles and the track is rebuilt. Too close
-   to a zone: on a task's own turns or straight, that choice is banned and the DP re-runs; on a
-   line or a zone arc, a *wrap* circle is added about the offending zone point (the taut path
-   then goes around it); where a wrap did not help, the choice at the nearer end of that leg is
-   banned instead; a dip of a few centimetres inside a safety circle widens every safety circle.
-   The rounds end when the choices run out, or after ``MAX_FIXES`` rounds or ``MAX_CHAINS``
-   leg evaluations.
-6. **Fallbacks.** When the rounds end without a track, :func:`planner.tracks.retry.fallbacks`
-   says what to try next, in order: without run-ins, at the minimum radius, the legs
-   re-planned with the path predictor at a wider clearance (safety distance + min(r_min,
-   safety distance); legs whose ends are closer to a zone than that stay as they are). If
-   nothing works, :class:`TrackError` (a PlanningError) names the vehicle, the place and why.
-
-In code: :meth:`_Smoother.run` is steps 1 to 5 in rounds (:meth:`~_Smoother._solve` chooses,
-:meth:`~_Smoother._spline` builds, :meth:`~_Smoother._fix` measures and fixes; no step
-raises to steer another), :func:`smooth_builds` step 6. Every track has passed
-:func:`planner.tracks.track.check_track` before it is returned.
-"""
+"""One vehicle's smoothing, steps 1 to 5 in rounds (:class:`Smoother`)."""
 
 from __future__ import annotations
 
@@ -74,7 +11,6 @@ import numpy as np
 import shapely
 
 import planner.tracks.bspline as bspline
-from planner.errors import MavplanError, PlanningError
 from planner.tracks.arcs import (
     Piece,
     Turn,
@@ -86,13 +22,18 @@ from planner.tracks.arcs import (
     unit,
 )
 from planner.tracks.control_points import control_points
-from planner.tracks.retry import Build, fallbacks
+from planner.tracks.smooth.state import (
+    ARC_STEP_DEG,
+    MAX_CHAINS,
+    MAX_FIXES,
+    SAMPLES_PER_SPAN,
+    TURN_MARGIN,
+    Failure,
+)
 from planner.tracks.track import (
     CLEARANCE_TOL,
     Track,
-    check_track,
     polyline_clearance,
-    zone_polygons,
 )
 from planner.tracks.turns import (
     Option,
@@ -103,32 +44,6 @@ from planner.tracks.turns import (
     stop_turns,
     task_options,
 )
-
-#: Largest angle between consecutive control points on an arc.
-ARC_STEP_DEG = 5.0
-#: Turns are planned this much wider than r_min (relative): the spline's curvature stays
-#: below 1 / r_min with room to spare, and a vehicle flying the waypoints keeps some turn rate
-#: to correct tracking errors (with none, any lag on a tightest turn drifts outwards).
-TURN_MARGIN = 0.05
-#: Samples per curved span of the spline (straight spans need only their ends).
-SAMPLES_PER_SPAN = 12
-#: Check-and-fix rounds before giving up.
-MAX_FIXES = 40
-#: Leg chains evaluated (over all rounds) before giving up: bounds the time of hopeless cases
-#: (about a second) deterministically.
-MAX_CHAINS = 5_000
-
-
-class TrackError(PlanningError):
-    """A vehicle's route cannot be smoothed into a track that meets every constraint."""
-
-
-def _leg_points(leg) -> np.ndarray:
-    """The leg's polyline (array or Route) as (k, 2) floats without repeated points."""
-    pts = np.asarray(getattr(leg, "points", leg), dtype=float).reshape(-1, 2)
-    keep = np.ones(len(pts), dtype=bool)
-    keep[1:] = np.hypot(*np.diff(pts, axis=0).T) > 1e-9 * max(1.0, float(np.abs(pts).max()))
-    return pts[keep]
 
 
 def _starts_straight(pieces: list[Piece], c: float) -> bool:
@@ -167,7 +82,7 @@ def _stops(
     return stops
 
 
-class _Smoother:
+class Smoother:
     """One vehicle's smoothing: its stops and their options, the length-minimising choice (DP),
     the control points, and the check-and-fix rounds of :meth:`run`."""
 
@@ -791,13 +706,6 @@ class _Smoother:
 
 
 @dataclass(frozen=True)
-class Failure:
-    """Why no track was built (the message names the vehicle, the place and why)."""
-
-    message: str
-
-
-@dataclass(frozen=True)
 class _NoChoice:
     stop: int  # the first stop no option reaches
 
@@ -823,218 +731,3 @@ class _Spline:
     u: np.ndarray
     pts: np.ndarray
     kappa: np.ndarray
-
-
-def _replanned(
-    legs: list[np.ndarray], zones: list[shapely.Polygon], clearance: float
-) -> list[np.ndarray] | None:
-    """The legs re-planned to keep ``clearance`` from the zones (a leg whose ends are closer
-    than that stays as it was), or None when none changes."""
-    from planner.paths import PathPlanner  # path prediction, one layer down
-
-    if not zones:
-        return None
-    union = shapely.union_all(zones)
-    stops = [leg[0] for leg in legs] + [legs[-1][-1]]
-    free = shapely.distance(shapely.points(np.array(stops)), union) >= clearance
-    if not free.any():
-        return None
-    planner = PathPlanner([list(z.exterior.coords)[:-1] for z in zones], clearance=clearance)
-    out, changed = [], False
-    for m, leg in enumerate(legs):
-        if free[m] and free[m + 1]:
-            try:
-                new = np.asarray(planner.route(tuple(leg[0]), tuple(leg[-1])).points, dtype=float)
-            except MavplanError:
-                new = leg
-            changed = changed or len(new) != len(leg) or not np.allclose(new, leg)
-            out.append(_leg_points(new))
-        else:
-            out.append(leg)
-    return out if changed else None
-
-
-@dataclass(frozen=True, eq=False)
-class _Legs:
-    """A vehicle's legs as smoothed. A leg of zero length (a task where the previous stop is)
-    is not flown: its stop shares the previous one's sample. Stop k (k >= 1) ends leg k - 1;
-    ``kept[k]`` is its stop among the flown legs'."""
-
-    all: list[np.ndarray]
-    flown: list[int]  # the legs with a length
-    kept: list[int]
-    n_tasks: int
-    home: bool  # the flown legs end at home
-    task_ids: list[str]  # of the flown legs' tasks
-
-    @property
-    def flown_legs(self) -> list[np.ndarray]:
-        return [self.all[m] for m in self.flown]
-
-    @property
-    def task_points(self) -> list[np.ndarray]:
-        return [p[-1] for p in self.all[: self.n_tasks]]
-
-
-def _prepare(legs: Sequence, return_home: bool | None, task_ids: Sequence[str] | None) -> _Legs:
-    pts = [_leg_points(leg) for leg in legs]
-    if return_home is None:
-        return_home = bool(np.allclose(pts[-1][-1], pts[0][0], atol=1e-6))
-    n_tasks = len(pts) - int(return_home)
-    ids = list(task_ids) if task_ids is not None else [f"#{m + 1}" for m in range(n_tasks)]
-    flown = [m for m, p in enumerate(pts) if len(p) >= 2]
-    kept = [0] + [len([f for f in flown if f <= m]) for m in range(len(pts))]
-    home = bool(flown) and return_home and flown[-1] == len(pts) - 1
-    return _Legs(pts, flown, kept, n_tasks, home, [ids[m] for m in flown if m < n_tasks])
-
-
-def smooth_builds(
-    legs: Sequence,
-    builds: Sequence[Build],
-    *,
-    vehicle_id: str,
-    r_min: float,
-    zones: Sequence = (),
-    start_heading: tuple[float, float] | None = None,
-    return_home: bool | None = None,
-    task_ids: Sequence[str] | None = None,
-    run_in_scale: Sequence[float] | None = None,
-) -> Track | Failure:
-    """The track of the first of ``builds`` (:func:`planner.tracks.retry.fallbacks`) that
-    meets every bound and passes :func:`check_track`, or the failure of the build marked
-    ``reported``. Arguments as :func:`smooth_route`'s."""
-    if not legs:
-        return Failure(f"vehicle {vehicle_id}: no route to smooth")
-    route = _prepare(legs, return_home, task_ids)
-    zone_list = zone_polygons(zones)
-    if not route.flown:
-        return _standing_track(vehicle_id, route, zone_list)
-    scales = None
-    if run_in_scale is not None:
-        scales = [float(run_in_scale[m]) for m in route.flown if m < route.n_tasks]
-    replans: dict[float, list[np.ndarray] | None] = {}
-    reported = Failure(f"vehicle {vehicle_id}: nothing to build")
-    for build in builds:
-        flown_legs = route.flown_legs
-        if build.replan is not None:
-            if build.replan not in replans:
-                replans[build.replan] = _replanned(flown_legs, zone_list, build.replan)
-            flown_legs = replans[build.replan]
-            if flown_legs is None:
-                continue  # re-planning changes nothing
-        smoother = _Smoother(
-            flown_legs,
-            vehicle_id,
-            r_min,
-            build.safety,
-            zone_list,
-            start_heading,
-            route.home,
-            route.task_ids,
-            build.turn_radius,
-            build.run_in,
-            scales,
-        )
-        built = _finish(smoother.run(), smoother, route, build, zone_list, start_heading, r_min)
-        if isinstance(built, Track):
-            return built
-        if build.reported:
-            reported = built
-    return reported
-
-
-def _standing_track(vehicle_id: str, route: _Legs, zones: list[shapely.Polygon]) -> Track:
-    """The track of a vehicle whose every task is where it starts: its start alone."""
-    start = route.all[0][:1].copy()
-    n = route.n_tasks
-    clearance = polyline_clearance(start, zones)
-    return Track(vehicle_id, start, (0,) * n, 0.0, (0.0,) * len(route.all), 0.0, clearance, (), 0.0)
-
-
-def _finish(
-    built: Track | Failure,
-    smoother: _Smoother,
-    route: _Legs,
-    build: Build,
-    zones: list[shapely.Polygon],
-    start_heading: tuple[float, float] | None,
-    r_min: float,
-) -> Track | Failure:
-    """The smoother's track with its notes and the skipped legs' stops, re-checked."""
-    if isinstance(built, Failure):
-        return built
-    predicted = float(sum(np.hypot(*np.diff(p, axis=0).T).sum() for p in route.flown_legs))
-    track = dataclasses.replace(
-        built,
-        notes=tuple(dict.fromkeys([*smoother.notes, *build.notes])),
-        predicted_length=predicted,
-    )
-    if len(route.flown) != len(route.all):
-        at = smoother.stop_samples
-        cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(track.points, axis=0).T))])
-        stop_at = [at[route.kept[k]] for k in range(len(route.all) + 1)]
-        track = dataclasses.replace(
-            track,
-            task_indices=tuple(stop_at[1 : 1 + route.n_tasks]),
-            leg_lengths=tuple(float(x) for x in np.diff(cum[stop_at])),
-        )
-    problems = check_track(
-        track,
-        r_min=r_min,
-        safety_distance=build.safety,
-        zones=zones,
-        task_points=route.task_points,
-        start_heading=start_heading,
-    )
-    return Failure("; ".join(problems)) if problems else track
-
-
-def smooth_route(
-    legs: Sequence,
-    *,
-    vehicle_id: str,
-    r_min: float,
-    safety_distance: float,
-    zones: Sequence = (),
-    start_heading: tuple[float, float] | None = None,
-    return_home: bool | None = None,
-    task_ids: Sequence[str] | None = None,
-    turn_radius: float | None = None,
-    run_in: Callable[[float], float] | None = None,
-    run_in_scale: Sequence[float] | None = None,
-) -> Track:
-    """The flyable track of one vehicle along its predicted route.
-
-    Designed for the autopilot (see :mod:`planner.tracks.turns`): the turns at the start and
-    the tasks have radius ``turn_radius`` (default r_min (1 + ``TURN_MARGIN``); the pipeline
-    passes :func:`planner.tracks.turns.planned_radius`), and each task is entered on a straight
-    of ``run_in(turn angle)`` m (default: none; the pipeline passes
-    :func:`planner.tracks.turns.run_in_length`) times ``run_in_scale[m]`` for task m (default
-    1; the closed loop raises it where a task is flown too far off). Where a zone or a
-    neighbouring stop leaves no room, a run-in is shortened (noted); if the track still
-    cannot be built, the fallbacks of :func:`planner.tracks.retry.fallbacks` are tried in
-    order (without run-ins, at the minimum radius, the legs re-planned with clearance
-    ``safety_distance + min(r_min, safety_distance)``; each noted).
-
-    ``legs[m]`` is the polyline (array (k, 2) or a Route with ``.points``) of leg m: start ->
-    task 1, task 1 -> task 2, ..., and last task -> home when ``return_home`` (None: inferred
-    from the last leg ending at the start). The track leaves the start along ``start_heading``
-    (when given), passes exactly through every task and the end, keeps curvature <= 1 / r_min
-    and ``safety_distance`` from every raw zone; it has passed :func:`check_track`. Raises
-    :class:`TrackError` (a PlanningError) naming the vehicle, the place and why when no such
-    track is found.
-    """
-    built = smooth_builds(
-        legs,
-        fallbacks([(safety_distance, None)], r_min, turn_radius, run_in),
-        vehicle_id=vehicle_id,
-        r_min=r_min,
-        zones=zones,
-        start_heading=start_heading,
-        return_home=return_home,
-        task_ids=task_ids,
-        run_in_scale=run_in_scale,
-    )
-    if isinstance(built, Failure):
-        raise TrackError(built.message)
-    return built
