@@ -57,12 +57,17 @@ clearance we control, turn it into control points, and check the spline itself:
    safety distance); legs whose ends are closer to a zone than that stay as they are). If
    nothing works, :class:`TrackError` (a PlanningError) names the vehicle, the place and why.
 
-In code (this package): :meth:`planner.tracks.smooth.rounds.Smoother.run` is steps 1 to 5 in
-rounds (``_solve`` chooses, ``_spline`` builds, ``_fix`` measures and fixes; no step raises to
-steer another), :func:`smooth_builds` step 6 over the builds of
-:func:`planner.tracks.retry.fallbacks` (with :mod:`~planner.tracks.smooth.builds`);
-:mod:`~planner.tracks.smooth.state` holds the bounds. Every track has passed
-:func:`planner.tracks.track.check_track` before it is returned.
+In code, a module per step (this package): :mod:`~planner.tracks.smooth.state` holds the fixed
+inputs of one smoothing (:class:`~planner.tracks.smooth.state.Smoothing`) and what its rounds
+accumulate (:class:`~planner.tracks.smooth.state.Rounds`: options and bans, wraps, margins,
+notes); :mod:`~planner.tracks.smooth.stops` is step 1 (each stop's options and sizes, each
+leg's turns), :mod:`~planner.tracks.smooth.choice` steps 2 and 3 (the leg chains, the DP),
+:mod:`~planner.tracks.smooth.spline` step 4, :mod:`~planner.tracks.smooth.fix` step 5 and
+:mod:`~planner.tracks.smooth.notes` what a finished track notes;
+:func:`planner.tracks.smooth.rounds.run` is steps 1 to 5 in rounds (no step raises to steer
+another), :func:`smooth_builds` step 6 over the builds of
+:func:`planner.tracks.retry.fallbacks` (with :mod:`~planner.tracks.smooth.builds`). Every
+track has passed :func:`planner.tracks.track.check_track` before it is returned.
 """
 
 from __future__ import annotations
@@ -74,7 +79,7 @@ import shapely
 
 from planner.tracks.retry import Build, fallbacks
 from planner.tracks.smooth.builds import Legs, finish, prepare, replanned, standing_track
-from planner.tracks.smooth.rounds import Smoother
+from planner.tracks.smooth.rounds import run
 from planner.tracks.smooth.state import (
     ARC_STEP_DEG,
     MAX_CHAINS,
@@ -83,6 +88,8 @@ from planner.tracks.smooth.state import (
     TURN_MARGIN,
     Failure,
     TrackError,
+    first_round,
+    smoothing,
 )
 from planner.tracks.track import Track, zone_polygons
 
@@ -162,7 +169,7 @@ def smooth_builds(
     task_ids: Sequence[str] | None = None,
     run_in_scale: Sequence[float] | None = None,
 ) -> Track | Failure:
-    """The track of the first of ``builds`` (:func:`planner.tracks.retry.fallbacks`) that
+    """Step 6: the track of the first of ``builds`` (:func:`planner.tracks.retry.fallbacks`) that
     meets every bound and passes :func:`planner.tracks.track.check_track`, or the failure of
     the build marked ``reported``. Arguments as :func:`smooth_route`'s."""
     if not legs:
@@ -206,19 +213,8 @@ def _smooth(
 ) -> Track | Failure:
     """One build of the flown ``legs``: steps 1 to 5 in rounds, the track finished and
     checked."""
-    smoother = Smoother(
-        legs,
-        vehicle_id,
-        r_min,
-        build.safety,
-        zones,
-        start_heading,
-        route.home,
-        route.task_ids,
-        build.turn_radius,
-        build.run_in,
-        scales,
+    inp = smoothing(
+        legs, vehicle_id, r_min, build.safety, zones, start_heading, route.home, build.turn_radius
     )
-    built = smoother.run()
-    notes, at = smoother.notes, smoother.stop_samples
-    return finish(built, notes, at, route, build, zones, start_heading, r_min)
+    st = first_round(inp, route.home, route.task_ids, build.run_in, scales)
+    return finish(run(inp, st), st.notes, route, build, zones, start_heading, r_min)

@@ -13,6 +13,7 @@ import shapely
 
 from planner.errors import MavplanError
 from planner.tracks.retry import Build
+from planner.tracks.smooth.spline import Smoothed
 from planner.tracks.smooth.state import Failure, leg_points
 from planner.tracks.track import Track, check_track, polyline_clearance
 
@@ -91,9 +92,8 @@ def standing_track(vehicle_id: str, route: Legs, zones: list[shapely.Polygon]) -
 
 
 def finish(
-    built: Track | Failure,
+    built: Smoothed | Failure,
     notes: list[str],
-    stop_samples: list[int],
     route: Legs,
     build: Build,
     zones: list[shapely.Polygon],
@@ -101,18 +101,17 @@ def finish(
     r_min: float,
 ) -> Track | Failure:
     """The smoothed track with the rounds' ``notes`` and the build's, and the skipped legs'
-    stops (from the flown legs' ``stop_samples``), re-checked
-    (:func:`planner.tracks.track.check_track`)."""
+    stops, re-checked (:func:`planner.tracks.track.check_track`)."""
     if isinstance(built, Failure):
         return built
     predicted = float(sum(np.hypot(*np.diff(p, axis=0).T).sum() for p in route.flown_legs))
     track = dataclasses.replace(
-        built,
+        built.track,
         notes=tuple(dict.fromkeys([*notes, *build.notes])),
         predicted_length=predicted,
     )
     if len(route.flown) != len(route.all):
-        at = stop_samples
+        at = built.stop_samples
         cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(track.points, axis=0).T))])
         stop_at = [at[route.kept[k]] for k in range(len(route.all) + 1)]
         track = dataclasses.replace(
