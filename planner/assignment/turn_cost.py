@@ -68,10 +68,11 @@ def track_geometry(vehicle) -> TrackGeometry:
     pipeline asks for it (:func:`planner.tracks.turns.planned_radius` and
     :func:`planner.tracks.turns.run_in_length`).
 
-    Stop turns have radius ``r_plan / (1 - inset)`` (``_Smoother._params``: the spline runs
-    inside its circles by ``inset``); each task is entered on a straight of
-    ``max(c, run_in_length(turn))`` (``_Smoother._pre``) and left on one of c, the start is
-    left on one of c along the heading, with ``c = 2 r sin(step / 2)`` (``_Smoother._solve``).
+    Stop turns have radius ``r_plan / (1 - inset)`` (``smooth.state.turn_params``: the spline
+    runs inside its circles by ``inset``); each task is entered on a straight of
+    ``max(c, run_in_length(turn))`` (``smooth.stops.stop_run_in``) and left on one of c, the
+    start is left on one of c along the heading, with ``c = 2 r sin(step / 2)``
+    (``smooth.stops.size_stops``).
     Not modelled: a run-in shortened to half the distance from the previous stop, or for want
     of room between zones.
     """
