@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import click
@@ -107,16 +108,7 @@ def _time_limit(ctx: click.Context, param: click.Parameter, value: float | None)
         "https://tile.openstreetmap.org/{z}/{x}/{y}.png (default: none, no network)."
     ),
 )
-def command(
-    scenario: str,
-    out_dir: str,
-    solver: str,
-    seed: int,
-    time_limit: float | None,
-    allow_misses: bool,
-    require_all: bool,
-    tiles: str | None,
-) -> None:
+def command(scenario: str, out_dir: str, **options) -> None:
     """Plan SCENARIO and write one mission per vehicle with tasks into --out DIR.
 
     Tasks no vehicle can take are listed at the end with the reason (which
@@ -140,16 +132,7 @@ def command(
     progress = _Progress(make_console(stderr=True))
     try:
         result, loaded, n_files = _plan_and_write(
-            scenario,
-            out_dir,
-            solver=solver,
-            seed=seed,
-            time_limit=time_limit,
-            allow_misses=allow_misses,
-            require_all=require_all,
-            tiles=tiles,
-            progress=progress,
-            drawer=drawer,
+            scenario, out_dir, _Request(**options), progress=progress, drawer=drawer
         )
     finally:
         progress.close()
@@ -158,18 +141,20 @@ def command(
     _print_unassigned(make_console(), result, loaded)
 
 
+@dataclass(frozen=True)
+class _Request:
+    """The plan command's options, as click parsed them."""
+
+    solver: str
+    seed: int
+    time_limit: float | None
+    allow_misses: bool
+    require_all: bool
+    tiles: str | None
+
+
 def _plan_and_write(
-    scenario: str,
-    out_dir: str,
-    *,
-    solver: str,
-    seed: int,
-    time_limit: float | None,
-    allow_misses: bool,
-    require_all: bool,
-    tiles: str | None,
-    progress: _Progress,
-    drawer: DrawWorker,
+    scenario: str, out_dir: str, request: _Request, *, progress: _Progress, drawer: DrawWorker
 ):
     """Load, plan, refuse (--require-all, the flight check) or write; (result, scenario,
     number of files written)."""
@@ -180,18 +165,22 @@ def _plan_and_write(
 
     loaded = load_scenario(scenario)
     result = plan_scenario(
-        loaded, solver=solver, seed=seed, progress=progress, time_limit_s=time_limit
+        loaded,
+        solver=request.solver,
+        seed=request.seed,
+        progress=progress,
+        time_limit_s=request.time_limit,
     )
-    if require_all and result.unassigned:
+    if request.require_all and result.unassigned:
         raise UnassignedError(_require_all_message(result, loaded))
-    if not allow_misses:
+    if not request.allow_misses:
         from planner.tracks.flight_check import FlightCheckError, flight_check_error
 
         refusal = flight_check_error(result, loaded)
         if refusal is not None:
             raise FlightCheckError(refusal)
     progress("write")
-    paths = write_plan_outputs(result, loaded, out_dir, tiles=tiles, draw_png=drawer.draw)
+    paths = write_plan_outputs(result, loaded, out_dir, tiles=request.tiles, draw_png=drawer.draw)
     progress.done()
     return result, loaded, len(paths)
 
