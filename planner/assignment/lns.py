@@ -47,7 +47,7 @@ from planner.assignment.registry import Solution, register
 from planner.assignment.removal import OPERATORS
 
 LARGE = 300  # tasks: above this, one local search on the construction
-NEAREST_VEHICLES = 6  # in re-insertion, a task only tries the vehicles passing nearest
+NEAREST_VEHICLES = 20  # in re-insertion, a task only tries the vehicles passing nearest
 PAIRWISE_SHARE = 0.75  # with a turn model: the share of the budget on the pairwise model
 T_START, T_END = 0.2, 0.005  # annealing temperatures, times the mean task value
 SEGMENT = 50  # iterations between updates of the adaptive weights
