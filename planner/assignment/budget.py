@@ -4,12 +4,13 @@ A wall-clock limit would make the plan depend on the machine's load. Instead the
 count *work units*: one unit per (candidate task, route position) cell that
 :func:`planner.assignment.insertion.insertion_gains` evaluates, and per route order that
 :func:`planner.assignment.insertion.evaluate_orders` evaluates, plus a fixed
-:data:`CALL_UNITS` per call for the interpreter's overhead. A time limit of T seconds is
-``T * UNITS_PER_SECOND`` units, a rate measured once on the reference machine (2 cores:
-the ALNS on the 20 x 200 instances of ``benchmarks/assign.py`` ran 8.5e6 units per CPU
-second). So the same problem, seed and time limit give the same plan on any machine, in
-about T seconds of CPU on the reference one (more on a slower or busier one); construction
-and the final set partitioning and local search come on top (about 0.3 s at 20 x 200, 2 s
+:data:`CALL_UNITS` per call (and per task choice of an insertion) for the interpreter's
+overhead. A time limit of T seconds is ``T * UNITS_PER_SECOND`` units, a rate measured once
+on the reference machine (2 cores: the ALNS on the 20 x 200 instances of
+``benchmarks/assign.py`` ran 8.5e6 units per CPU second). So the same problem, seed and
+time limit give the same plan on any machine, in about T seconds of CPU on the reference
+one (more on a slower or busier one); construction and the final set partitioning and
+local search come on top (about 0.3 s at 20 x 200, 2 s
 at 50 x 1000). Small problems stop earlier, once the search stalls (:mod:`.lns`).
 """
 

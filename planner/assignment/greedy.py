@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner.assignment.budget import meter
 from planner.assignment.insertion import (
     EPS_GAIN,
     RouteEval,
@@ -103,7 +104,9 @@ def _next_task(
     noise: float,
     rng: np.random.Generator | None,
 ) -> int:
-    """The pool index to insert next (-1 when no insertion gains), by best gain or regret-k."""
+    """The pool index to insert next (-1 when no insertion gains), by best gain or regret-k
+    (charged :data:`.budget.CALL_UNITS` on the work meter: a large recreate makes many)."""
+    meter.add(0)
     g = np.where(active[None, :], gains, -np.inf)
     n = len(g)
     best = g.max(axis=0)

@@ -7,7 +7,8 @@ Every step keeps the plan profitable (feasible routes, each task's value > 0).
    by local search (:mod:`.local_search`; above :data:`LARGE` tasks only the better one);
    the better is the start. Only improvements are kept as "best", so the result is never
    worse than the greedy baseline.
-2. **ALNS** (Ropke and Pisinger 2006). Each iteration removes q tasks by one of the
+2. **ALNS** (Ropke and Pisinger 2006). Each iteration removes q tasks (uniform in 4 to
+   :data:`REMOVE_MAX` or every task: large ruins, near rebuilds, pay here) by one of the
    operators of :mod:`.removal` (random, related, worst, route, string), re-inserts them
    and a sample of the unassigned tasks by best, regret-2 or regret-3 insertion with a
    little noise (each task trying only the :data:`NEAREST_VEHICLES` vehicles passing nearest
@@ -47,6 +48,10 @@ from planner.assignment.registry import Solution, register
 from planner.assignment.removal import OPERATORS
 
 LARGE = 300  # tasks: above this, one local search on the construction
+# each iteration removes q ~ U[4, min(REMOVE_MAX, tasks)]: up to every task of a 20 x 200 plan
+# (at 10 s, seed 0, the mean gap of the four 20 x 200 instances of benchmarks/assign.py was
+# 0.44% with removals of up to 25 tasks, about 0.1% with up to 200)
+REMOVE_MAX = 200
 NEAREST_VEHICLES = 20  # in re-insertion, a task only tries the vehicles passing nearest
 PAIRWISE_SHARE = 0.75  # with a turn model: the share of the budget on the pairwise model
 T_START, T_END = 0.2, 0.005  # annealing temperatures, times the mean task value
@@ -142,7 +147,7 @@ def search(
     current, best = list(start), list(start)
     current_value = best_value = total(start)
     per_task = max(abs(best_value) / max(1, sum(len(r.tasks) for r in best)), 1e-9)
-    q_max = max_remove or max(2, min(25, m // 6))
+    q_max = max_remove or max(2, min(REMOVE_MAX, m))
     ops, regrets = Adaptive(len(OPERATORS)), Adaptive(len(REGRETS))
     routes_pool = RoutePool(problem.n_vehicles)
     routes_pool.add_plan(start)

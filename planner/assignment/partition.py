@@ -10,8 +10,9 @@ HiGHS runs single-threaded with a node limit (deterministic) and a generous time
 a safety net only (:data:`TIME_LIMIT_S`; hitting it keeps the best incumbent, which is
 still valid). The pool keeps, per vehicle, the :data:`PER_VEHICLE` best routes.
 
-Measured (5 s budgets): +2.3 (0.01 %) on a 20 x 200 instance, +12.4 (0.1 %) on one with
-windows and capabilities, 0 at 50 x 1000, for 0.01-0.05 s of CPU: small, but it pays.
+Measured with the large ruins of :mod:`.lns` (10 s budgets, 20 x 200): +25 (0.15 %) on a
+plain instance, +45 (0.35 %) on one with windows and capabilities, for 0.5-1.5 s of CPU
+(with 400 routes per vehicle HiGHS took 10 s there for about the same gain).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 from planner.assignment.insertion import EPS_GAIN, RouteEval, evaluate
 from planner.assignment.problem import Problem
 
-PER_VEHICLE = 400  # pool routes kept per vehicle (the best by value)
+PER_VEHICLE = 100  # pool routes kept per vehicle (the best by value; 400: HiGHS took 10 s)
 MAX_NODES = 2000  # branch-and-bound nodes (deterministic limit)
 TIME_LIMIT_S = 60.0  # safety net only
 
