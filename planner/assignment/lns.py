@@ -8,7 +8,8 @@ Every step keeps the plan profitable (feasible routes, each task's value > 0).
    the better is the start. Only improvements are kept as "best", so the result is never
    worse than the greedy baseline.
 2. **ALNS** (Ropke and Pisinger 2006). Each iteration removes q tasks (uniform in 4 to
-   :data:`REMOVE_MAX` or every task: large ruins, near rebuilds, pay here) by one of the
+   :data:`REMOVE_MAX` or every task on the pairwise model above 40 tasks: large ruins, near
+   rebuilds, pay there; else up to a sixth, at most 25: :func:`remove_max`) by one of the
    operators of :mod:`.removal` (random, related, worst, route, string), re-inserts them
    and a sample of the unassigned tasks by best, regret-2 or regret-3 insertion with a
    little noise (each task trying only the :data:`NEAREST_VEHICLES` vehicles passing nearest
@@ -48,7 +49,8 @@ from planner.assignment.registry import Solution, register
 from planner.assignment.removal import OPERATORS
 
 LARGE = 300  # tasks: above this, one local search on the construction
-# each iteration removes q ~ U[4, min(REMOVE_MAX, tasks)]: up to every task of a 20 x 200 plan
+# each iteration removes q ~ U[4, min(REMOVE_MAX, tasks)] (pairwise model, > 40 tasks): up to
+# every task of a 20 x 200 plan
 # (at 10 s, seed 0, the mean gap of the four 20 x 200 instances of benchmarks/assign.py was
 # 0.44% with removals of up to 25 tasks, about 0.1% with up to 200)
 REMOVE_MAX = 200
@@ -131,6 +133,13 @@ def ruin_recreate(
     return trial
 
 
+def remove_max(problem: Problem, large: bool) -> int:
+    """The largest ruin: up to :data:`REMOVE_MAX` tasks with ``large`` above
+    :data:`EXACT_MOVES_TASKS` tasks, else (small problems, turn models) a sixth, at most 25."""
+    m = problem.n_tasks
+    return max(2, min(REMOVE_MAX, m) if large and m > EXACT_MOVES_TASKS else min(25, m // 6))
+
+
 def search(
     problem: Problem,
     start: list[RouteEval],
@@ -147,7 +156,7 @@ def search(
     current, best = list(start), list(start)
     current_value = best_value = total(start)
     per_task = max(abs(best_value) / max(1, sum(len(r.tasks) for r in best)), 1e-9)
-    q_max = max_remove or max(2, min(REMOVE_MAX, m))
+    q_max = max_remove or remove_max(problem, large=problem.turns is None)
     ops, regrets = Adaptive(len(OPERATORS)), Adaptive(len(REGRETS))
     routes_pool = RoutePool(problem.n_vehicles)
     routes_pool.add_plan(start)
@@ -202,7 +211,8 @@ def solve_lns(
     if problem.turns is not None and problem.n_tasks > EXACT_MOVES_TASKS:
         pairwise = problem.pairwise()
         first_units = int(units * PAIRWISE_SHARE)
-        first = search(pairwise, construct(pairwise, rng), rng, first_units, **options)
+        pair_options = {**options, "max_remove": max_remove or remove_max(pairwise, False)}
+        first = search(pairwise, construct(pairwise, rng), rng, first_units, **pair_options)
         start = local_search(
             problem, [clean(problem, i, r.tasks) for i, r in enumerate(first)], rng
         )
