@@ -5,13 +5,16 @@ count *work units*: one unit per (candidate task, route position) cell that
 :func:`planner.assignment.insertion.insertion_gains` evaluates, and per route order that
 :func:`planner.assignment.insertion.evaluate_orders` evaluates, plus a fixed
 :data:`CALL_UNITS` per call (and per task choice of an insertion) for the interpreter's
-overhead. A time limit of T seconds is ``T * UNITS_PER_SECOND`` units, a rate measured once
-on the reference machine (2 cores: the ALNS on the 20 x 200 instances of
-``benchmarks/assign.py`` ran 8.5e6 units per CPU second). So the same problem, seed and
-time limit give the same plan on any machine, in about T seconds of CPU on the reference
-one (more on a slower or busier one); construction and the final set partitioning and
-local search come on top (about 0.3 s at 20 x 200, 2 s
-at 50 x 1000). Small problems stop earlier, once the search stalls (:mod:`.lns`).
+overhead. A time limit of T seconds is ``T * UNITS_PER_SECOND`` units, a rate measured on
+the reference machine, the 2-core machine CI runs on (2026-12-22: the ALNS on the 20 x 200
+instance of ``benchmarks/assign.py`` ran 4.9e6 units per CPU second on the pairwise model,
+5.2e6 and 4.7e6 in the two phases with the turn model; an earlier, faster machine ran
+8.5e6). So the same problem, seed and time limit give the same plan on any machine, in
+about T seconds of CPU on the reference one (less on a faster one, more on a slower or
+busier one); construction and the final set partitioning and local search come on top
+(about 0.6 s at 20 x 200 pairwise, 1.9 s with the turn model, but about 28 s at 50 x 1000
+with the turn model, whose local searches are not counted against the budget). Small
+problems stop earlier, once the search stalls (:mod:`.lns`).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from planner.errors import MavplanError
 #: The default ``--time-limit`` (s): 20 x 200 stays within 10 s of assignment compute.
 DEFAULT_TIME_LIMIT_S = 8.0
 #: Work units per second of the LNS on the reference machine (calibrated, see the docstring).
-UNITS_PER_SECOND = 8.0e6
+UNITS_PER_SECOND = 5.0e6
 #: Units charged per kernel call, whatever its size (the interpreter's fixed cost).
 CALL_UNITS = 600
 #: Units per cell on a turn-aware problem (its kernels cost about this much more per cell:
