@@ -363,7 +363,17 @@ class _Run:
 
     def upload_new(self, mission_type: int, items: Sequence[MissionItem]) -> TransferReport:
         """Upload and verify a new list (the home rule applied); raises if not verified."""
-        name = mission_type_name(mission_type)
+        return self._upload(mission_type, items, mission_type_name(mission_type), home_rule=True)
+
+    def put_back(self, mission_type: int, items: Sequence[MissionItem]) -> None:
+        """Upload ``items`` as the vehicle numbered them and verify; raises if not verified."""
+        self.drain()
+        # they are the vehicle's own list, home and all: no home rule
+        self._upload(mission_type, items, "restore", home_rule=False)
+
+    def _upload(
+        self, mission_type: int, items: Sequence[MissionItem], phase: str, *, home_rule: bool
+    ) -> TransferReport:
         return upload_mission(
             self.link,
             items,
@@ -371,23 +381,8 @@ class _Run:
             system_id=self.info.system_id,
             vehicle=self.label,
             timeouts=self.timeouts,
-            on_progress=lambda d, n: self.phase(name, d, n),
-            on_verify=lambda d, n: self.phase("verify", d, n),
-            **self.upload_options,
-        )
-
-    def put_back(self, mission_type: int, items: Sequence[MissionItem]) -> None:
-        """Upload ``items`` as the vehicle numbered them and verify; raises if not verified."""
-        self.drain()
-        upload_mission(
-            self.link,
-            items,
-            mission_type,
-            system_id=self.info.system_id,
-            vehicle=self.label,
-            timeouts=self.timeouts,
-            apply_home_rule=False,  # they are the vehicle's own list, home and all
-            on_progress=lambda d, n: self.phase("restore", d, n),
+            apply_home_rule=home_rule,
+            on_progress=lambda d, n: self.phase(phase, d, n),
             on_verify=lambda d, n: self.phase("verify", d, n),
             **self.upload_options,
         )
