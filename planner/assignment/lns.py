@@ -23,7 +23,8 @@ Every step keeps the plan profitable (feasible routes, each task's value > 0).
 3. **Set partitioning.** Every route the search evaluated goes into a pool; at the end
    :mod:`.partition` picks the best set of pool routes that covers each task at most once
    and gives each vehicle at most one (HiGHS), starting from the best plan. A last local
-   search polishes the result.
+   search polishes the result (not on a turn model above :data:`LARGE` tasks: there it
+   cost 3.8 s for +4.0 at 50 x 1000).
 
 The budget is work units, not seconds (:mod:`.budget`): the same problem, seed and time
 limit give the same plan. With a turn model (above :data:`EXACT_MOVES_TASKS` tasks) the
@@ -191,6 +192,9 @@ def search(
         regrets.reward(k_re, score)
     if partition:
         best = best_partition(problem, routes_pool, best)
+    if problem.turns is not None and m > LARGE:
+        # a last local search on a large turn model: 3.8 s for +4.0 at 50 x 1000 (0.005%)
+        return best
     return local_search(problem, best, rng, exact=m <= EXACT_MOVES_TASKS)
 
 
