@@ -1,0 +1,328 @@
+"""One firmware process per vehicle: started, made ready, stopped by PID.
+
+Each vehicle runs in a fresh working directory (the firmware writes its
+parameters, mission storage and logs there) under a directory of the fleet's,
+removed on stop. Instance numbers are the lowest whose ports are free, so a
+fleet never collides with another firmware already running:
+
+- ArduPilot ``-I N``: SERIAL0 TCP 5760+10N (what a ground station connects to:
+  ``tcp:127.0.0.1:5760+10N``), SERIAL1 5762+10N (the readiness check), SERIAL2
+  5763+10N. A vehicle may instead send SERIAL0 to a UDP port
+  (``VehicleSpec.serial0 = "udpclient:127.0.0.1:P"``; the ground station then
+  listens with ``udpin:127.0.0.1:P``).
+- PX4 ``-i N``: the ground-station link on UDP 18570+N (``udpout:127.0.0.1:18570+N``),
+  answering whoever spoke last.
+
+The parameters derived from the scenario (:mod:`sitl_firmware.params`) go to
+ArduPilot as a second ``--defaults`` file and to PX4 as ``PX4_PARAM_<NAME>``
+environment variables (read by ``etc/init.d-posix/rcS`` after the airframe).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sitl_firmware.detect import ARDUPILOT, Firmware, FirmwareError
+from sitl_firmware.ready import Readiness, wait_ready
+
+HOST = "127.0.0.1"
+BOOT_SIM_S = 40.0  # simulated s a firmware may take to be armable (GPS, EKF): ~20 seen
+BOOT_WALL_S = 45.0  # wall s on top of it (process start, a busy machine)
+STOP_WAIT_S = 5.0  # SIGTERM, then SIGKILL after this
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """What one firmware vehicle is: the scenario vehicle it stands for and how it starts."""
+
+    vehicle: str  # the scenario's vehicle id (or its number)
+    sysid: int
+    home: tuple[float, float, float]  # lat, lon, alt AMSL
+    heading: float = 0.0  # deg compass (ArduPilot's --home; PX4's SIH has none)
+    frame: str = "plane"  # ArduPilot: plane / copter; PX4: airplane / quad
+    params: dict[str, float] = field(default_factory=dict)
+    serial0: str | None = None  # ArduPilot: e.g. "udpclient:127.0.0.1:P" instead of TCP
+
+
+@dataclass
+class FirmwareVehicle:
+    """A started firmware process."""
+
+    spec: VehicleSpec
+    instance: int
+    process: subprocess.Popen
+    workdir: Path
+    connection: str  # what `mavplan upload --to` takes
+    check_connection: str  # a second port, for the readiness check and telemetry
+    readiness: Readiness | None = None
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def log_tail(self, lines: int = 1) -> str:
+        """The last non-empty lines the process printed."""
+        try:
+            text = (self.workdir / "firmware.log").read_text(errors="replace")
+        except OSError:
+            return ""
+        kept = [ln.strip() for ln in text.splitlines() if ln.strip()]
+        return " | ".join(kept[-lines:])
+
+
+def _free(port: int, kind: int) -> bool:
+    with socket.socket(socket.AF_INET, kind) as s:
+        if kind == socket.SOCK_STREAM:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("0.0.0.0" if kind == socket.SOCK_DGRAM else HOST, port))
+        except OSError:
+            return False
+    return True
+
+
+def _instance_ports(kind: str, n: int) -> list[tuple[int, int]]:
+    if kind == ARDUPILOT:
+        return [(5760 + 10 * n + k, socket.SOCK_STREAM) for k in (0, 2, 3)]
+    return [(p + n, socket.SOCK_DGRAM) for p in (18570, 14580, 14280, 13030, 19450)]
+
+
+def free_instances(kind: str, count: int, taken: Sequence[int] = ()) -> list[int]:
+    """The ``count`` lowest instance numbers whose ports are all free."""
+    out: list[int] = []
+    n = 0
+    while len(out) < count:
+        if n > 200:
+            raise FirmwareError(f"no free firmware instance numbers (ports) for {count} vehicles")
+        if n not in taken and all(_free(p, k) for p, k in _instance_ports(kind, n)):
+            out.append(n)
+        n += 1
+    return out
+
+
+def _px4_bin(firmware: Firmware, root: Path) -> Path:
+    """A bin directory whose px4-* links work: the firmware's own when they do, else a
+    copy of the links (``links.txt``) beside a link to the real px4 (shared/px4's README)."""
+    bindir = firmware.binaries["airplane"].parent
+    probe = bindir / "px4-param"
+    if probe.exists() and os.access(probe, os.X_OK):
+        return bindir
+    links = firmware.root / "links.txt"
+    names = (
+        links.read_text().split()
+        if links.is_file()
+        else [p.name for p in bindir.iterdir() if p.name.startswith("px4-")]
+    )
+    mine = root / "bin"
+    mine.mkdir()
+    (mine / "px4").symlink_to(firmware.binaries["airplane"])
+    for name in names:
+        if name.endswith(".sh"):
+            continue
+        (mine / name).symlink_to("px4")
+    alias = bindir / "px4-alias.sh"
+    if alias.is_file():
+        shutil.copy(alias, mine / "px4-alias.sh")
+    return mine
+
+
+def _format_param(value: float) -> str:
+    return f"{value:.6g}"
+
+
+class FirmwareFleet:
+    """Start ``specs`` on ``firmware``; ``with FirmwareFleet(...) as fleet:`` stops them all."""
+
+    def __init__(
+        self,
+        firmware: Firmware,
+        specs: Sequence[VehicleSpec],
+        *,
+        speedup: float = 1.0,
+        defaults: str | Path | None = None,
+        ready_timeout: float | None = None,
+        on_status: Callable[[str], None] | None = None,
+    ) -> None:
+        if not specs:
+            raise FirmwareError("no vehicles to start")
+        if not speedup > 0:
+            raise FirmwareError(f"--speedup must be > 0, got {speedup}")
+        self.firmware = firmware
+        self.specs = list(specs)
+        self.speedup = float(speedup)
+        self.defaults = Path(defaults) if defaults else None
+        self.ready_timeout = (
+            ready_timeout if ready_timeout is not None else BOOT_WALL_S + BOOT_SIM_S / speedup
+        )
+        self.on_status = on_status or (lambda text: None)
+        self.vehicles: list[FirmwareVehicle] = []
+        self._root: Path | None = None
+
+    # -- life cycle ----------------------------------------------------------------------
+
+    def __enter__(self) -> FirmwareFleet:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def start(self) -> None:
+        """Start every vehicle and wait until each is ready to arm; on any failure stop
+        them all and raise FirmwareError naming the vehicle."""
+        self._root = Path(tempfile.mkdtemp(prefix="mavplan-firmware-"))
+        try:
+            instances = free_instances(self.firmware.kind, len(self.specs))
+            bindir = _px4_bin(self.firmware, self._root) if self.firmware.kind != ARDUPILOT else None
+            for spec, n in zip(self.specs, instances, strict=True):
+                self.vehicles.append(self._launch(spec, n, bindir))
+            for v in self.vehicles:
+                self._wait(v)
+        except BaseException:
+            self.stop()
+            raise
+
+    def stop(self) -> None:
+        """Stop every process this fleet started (SIGTERM to its process group, SIGKILL
+        after STOP_WAIT_S) and remove the working directories."""
+        for v in self.vehicles:
+            if v.process.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(v.process.pid, signal.SIGTERM)
+        deadline = time.monotonic() + STOP_WAIT_S
+        for v in self.vehicles:
+            try:
+                v.process.wait(max(deadline - time.monotonic(), 0.05))
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(v.process.pid, signal.SIGKILL)
+                v.process.wait(5)
+        self.vehicles = []
+        if self._root is not None:
+            shutil.rmtree(self._root, ignore_errors=True)
+            self._root = None
+
+    # -- one vehicle ---------------------------------------------------------------------
+
+    def _launch(self, spec: VehicleSpec, n: int, bindir: Path | None) -> FirmwareVehicle:
+        assert self._root is not None
+        workdir = self._root / f"vehicle-{n}"
+        workdir.mkdir()
+        env = dict(os.environ)
+        if self.firmware.kind == ARDUPILOT:
+            argv, connection, check = self._ardupilot_argv(spec, n, workdir)
+        else:
+            assert bindir is not None
+            argv, connection, check = self._px4_argv(spec, n, bindir, env)
+        log = open(workdir / "firmware.log", "wb")  # noqa: SIM115 - the child owns it
+        try:
+            process = subprocess.Popen(
+                argv,
+                cwd=workdir,
+                env=env,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,  # its own process group: stopped as one, by PID
+            )
+        except OSError as exc:
+            raise FirmwareError(
+                f"vehicle {spec.vehicle}: cannot start {argv[0]}: {exc.strerror}"
+            ) from None
+        finally:
+            log.close()
+        self.on_status(f"vehicle {spec.vehicle}: started {Path(argv[0]).name} pid {process.pid}")
+        return FirmwareVehicle(spec, n, process, workdir, connection, check)
+
+    def _ardupilot_argv(self, spec: VehicleSpec, n: int, workdir: Path):
+        frame = "plane" if spec.frame in ("plane", "airplane") else "copter"
+        binary = self.firmware.binaries.get(frame)
+        if binary is None:
+            raise FirmwareError(
+                f"vehicle {spec.vehicle}: {self.firmware.root} has no ardu{frame} "
+                f"(it has {', '.join(self.firmware.binaries.values().__iter__().__next__().name for _ in [0])})"
+            )
+        base = self.defaults or self.firmware.defaults.get(frame)
+        if base is None:
+            raise FirmwareError(
+                f"{self.firmware.root}: no {frame}.parm beside the firmware nor in an ArduPilot "
+                "source tree above it; give one with --defaults FILE"
+            )
+        mine = workdir / "mavplan.parm"
+        mine.write_text("".join(f"{k} {_format_param(v)}\n" for k, v in spec.params.items()))
+        lat, lon, alt = spec.home
+        argv = [
+            str(binary),
+            "-w",
+            "--model",
+            "plane" if frame == "plane" else "quad",
+            "--speedup",
+            f"{self.speedup:g}",
+            "--home",
+            f"{lat:.7f},{lon:.7f},{alt:g},{spec.heading % 360:g}",
+            "--defaults",
+            f"{base},{mine}",
+            "-I",
+            str(n),
+            "--sysid",
+            str(spec.sysid),
+            "--serial0",
+            spec.serial0 or "tcp:0",
+        ]
+        if spec.serial0 and spec.serial0.startswith("udpclient:"):
+            connection = "udpin:" + spec.serial0.split(":", 1)[1]
+        else:
+            connection = f"tcp:{HOST}:{5760 + 10 * n}"
+        return argv, connection, f"tcp:{HOST}:{5762 + 10 * n}"
+
+    def _px4_argv(self, spec: VehicleSpec, n: int, bindir: Path, env: dict[str, str]):
+        lat, lon, alt = spec.home
+        model = "sihsim_airplane" if spec.frame in ("airplane", "plane") else "sihsim_quadx"
+        env.update(
+            {
+                "PX4_SIM_MODEL": model,
+                "PX4_SIM_SPEED_FACTOR": f"{self.speedup:g}",
+                "PX4_HOME_LAT": f"{lat:.7f}",
+                "PX4_HOME_LON": f"{lon:.7f}",
+                "PX4_HOME_ALT": f"{alt:g}",
+                "PX4_PARAM_MAV_SYS_ID": str(spec.sysid),
+            }
+        )
+        for name, value in spec.params.items():
+            env[f"PX4_PARAM_{name}"] = _format_param(value)
+        env["PATH"] = f"{bindir}:{env.get('PATH', '')}"
+        assert self.firmware.etc is not None
+        argv = [str(bindir / "px4"), "-d", "-i", str(n), str(self.firmware.etc)]
+        connection = f"udpout:{HOST}:{18570 + n}"
+        return argv, connection, f"udpout:{HOST}:{14580 + n}"
+
+    def _wait(self, v: FirmwareVehicle) -> None:
+        name = f"vehicle {v.spec.vehicle} ({self.firmware.label()} instance {v.instance})"
+        state = wait_ready(
+            v.check_connection,
+            v.spec.sysid,
+            self.ready_timeout,
+            alive=lambda: v.process.poll() is None,
+        )
+        v.readiness = state
+        if v.process.poll() is not None:
+            tail = v.log_tail()
+            raise FirmwareError(
+                f"{name} exited with code {v.process.returncode} before it was ready"
+                + (f": {tail}" if tail else "")
+            )
+        if not state.ready:
+            raise FirmwareError(
+                f"{name} not ready to arm after {self.ready_timeout:.0f} s: {state.missing()}"
+            )
+        self.on_status(f"{name}: ready to arm")

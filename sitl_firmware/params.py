@@ -1,0 +1,73 @@
+"""Firmware parameters derived from a scenario vehicle, where the firmware has one.
+
+| scenario field | ArduPlane | PX4 (fixed wing) |
+|---|---|---|
+| ``speed`` | AIRSPEED_CRUISE (AIRSPEED_MIN / AIRSPEED_MAX widened to hold it) | FW_AIRSPD_TRIM (FW_AIRSPD_MIN / FW_AIRSPD_MAX widened) |
+| ``max_turn_rate`` | ROLL_LIMIT_DEG = atan(V w / g), the bank of a level turn at w | FW_R_LIM, the same bank |
+| ``guidance.period`` | NAVL1_PERIOD | NPFG_PERIOD (PX4 flies NPFG, not L1) |
+| ``guidance.damping`` | NAVL1_DAMPING | NPFG_DAMPING |
+| ``guidance.wp_radius`` | WP_RADIUS | NAV_ACC_RAD |
+| ``system_id`` | SYSID_THISMAV (``--sysid``) | MAV_SYS_ID |
+| ``position``, ``heading`` | ``--home LAT,LON,ALT,HDG`` | PX4_HOME_LAT / LON / ALT (SIH has no start heading) |
+
+No firmware parameter: ``range``, ``cost_weight``, ``capabilities`` (planning only).
+Copters get their acceptance radius (WPNAV_RADIUS, cm / NAV_ACC_RAD) and speed
+(WPNAV_SPEED, cm/s / MPC_XY_CRUISE) and the system id.
+"""
+
+from __future__ import annotations
+
+import math
+
+from planner.scenario import Vehicle
+
+G = 9.80665  # m/s^2
+
+# ArduPlane's ROLL_LIMIT_DEG range (Parameters.cpp: 0..90) and PX4's FW_R_LIM (35..90).
+_AP_ROLL = (10.0, 65.0)
+_PX4_ROLL = (35.0, 65.0)
+
+
+def bank_for_turn_rate(speed: float, turn_rate_deg: float) -> float:
+    """Bank angle (deg) of a coordinated level turn at ``turn_rate_deg`` and ``speed``:
+    w = g tan(phi) / V."""
+    return math.degrees(math.atan(speed * math.radians(turn_rate_deg) / G))
+
+
+def _clip(value: float, bounds: tuple[float, float]) -> float:
+    return min(max(value, bounds[0]), bounds[1])
+
+
+def ardupilot_params(vehicle: Vehicle, frame: str = "plane") -> dict[str, float]:
+    """Parameters for an ArduPilot vehicle flying as ``vehicle`` plans."""
+    g = vehicle.guidance
+    if frame != "plane":
+        # ArduCopter: WPNAV_RADIUS and WPNAV_SPEED in cm, cm/s (AC_WPNav::var_info)
+        return {"WPNAV_RADIUS": g.wp_radius * 100.0, "WPNAV_SPEED": vehicle.speed * 100.0}
+    v = vehicle.speed
+    return {
+        "AIRSPEED_CRUISE": v,
+        "AIRSPEED_MIN": min(10.0, round(0.6 * v, 1)),
+        "AIRSPEED_MAX": max(30.0, round(1.4 * v, 1)),
+        "ROLL_LIMIT_DEG": round(_clip(bank_for_turn_rate(v, vehicle.max_turn_rate), _AP_ROLL), 1),
+        "NAVL1_PERIOD": g.period,
+        "NAVL1_DAMPING": g.damping,
+        "WP_RADIUS": g.wp_radius,
+    }
+
+
+def px4_params(vehicle: Vehicle, frame: str = "airplane") -> dict[str, float]:
+    """Parameters for a PX4 vehicle flying as ``vehicle`` plans."""
+    g = vehicle.guidance
+    if frame != "airplane":
+        return {"NAV_ACC_RAD": g.wp_radius, "MPC_XY_CRUISE": vehicle.speed}
+    v = vehicle.speed
+    return {
+        "FW_AIRSPD_TRIM": v,
+        "FW_AIRSPD_MIN": min(10.0, round(0.6 * v, 1)),
+        "FW_AIRSPD_MAX": max(20.0, round(1.4 * v, 1)),
+        "FW_R_LIM": round(_clip(bank_for_turn_rate(v, vehicle.max_turn_rate), _PX4_ROLL), 1),
+        "NPFG_PERIOD": g.period,
+        "NPFG_DAMPING": g.damping,
+        "NAV_ACC_RAD": g.wp_radius,
+    }
