@@ -183,7 +183,8 @@ class FirmwareFleet:
         self._root = Path(tempfile.mkdtemp(prefix="mavplan-firmware-"))
         try:
             instances = free_instances(self.firmware.kind, len(self.specs))
-            bindir = _px4_bin(self.firmware, self._root) if self.firmware.kind != ARDUPILOT else None
+            px4 = self.firmware.kind != ARDUPILOT
+            bindir = _px4_bin(self.firmware, self._root) if px4 else None
             for spec, n in zip(self.specs, instances, strict=True):
                 self.vehicles.append(self._launch(spec, n, bindir))
             for v in self.vehicles:
@@ -250,7 +251,7 @@ class FirmwareFleet:
         if binary is None:
             raise FirmwareError(
                 f"vehicle {spec.vehicle}: {self.firmware.root} has no ardu{frame} "
-                f"(it has {', '.join(self.firmware.binaries.values().__iter__().__next__().name for _ in [0])})"
+                f"(it has {', '.join(p.name for p in self.firmware.binaries.values())})"
             )
         base = self.defaults or self.firmware.defaults.get(frame)
         if base is None:

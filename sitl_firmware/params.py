@@ -1,14 +1,15 @@
 """Firmware parameters derived from a scenario vehicle, where the firmware has one.
 
-| scenario field | ArduPlane | PX4 (fixed wing) |
-|---|---|---|
-| ``speed`` | AIRSPEED_CRUISE (AIRSPEED_MIN / AIRSPEED_MAX widened to hold it) | FW_AIRSPD_TRIM (FW_AIRSPD_MIN / FW_AIRSPD_MAX widened) |
-| ``max_turn_rate`` | ROLL_LIMIT_DEG = atan(V w / g), the bank of a level turn at w | FW_R_LIM, the same bank |
-| ``guidance.period`` | NAVL1_PERIOD | NPFG_PERIOD (PX4 flies NPFG, not L1) |
-| ``guidance.damping`` | NAVL1_DAMPING | NPFG_DAMPING |
-| ``guidance.wp_radius`` | WP_RADIUS | NAV_ACC_RAD |
-| ``system_id`` | SYSID_THISMAV (``--sysid``) | MAV_SYS_ID |
-| ``position``, ``heading`` | ``--home LAT,LON,ALT,HDG`` | PX4_HOME_LAT / LON / ALT (SIH has no start heading) |
+- ``speed``: ArduPlane AIRSPEED_CRUISE, PX4 FW_AIRSPD_TRIM (the minimum and maximum
+  airspeeds widened to hold it).
+- ``max_turn_rate``: the bank of a level turn at that rate, atan(V w / g): ArduPlane
+  ROLL_LIMIT_DEG, PX4 FW_R_LIM.
+- ``guidance.period`` / ``damping``: ArduPlane NAVL1_PERIOD / NAVL1_DAMPING; PX4 flies
+  NPFG, not L1: NPFG_PERIOD / NPFG_DAMPING.
+- ``guidance.wp_radius``: ArduPlane WP_RADIUS, PX4 NAV_ACC_RAD.
+- ``system_id``: ArduPilot SYSID_THISMAV (``--sysid``), PX4 MAV_SYS_ID.
+- ``position``, ``heading``: ArduPilot ``--home LAT,LON,ALT,HDG``; PX4 PX4_HOME_LAT /
+  LON / ALT (its SIH simulator has no start heading).
 
 No firmware parameter: ``range``, ``cost_weight``, ``capabilities`` (planning only).
 Copters get their acceptance radius (WPNAV_RADIUS, cm / NAV_ACC_RAD) and speed
