@@ -57,6 +57,7 @@ from sitl_mock.vehicle import SimVehicle, VehicleConfig
 
 DEMO_DIR = "mavplan-demo"
 SCENARIO_FILE = "paper-4x12.yaml"
+FIRMWARE_SCENARIO_FILE = "cmac-2x6-firmware.yaml"  # 20 m/s: what SITL airframes can fly
 WALL_FLIGHT_S = 4.0  # aim: the longest flight takes about this long on the wall clock
 
 
@@ -112,6 +113,8 @@ class VehicleReport:
     turn_rate_limit: float  # deg/s
     planned_flown_length_m: float = math.nan  # the plan's flight check, start to last waypoint
     planned_clearance_m: float = math.nan  # the plan's flight check: min over the zones
+    # firmware limits bank, not turn rate: the fraction the limit is judged above it
+    turn_rate_margin: float = 0.0
 
     @property
     def disagreement_m(self) -> float:
@@ -135,7 +138,7 @@ class VehicleReport:
             self.finished
             and self.all_tasks_reached
             and not self.mission_breaches
-            and self.max_turn_rate <= self.turn_rate_limit + 1e-6
+            and self.max_turn_rate <= self.turn_rate_limit * (1 + self.turn_rate_margin) + 1e-6
         )
 
 
@@ -146,6 +149,7 @@ class DemoReport:
     vehicles: list[VehicleReport]
     speedup: float
     seconds: dict[str, float] = field(default_factory=dict)
+    flown_by: str = "simulated autopilots"
 
     @property
     def ok(self) -> bool:
@@ -179,23 +183,25 @@ class DemoReport:
         verdict = "every vehicle reached all its tasks" if self.ok else "NOT every vehicle"
         out.append(
             f"demo {'OK' if self.ok else 'FAILED'}: {verdict}; files in {self.out_dir}/ "
-            f"({self.seconds.get('total', 0):.1f} s, flight speed-up x{self.speedup:.0f})"
+            f"({self.seconds.get('total', 0):.1f} s, flown by {self.flown_by} at "
+            f"x{self.speedup:g})"
         )
         return out
 
 
-def paper_scenario_path(stack: ExitStack) -> Path:
-    """The shipped paper-4x12 scenario (package data, else the source tree's missions/)."""
+def paper_scenario_path(stack: ExitStack, name: str = SCENARIO_FILE) -> Path:
+    """A shipped scenario, paper-4x12 by default (package data, else the source tree's
+    missions/)."""
     try:
-        resource = resources.files("groundstation.data").joinpath(SCENARIO_FILE)
+        resource = resources.files("groundstation.data").joinpath(name)
         if resource.is_file():
             return stack.enter_context(resources.as_file(resource))
     except (ModuleNotFoundError, FileNotFoundError):
         pass
-    fallback = Path(__file__).resolve().parents[1] / "missions" / SCENARIO_FILE
+    fallback = Path(__file__).resolve().parents[1] / "missions" / name
     if fallback.is_file():
         return fallback
-    raise MavplanError(f"demo: cannot find {SCENARIO_FILE} (package data groundstation.data)")
+    raise MavplanError(f"demo: cannot find {name} (package data groundstation.data)")
 
 
 @dataclass(frozen=True)
@@ -224,36 +230,60 @@ def run_demo(
     speedup: float | None = None,
     echo: Callable[[str], None] = print,
     show_progress: bool = True,
+    firmware: str | Path | None = None,
+    defaults: str | Path | None = None,
 ) -> DemoReport:
     """Plan, upload, fly and report; write everything under ``out_dir``. Never raises for a
     vehicle that flew badly (see :attr:`DemoReport.ok`); raises MavplanError if a stage fails.
+
+    With ``firmware`` (a SITL firmware directory) the vehicles are real ArduPilot or PX4
+    firmware (:mod:`groundstation.demo_firmware`) and the default scenario is
+    cmac-2x6-firmware, which their airframes can fly.
     """
     t_start = time.perf_counter()
     seconds: dict[str, float] = {}
     out = Path(out_dir)
-    scenario, result = _plan(scenario_path, out, echo)
+    default = FIRMWARE_SCENARIO_FILE if firmware is not None else SCENARIO_FILE
+    scenario, result = _plan(scenario_path, out, echo, default)
     seconds["plan"] = time.perf_counter() - t_start
     plans = [p for p in result.vehicles if p.has_tasks]
     if not plans:
         raise DemoFailed(f"demo: the plan of {scenario.name} gives no vehicle a task")
-    if speedup is None:
-        speedup = _speedup_for(scenario, result)
-    reports, tracks = _fly(scenario, result, plans, out, speedup, echo, show_progress, seconds)
+    if firmware is not None:
+        from groundstation.demo_firmware import fly_on_firmware
+
+        reports, tracks, flown_by, speedup = fly_on_firmware(
+            scenario,
+            result,
+            plans,
+            out,
+            firmware,
+            speedup,
+            echo,
+            seconds,
+            show_progress=show_progress,
+            defaults=defaults,
+        )
+    else:
+        if speedup is None:
+            speedup = _speedup_for(scenario, result)
+        flown_by = "simulated autopilots"
+        reports, tracks = _fly(scenario, result, plans, out, speedup, echo, show_progress, seconds)
     t0 = time.perf_counter()
     from groundstation.flown_plot import write_flown_png  # matplotlib: only when drawing
 
-    write_flown_png(out / "flown.png", scenario, result, reports, tracks)
+    write_flown_png(out / "flown.png", scenario, result, reports, tracks, flown_by=flown_by)
     seconds["report"] = time.perf_counter() - t0
     seconds["total"] = time.perf_counter() - t_start
-    report = DemoReport(scenario.name, out, reports, speedup, seconds)
+    report = DemoReport(scenario.name, out, reports, speedup, seconds, flown_by)
     _write_report_json(out / "report.json", report)
     return report
 
 
-def _plan(scenario_path, out: Path, echo) -> tuple[Scenario, PlanResult]:
-    """Load (the shipped paper scenario by default), plan and write the plan's files."""
+def _plan(scenario_path, out: Path, echo, default: str = SCENARIO_FILE):
+    """Load (a shipped scenario by default), plan and write the plan's files."""
     with ExitStack() as stack:
-        path = Path(scenario_path) if scenario_path else paper_scenario_path(stack)
+        path = Path(scenario_path) if scenario_path else paper_scenario_path(stack, default)
         scenario = load_scenario(path)
         echo(
             f"planning {scenario.name}: {len(scenario.vehicles)} vehicles, "
@@ -462,6 +492,7 @@ def _length(xy: np.ndarray) -> float:
 def _write_report_json(path: Path, report: DemoReport) -> None:
     doc = {
         "scenario": report.scenario,
+        "flown_by": report.flown_by,
         "ok": report.ok,
         "speedup": report.speedup,
         "seconds": report.seconds,

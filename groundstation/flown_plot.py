@@ -59,7 +59,14 @@ def largest_difference(result: PlanResult, tracks: Sequence) -> Difference | Non
     return best
 
 
-def flown_figure(scenario: Scenario, result: PlanResult, reports: Sequence, tracks: Sequence):
+def flown_figure(
+    scenario: Scenario,
+    result: PlanResult,
+    reports: Sequence,
+    tracks: Sequence,
+    *,
+    flown_by: str = "simulated autopilot",
+):
     """The whole flown.png figure (see the module docstring)."""
     n = len(tracks)
     fig = Figure(figsize=(16, 9), dpi=100)
@@ -69,7 +76,7 @@ def flown_figure(scenario: Scenario, result: PlanResult, reports: Sequence, trac
     rates = right[1, 0].subgridspec(max(n, 1), 1, hspace=1.0)
     ax = fig.add_subplot(outer[0, 0])
     colours = draw_plan(ax, scenario, result)
-    _draw_flown(ax, tracks, label=True)
+    _draw_flown(ax, tracks, label=flown_by)
     _draw_misses(ax, scenario, reports)
     ax.set_title(f"{scenario.name}: flown (dark) over the planned tracks", fontsize=11)
     handles, labels = ax.get_legend_handles_labels()
@@ -84,13 +91,15 @@ def flown_figure(scenario: Scenario, result: PlanResult, reports: Sequence, trac
     return fig
 
 
-def write_flown_png(path: Path, scenario, result, reports, tracks) -> Path:
-    """Render :func:`flown_figure` to ``path`` (PNG)."""
-    flown_figure(scenario, result, reports, tracks).savefig(path, format="png")
+def write_flown_png(
+    path: Path, scenario, result, reports, tracks, *, flown_by: str = "simulated autopilot"
+) -> Path:
+    """Render :func:`flown_figure` to ``path`` (PNG); ``flown_by`` names who flew."""
+    flown_figure(scenario, result, reports, tracks, flown_by=flown_by).savefig(path, format="png")
     return Path(path)
 
 
-def _draw_flown(ax: Axes, tracks: Sequence, *, label: bool = False) -> None:
+def _draw_flown(ax: Axes, tracks: Sequence, *, label: str | None = None) -> None:
     """Every flown path, mission part solid and RTL dotted, one collection each."""
     ax.add_collection(
         LineCollection(
@@ -98,7 +107,7 @@ def _draw_flown(ax: Axes, tracks: Sequence, *, label: bool = False) -> None:
             colors=FLOWN,
             linewidths=0.9,
             zorder=7,
-            label="flown (simulated autopilot)" if label else None,
+            label=f"flown ({label})" if label else None,
         )
     )
     rtl = [t.rtl_xy / KM for t in tracks if len(t.rtl_xy) > 1]

@@ -21,6 +21,8 @@ environment variables (read by ``etc/init.d-posix/rcS`` after the airframe).
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import fcntl
 import os
 import shutil
 import signal
@@ -81,14 +83,33 @@ class FirmwareVehicle:
 
 
 def _free(port: int, kind: int) -> bool:
+    """Whether nothing is bound to ``port`` (any address: the firmware binds them all)."""
     with socket.socket(socket.AF_INET, kind) as s:
-        if kind == socket.SOCK_STREAM:
-            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
-            s.bind(("0.0.0.0" if kind == socket.SOCK_DGRAM else HOST, port))
+            s.bind(("0.0.0.0", port))
         except OSError:
             return False
     return True
+
+
+class _InstanceLock:
+    """An instance number held by this process (an flock'ed file in the temp directory),
+    so two fleets starting at once, in any processes, never take the same ports."""
+
+    def __init__(self, kind: str, n: int) -> None:
+        self.n = n
+        path = Path(tempfile.gettempdir()) / f"mavplan-firmware-{kind}-{n}.lock"
+        self.fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(self.fd)
+            raise
+
+    def release(self) -> None:
+        with contextlib.suppress(OSError):
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            os.close(self.fd)
 
 
 def _instance_ports(kind: str, n: int) -> list[tuple[int, int]]:
@@ -97,15 +118,25 @@ def _instance_ports(kind: str, n: int) -> list[tuple[int, int]]:
     return [(p + n, socket.SOCK_DGRAM) for p in (18570, 14580, 14280, 13030, 19450)]
 
 
-def free_instances(kind: str, count: int, taken: Sequence[int] = ()) -> list[int]:
-    """The ``count`` lowest instance numbers whose ports are all free."""
-    out: list[int] = []
+def free_instances(kind: str, count: int) -> list[_InstanceLock]:
+    """Locks on the ``count`` lowest instance numbers not held by another fleet and whose
+    ports are all free."""
+    out: list[_InstanceLock] = []
     n = 0
     while len(out) < count:
         if n > 200:
+            for lock in out:
+                lock.release()
             raise FirmwareError(f"no free firmware instance numbers (ports) for {count} vehicles")
-        if n not in taken and all(_free(p, k) for p, k in _instance_ports(kind, n)):
-            out.append(n)
+        try:
+            lock = _InstanceLock(kind, n)
+        except OSError:
+            n += 1
+            continue
+        if all(_free(p, k) for p, k in _instance_ports(kind, n)):
+            out.append(lock)
+        else:
+            lock.release()
         n += 1
     return out
 
@@ -134,6 +165,14 @@ def _px4_bin(firmware: Firmware, root: Path) -> Path:
     if alias.is_file():
         shutil.copy(alias, mine / "px4-alias.sh")
     return mine
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the thread that started it dies (Linux
+    prctl PR_SET_PDEATHSIG), so even a killed mavplan leaves no firmware running."""
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
 
 
 def _format_param(value: float) -> str:
@@ -167,6 +206,7 @@ class FirmwareFleet:
         self.on_status = on_status or (lambda text: None)
         self.vehicles: list[FirmwareVehicle] = []
         self._root: Path | None = None
+        self._locks: list[_InstanceLock] = []
 
     # -- life cycle ----------------------------------------------------------------------
 
@@ -182,7 +222,8 @@ class FirmwareFleet:
         them all and raise FirmwareError naming the vehicle."""
         self._root = Path(tempfile.mkdtemp(prefix="mavplan-firmware-"))
         try:
-            instances = free_instances(self.firmware.kind, len(self.specs))
+            self._locks = free_instances(self.firmware.kind, len(self.specs))
+            instances = [lock.n for lock in self._locks]
             px4 = self.firmware.kind != ARDUPILOT
             bindir = _px4_bin(self.firmware, self._root) if px4 else None
             for spec, n in zip(self.specs, instances, strict=True):
@@ -209,6 +250,9 @@ class FirmwareFleet:
                     os.killpg(v.process.pid, signal.SIGKILL)
                 v.process.wait(5)
         self.vehicles = []
+        for lock in self._locks:
+            lock.release()
+        self._locks = []
         if self._root is not None:
             shutil.rmtree(self._root, ignore_errors=True)
             self._root = None
@@ -235,6 +279,7 @@ class FirmwareFleet:
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 start_new_session=True,  # its own process group: stopped as one, by PID
+                preexec_fn=_die_with_parent,
             )
         except OSError as exc:
             raise FirmwareError(

@@ -11,6 +11,7 @@ STATUSTEXT is kept so a vehicle that never gets ready can say why.
 
 from __future__ import annotations
 
+import socket
 import time
 from dataclasses import dataclass
 
@@ -63,6 +64,9 @@ def wait_ready(
     try:
         while time.monotonic() < deadline and alive() and not state.ready:
             if conn is None:
+                if not _listening(connection):
+                    time.sleep(0.2)
+                    continue
                 try:
                     conn = mavutil.mavlink_connection(
                         connection, source_system=255, source_component=190, autoreconnect=True
@@ -83,6 +87,19 @@ def wait_ready(
         if conn is not None:
             conn.close()
     return state
+
+
+def _listening(connection: str) -> bool:
+    """Whether a ``tcp:HOST:PORT`` connection's port accepts (pymavlink would print and
+    retry otherwise); other connections are always tried."""
+    if not connection.startswith("tcp:"):
+        return True
+    host, port = connection[4:].rsplit(":", 1)
+    try:
+        with socket.create_connection((host, int(port)), timeout=0.5):
+            return True
+    except OSError:
+        return False
 
 
 def _take(state: Readiness, msg) -> None:

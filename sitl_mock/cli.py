@@ -94,6 +94,31 @@ def _print_event(event) -> None:
 )
 @click.option("--seed", default=0, show_default=True, help="Seed of the fault randomness.")
 @click.option("--duration", type=float, default=None, help="Stop after S seconds.")
+@click.option(
+    "--firmware",
+    type=click.Path(file_okay=False),
+    default=None,
+    metavar="DIR",
+    help="Run real SITL firmware instead of the simulator: an ArduPilot build (arduplane / "
+    "arducopter, e.g. ../shared/ardupilot or build/sitl/bin) or PX4 (bin/px4 and etc/, e.g. "
+    "../shared/px4 or build/px4_sitl_default), one process per vehicle.",
+)
+@click.option(
+    "--defaults",
+    type=click.Path(exists=True, dir_okay=False),
+    default=None,
+    metavar="FILE",
+    help="With --firmware (ArduPilot): the parameter file (default: plane.parm / copter.parm "
+    "beside the firmware or in its source tree).",
+)
+@click.option(
+    "--frame",
+    type=click.Choice(["plane", "copter"]),
+    default="plane",
+    show_default=True,
+    help="With --firmware: fly the fixed-wing firmware (arduplane, PX4 sihsim_airplane) or "
+    "the multicopter (arducopter, PX4 sihsim_quadx).",
+)
 def command(
     vehicles: int,
     base_port: int,
@@ -115,8 +140,32 @@ def command(
     signing_key: str | None,
     seed: int,
     duration: float | None,
+    firmware: str | None,
+    defaults: str | None,
+    frame: str,
 ) -> None:
-    """Run simulated autopilots; connect with udpout:127.0.0.1:PORT."""
+    """Run simulated autopilots; connect with udpout:127.0.0.1:PORT.
+
+    With --firmware DIR, run real ArduPilot or PX4 SITL firmware instead, one process per
+    vehicle, and print the --to connection of each."""
+    ctx = click.get_current_context()
+    if scenario and ctx.get_parameter_source("vehicles") != click.core.ParameterSource.DEFAULT:
+        raise click.UsageError("--vehicles and --scenario exclude each other")
+    if firmware is not None:
+        from sitl_mock.firmware_cli import run_firmware, simulator_only_options
+
+        given = simulator_only_options(ctx)
+        if given:
+            raise click.UsageError(
+                f"{', '.join(given)} simulate(s) our autopilot model; not with --firmware"
+            )
+        run_firmware(firmware, vehicles, scenario, speedup, defaults, frame, duration)
+        return
+    if (
+        defaults is not None
+        or ctx.get_parameter_source("frame") != click.core.ParameterSource.DEFAULT
+    ):
+        raise click.UsageError("--defaults and --frame go with --firmware")
     faults = Faults(
         loss=loss,
         delay=delay,
@@ -138,9 +187,6 @@ def command(
         speedup=speedup,
         faults=faults,
     )
-    ctx = click.get_current_context()
-    if scenario and ctx.get_parameter_source("vehicles") != click.core.ParameterSource.DEFAULT:
-        raise click.UsageError("--vehicles and --scenario exclude each other")
     configs = scenario_configs(scenario, base) if scenario else [base] * vehicles
     fleet = Fleet(len(configs), base_port=base_port, config=configs, on_event=_print_event)
     fleet.start()
