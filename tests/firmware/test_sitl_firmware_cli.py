@@ -1,0 +1,127 @@
+"""`mavplan sitl --firmware` and `mavplan demo --firmware` against the real firmware."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from groundstation.demo import run_demo
+
+pytestmark = pytest.mark.firmware
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIO = ROOT / "missions" / "cmac-2x6-firmware.yaml"
+
+
+def _alive(pid: int) -> bool:
+    stat = Path(f"/proc/{pid}/stat")
+    try:
+        return stat.read_text().split()[2] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def _sitl(firmware, *args: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "groundstation.cli",
+            "sitl",
+            "--firmware",
+            str(firmware.root),
+            *args,
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def _pids(stdout: str) -> list[int]:
+    return [int(p) for p in re.findall(r" pid (\d+): --to ", stdout)]
+
+
+def _assert_all_stopped(pids: list[int]) -> None:
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(_alive(p) for p in pids):
+        time.sleep(0.1)
+    assert not [p for p in pids if _alive(p)], "firmware processes left running"
+
+
+@pytest.mark.timeout(150)
+@pytest.mark.parametrize("which", ["ardupilot", "px4"])
+def test_sitl_firmware_starts_the_scenario_prints_the_connections_and_stops_them(
+    which, ardupilot_firmware, px4_firmware
+):
+    firmware = ardupilot_firmware if which == "ardupilot" else px4_firmware
+    proc = _sitl(firmware, "--scenario", str(SCENARIO), "--speedup", "5", "--duration", "2")
+    try:
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, err
+    label = "ArduPilot" if which == "ardupilot" else "PX4"
+    form = r"tcp:127\.0\.0\.1:57\d0" if which == "ardupilot" else r"udpout:127\.0\.0\.1:1857\d"
+    for vid in ("1", "2"):
+        assert re.search(rf"vehicle {vid}: {label} sysid {vid} pid \d+: --to {vid}={form}", out)
+    if which == "ardupilot":
+        assert "AIRSPEED_CRUISE=20" in out and "ROLL_LIMIT_DEG=23.1" in out
+    assert "ready to arm" in out
+    _assert_all_stopped(_pids(out))
+
+
+@pytest.mark.timeout(120)
+def test_sitl_firmware_stops_every_vehicle_on_ctrl_c(ardupilot_firmware):
+    proc = _sitl(ardupilot_firmware, "--vehicles", "2", "--speedup", "5")
+    lines = []
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            lines.append(line)
+            if "Ctrl-C stops every vehicle" in line or not line:
+                break
+        pids = _pids("".join(lines))
+        assert len(pids) == 2, "".join(lines)
+        assert all(_alive(p) for p in pids)
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130
+    _assert_all_stopped(pids)
+
+
+@pytest.mark.timeout(300)
+def test_demo_on_ardupilot_firmware_flies_every_task_and_reports_from_its_telemetry(
+    ardupilot_firmware, tmp_path
+):
+    lines: list[str] = []
+    report = run_demo(
+        tmp_path / "demo", firmware=ardupilot_firmware.root, echo=lines.append, show_progress=False
+    )
+    assert report.flown_by == "ArduPilot firmware"
+    assert report.ok, "\n".join(report.lines())
+    scenario_floor = 150 - 10  # safety_distance - max_deviation
+    for v in report.vehicles:
+        assert v.finished and v.in_order and not v.breaches
+        assert all(t.reached and t.closest_m <= t.radius_m for t in v.visits)
+        assert min(v.clearance_m.values()) >= scenario_floor
+        assert v.flown_length_m > 0.9 * v.planned_length_m
+    doc = json.loads((tmp_path / "demo" / "report.json").read_text())
+    assert doc["flown_by"] == "ArduPilot firmware" and doc["ok"] is True
+    assert (tmp_path / "demo" / "flown.png").stat().st_size > 50_000
+    assert any("started 2 ArduPilot firmware vehicles" in ln for ln in lines)
