@@ -6,9 +6,12 @@ from tests.conftest import ROOT
 
 
 def _ci_command() -> str:
-    """The command .ci/run runs: its last line (before it, only comments, `set`, `cd`)."""
+    """The command .ci/run runs: its last line (before it, only comments, `set`, `cd` and
+    the `export` of the firmware directories)."""
     lines = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line.strip()]
-    assert all(line.startswith(("#", "set ", "cd ")) for line in lines[:-1]), lines
+    assert all(line.startswith(("#", "set ", "cd ", "export MAVPLAN_")) for line in lines[:-1]), (
+        lines
+    )
     return lines[-1]
 
 
