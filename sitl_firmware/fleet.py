@@ -83,8 +83,12 @@ class FirmwareVehicle:
 
 
 def _free(port: int, kind: int) -> bool:
-    """Whether nothing is bound to ``port`` (any address: the firmware binds them all)."""
+    """Whether nothing is bound to ``port`` (any address: the firmware binds them all). TCP
+    ports are probed with SO_REUSEADDR, as the firmware binds them: a connection of an
+    earlier run left in TIME_WAIT does not count, a listener does."""
     with socket.socket(socket.AF_INET, kind) as s:
+        if kind == socket.SOCK_STREAM:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(("0.0.0.0", port))
         except OSError:

@@ -104,7 +104,10 @@ BLOCKS = blocks(README.read_text())
 ALL = [e for block in BLOCKS for e in block]
 #: Each block's examples run in order in one scratch directory (a later one may read what
 #: an earlier one wrote).
-RUN = [[e for e in b if e.argv[0] not in NOT_RUN] for b in BLOCKS]
+#: Examples on real firmware (``--firmware ../shared/...``) are run, and their lines checked,
+#: by tests/firmware/test_sitl_firmware_cli.py.
+FIRMWARE = [e for e in ALL if "--firmware" in e.argv]
+RUN = [[e for e in b if e.argv[0] not in NOT_RUN and e not in FIRMWARE] for b in BLOCKS]
 RUN = [b for b in RUN if b]
 
 

@@ -125,3 +125,36 @@ def test_demo_on_ardupilot_firmware_flies_every_task_and_reports_from_its_teleme
     assert doc["flown_by"] == "ArduPilot firmware" and doc["ok"] is True
     assert (tmp_path / "demo" / "flown.png").stat().st_size > 50_000
     assert any("started 2 ArduPilot firmware vehicles" in ln for ln in lines)
+    # the README's example is what the demo printed
+    from tests.test_readme_examples import matches
+
+    example = _readme_example("mavplan demo --firmware ../shared/ardupilot")
+    printed = "\n".join([*lines, *report.lines()])
+    assert matches(example.expected, printed), printed
+
+
+def _readme_example(command_start: str):
+    from tests.test_readme_examples import FIRMWARE
+
+    return next(e for e in FIRMWARE if e.command.startswith(command_start))
+
+
+@pytest.mark.timeout(150)
+@pytest.mark.parametrize("which", ["ardupilot", "px4"])
+def test_the_readme_sitl_firmware_examples_print_what_the_command_prints(
+    which, ardupilot_firmware, px4_firmware
+):
+    from tests.test_readme_examples import matches
+
+    firmware = ardupilot_firmware if which == "ardupilot" else px4_firmware
+    example = _readme_example(f"mavplan sitl --firmware ../shared/{which} ")
+    args = example.argv[3:]  # after sitl --firmware DIR
+    proc = _sitl(firmware, *args, "--duration", "1")
+    try:
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, err
+    assert matches(example.expected, out), f"README:\n{example.expected}\nprinted:\n{out}"
+    _assert_all_stopped(_pids(out))
