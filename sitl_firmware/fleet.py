@@ -10,8 +10,14 @@ fleet never collides with another firmware already running:
   5763+10N. A vehicle may instead send SERIAL0 to a UDP port
   (``VehicleSpec.serial0 = "udpclient:127.0.0.1:P"``; the ground station then
   listens with ``udpin:127.0.0.1:P``).
-- PX4 ``-i N``: the ground-station link on UDP 18570+N (``udpout:127.0.0.1:18570+N``),
-  answering whoever spoke last.
+- PX4 ``-i N``: the ground-station link on UDP 18570+N and the onboard link on 14580+N.
+  A PX4 UDP link answers only the first address that spoke to it, for the life of the
+  process (``MavlinkReceiver::run``: ``set_client_source_initialized`` once, never reset),
+  so a second ``mavplan`` command, from another port, would never be answered. The fleet
+  therefore speaks to each link from one socket of its own, a relay
+  (:class:`sitl_mock.relay.LossyProxy`, lossless) that any number of ground stations can
+  dial one after another: ``udpout:127.0.0.1:18600+N`` (the ground-station link) and
+  ``udpout:127.0.0.1:18700+N`` (the onboard link, for the readiness check and telemetry).
 
 The parameters derived from the scenario (:mod:`sitl_firmware.params`) go to
 ArduPilot as a second ``--defaults`` file and to PX4 as ``PX4_PARAM_<NAME>``
@@ -41,6 +47,9 @@ HOST = "127.0.0.1"
 BOOT_SIM_S = 40.0  # simulated s a firmware may take to be armable (GPS, EKF): ~20 seen
 BOOT_WALL_S = 45.0  # wall s on top of it (process start, a busy machine)
 STOP_WAIT_S = 5.0  # SIGTERM, then SIGKILL after this
+PX4_GCS_RELAY = 18600  # + instance: our relay to PX4's ground-station link (18570 + N)
+PX4_CHECK_RELAY = 18700  # + instance: our relay to PX4's onboard link (14580 + N)
+MAX_INSTANCE = 99
 
 
 @dataclass(frozen=True)
@@ -67,6 +76,7 @@ class FirmwareVehicle:
     connection: str  # what `mavplan upload --to` takes
     check_connection: str  # a second port, for the readiness check and telemetry
     readiness: Readiness | None = None
+    relays: list = field(default_factory=list)  # PX4: our sockets in front of its links
 
     @property
     def pid(self) -> int:
@@ -119,7 +129,8 @@ class _InstanceLock:
 def _instance_ports(kind: str, n: int) -> list[tuple[int, int]]:
     if kind == ARDUPILOT:
         return [(5760 + 10 * n + k, socket.SOCK_STREAM) for k in (0, 2, 3)]
-    return [(p + n, socket.SOCK_DGRAM) for p in (18570, 14580, 14280, 13030, 19450)]
+    ports = (18570, 14580, 14280, 13030, 19450, PX4_GCS_RELAY, PX4_CHECK_RELAY)
+    return [(p + n, socket.SOCK_DGRAM) for p in ports]
 
 
 def free_instances(kind: str, count: int) -> list[_InstanceLock]:
@@ -128,7 +139,7 @@ def free_instances(kind: str, count: int) -> list[_InstanceLock]:
     out: list[_InstanceLock] = []
     n = 0
     while len(out) < count:
-        if n > 200:
+        if n > MAX_INSTANCE:
             for lock in out:
                 lock.release()
             raise FirmwareError(f"no free firmware instance numbers (ports) for {count} vehicles")
@@ -137,12 +148,28 @@ def free_instances(kind: str, count: int) -> list[_InstanceLock]:
         except OSError:
             n += 1
             continue
-        if all(_free(p, k) for p, k in _instance_ports(kind, n)):
+        if all(_free(p, k) for p, k in _instance_ports(kind, n)) and not _px4_server(kind, n):
             out.append(lock)
         else:
             lock.release()
         n += 1
     return out
+
+
+def _px4_server(kind: str, n: int) -> bool:
+    """Whether a PX4 server of instance ``n`` answers on its socket (``px4 -i N`` refuses
+    to start then: "PX4 server already running for instance N")."""
+    if kind == ARDUPILOT:
+        return False
+    path = Path(tempfile.gettempdir()) / f"px4-sock-{n}"
+    if not path.exists():
+        return False
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+        try:
+            s.connect(str(path))
+        except OSError:
+            return False
+    return True
 
 
 def _px4_bin(firmware: Firmware, root: Path) -> Path:
@@ -253,6 +280,8 @@ class FirmwareFleet:
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(v.process.pid, signal.SIGKILL)
                 v.process.wait(5)
+            for relay in v.relays:
+                relay.close()
         self.vehicles = []
         for lock in self._locks:
             lock.release()
@@ -292,7 +321,15 @@ class FirmwareFleet:
         finally:
             log.close()
         self.on_status(f"vehicle {spec.vehicle}: started {Path(argv[0]).name} pid {process.pid}")
-        return FirmwareVehicle(spec, n, process, workdir, connection, check)
+        vehicle = FirmwareVehicle(spec, n, process, workdir, connection, check)
+        if self.firmware.kind != ARDUPILOT:
+            from sitl_mock.relay import LossyProxy
+
+            vehicle.relays = [
+                LossyProxy(18570 + n, port=PX4_GCS_RELAY + n),
+                LossyProxy(14580 + n, port=PX4_CHECK_RELAY + n),
+            ]
+        return vehicle
 
     def _ardupilot_argv(self, spec: VehicleSpec, n: int, workdir: Path):
         frame = "plane" if spec.frame in ("plane", "airplane") else "copter"
@@ -353,8 +390,8 @@ class FirmwareFleet:
         env["PATH"] = f"{bindir}:{env.get('PATH', '')}"
         assert self.firmware.etc is not None
         argv = [str(bindir / "px4"), "-d", "-i", str(n), str(self.firmware.etc)]
-        connection = f"udpout:{HOST}:{18570 + n}"
-        return argv, connection, f"udpout:{HOST}:{14580 + n}"
+        connection = f"udpout:{HOST}:{PX4_GCS_RELAY + n}"
+        return argv, connection, f"udpout:{HOST}:{PX4_CHECK_RELAY + n}"
 
     def _wait(self, v: FirmwareVehicle) -> None:
         name = f"vehicle {v.spec.vehicle} ({self.firmware.label()} instance {v.instance})"

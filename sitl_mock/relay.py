@@ -62,13 +62,14 @@ class LossyProxy:
         delay: float = 0.0,
         seed: int = 0,
         drop: DropRule | None = None,
+        port: int = 0,
     ) -> None:
         ports = [target_port] if isinstance(target_port, int) else list(target_port)
         self.targets = [("127.0.0.1", int(p)) for p in ports]
         self.loss, self.duplicate, self.delay, self.drop = loss, duplicate, delay, drop
         self.rng = random.Random(seed)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
+        self.sock.bind(("127.0.0.1", port))  # 0: any free port
         self.sock.settimeout(0.002)
         self.port = self.sock.getsockname()[1]
         self.peer: tuple[str, int] | None = None

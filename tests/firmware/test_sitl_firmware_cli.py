@@ -73,7 +73,7 @@ def test_sitl_firmware_starts_the_scenario_prints_the_connections_and_stops_them
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 0, err
     label = "ArduPilot" if which == "ardupilot" else "PX4"
-    form = r"tcp:127\.0\.0\.1:57\d0" if which == "ardupilot" else r"udpout:127\.0\.0\.1:1857\d"
+    form = r"tcp:127\.0\.0\.1:57\d0" if which == "ardupilot" else r"udpout:127\.0\.0\.1:1860\d"
     for vid in ("1", "2"):
         assert re.search(rf"vehicle {vid}: {label} sysid {vid} pid \d+: --to {vid}={form}", out)
     if which == "ardupilot":
