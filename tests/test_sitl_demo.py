@@ -41,3 +41,30 @@ def test_demo_flies_the_plan_and_agrees_with_its_flight_check(tmp_path, monkeypa
         assert abs(v["flown_length_m"] - p["flight"]["length_m"]) < 0.002 * v["flown_length_m"]
         for zone, d in v["clearance_m"].items():
             assert abs(d - p["flight"]["zone_clearance_m"][zone]) < 5.0, (vid, zone)
+
+
+def test_demo_flies_any_scenario_given(tmp_path):
+    """`demo --scenario FILE` on the simulator: the firmware scenario, at a given speed-up."""
+    from tests.conftest import ROOT
+
+    scenario = ROOT / "missions" / "cmac-2x6-firmware.yaml"
+    out = tmp_path / "d"
+    result = CliRunner().invoke(
+        main, ["demo", "--scenario", str(scenario), "--out", str(out), "--speedup", "200"]
+    )
+    assert result.exit_code == 0, result.output
+    assert "planning cmac-2x6-firmware: 2 vehicles, 6 tasks, 2 no-fly zones" in result.output
+    assert "flown by simulated autopilots at x200" in result.output
+    report = json.loads((out / "report.json").read_text())
+    assert report["scenario"] == "cmac-2x6-firmware"
+    assert report["flown_by"] == "simulated autopilots" and report["speedup"] == 200
+    assert sorted(t["task"] for v in report["vehicles"] for t in v["visits"]) == [
+        f"t{k}" for k in range(1, 7)
+    ]
+
+
+def test_demo_refuses_defaults_without_firmware(tmp_path):
+    parm = tmp_path / "p.parm"
+    parm.write_text("")
+    result = CliRunner().invoke(main, ["demo", "--defaults", str(parm)])
+    assert result.exit_code == 2 and "--defaults goes with --firmware" in result.output
