@@ -152,11 +152,11 @@ def test_every_option_of_every_command_appears_in_cli_md():
 CITED = re.compile(r"\b([A-Z][A-Za-z0-9_]+::[a-z_][A-Za-z0-9_]*)")
 
 
-@pytest.mark.parametrize("page", ["profiles.md", "protocol.md"])
+@pytest.mark.parametrize("page", ["profiles.md", "protocol.md", "firmware.md"])
 def test_every_autopilot_function_cited_is_cited_in_the_code(page):
     code = "\n".join(
         p.read_text(encoding="utf-8")
-        for top in ("mavproto", "sitl_mock", "groundstation", "planner")
+        for top in ("mavproto", "sitl_mock", "sitl_firmware", "groundstation", "planner")
         for p in (ROOT / top).rglob("*.py")
     )
     cited = set(CITED.findall((DOCS / page).read_text(encoding="utf-8")))
@@ -224,9 +224,10 @@ def test_every_plan_json_key_is_documented():
     assert sorted(k for k in keys if f"`{k}`" not in text) == []
 
 
-NAMED = re.compile(r"`((?:planner|groundstation|mavproto|sitl_mock)(?:\.\w+)+)`")
+NAMED = re.compile(r"`((?:planner|groundstation|mavproto|sitl_mock|sitl_firmware)(?:\.\w+)+)`")
 FILED = re.compile(
-    r"`((?:planner|groundstation|mavproto|sitl_mock|tests|benchmarks|missions)/[\w./-]+)`"
+    r"`((?:planner|groundstation|mavproto|sitl_mock|sitl_firmware|tests|benchmarks|missions)"
+    r"/[\w./-]+)`"
 )
 
 
