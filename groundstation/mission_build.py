@@ -4,7 +4,11 @@ Order: seq 0 home (the vehicle's start, frame 0, altitude AMSL, current 1);
 NAV_TAKEOFF when ``mission.takeoff``; one NAV_WAYPOINT (frame 3, altitude relative
 to home) per sampled waypoint after the start, with ``param2`` = acceptance
 radius on the waypoints that sit on tasks; then the ``end`` item (RTL, or
-LOITER_UNLIM at the last waypoint, or nothing).
+LOITER_UNLIM at the last waypoint, or nothing). With ``end: land`` the planner's
+waypoints end with the approach waypoint and home (:mod:`planner.landing`): those
+two become DO_LAND_START (at the approach waypoint), the approach NAV_WAYPOINT and
+NAV_LAND at home (altitude 0 relative), the landing pattern ArduPlane and PX4 both
+fly (see :func:`_landing_items`).
 """
 
 from __future__ import annotations
@@ -50,6 +54,8 @@ def build_mission(
         z=float(scenario.origin.alt),
     )
     items = [home]
+    landing = mission.end == "land" and len(wps) >= 3
+    last_row = len(wps) - 2 if landing else len(wps)  # land: approach, home are the last two
     if mission.takeoff:
         items.append(
             MissionItem(
@@ -61,7 +67,7 @@ def build_mission(
                 z=alt,
             )
         )
-    for row in range(1, len(wps)):
+    for row in range(1, last_row):
         items.append(
             MissionItem(
                 seq=len(items),
@@ -72,8 +78,35 @@ def build_mission(
                 z=alt,
             )
         )
+    if landing:
+        approach = (float(lats[-2]), float(lons[-2]))
+        return [*items, *_landing_items(len(items), approach, (home.x, home.y), alt)]
     end = _end_item(mission.end, vehicle, len(items), float(lats[-1]), float(lons[-1]), alt)
     return items if end is None else [*items, end]
+
+
+def _landing_items(
+    seq: int, approach: tuple[float, float], land: tuple[float, float], alt: float
+) -> list[MissionItem]:
+    """DO_LAND_START, the approach NAV_WAYPOINT at ``alt`` and NAV_LAND at ``land`` (0 m
+    above home), numbered from ``seq``.
+
+    - DO_LAND_START carries the approach waypoint's position as ArduPilot stores it
+      (AP_Mission::stored_in_location; ``jump_to_landing_sequence`` picks the one nearest
+      the vehicle); PX4 takes it only in MAV_FRAME_MISSION, without a position
+      (:meth:`mavproto.profiles.AutopilotProfile.to_send`). PX4's FeasibilityChecker
+      requires it before the approach waypoint (``checkFixedWingLanding``).
+    - The approach waypoint is the item right before NAV_LAND: ArduPlane's glide slope
+      runs from it (``AP_Landing::type_slope_setup_landing_glide_slope``) and PX4 checks
+      the slope from it against FW_LND_ANG (``checkFixedWindLandApproach``).
+    - NAV_LAND param1 0: ArduPlane's abort altitude is then the takeoff altitude
+      (``Plane::do_land``); param4 0 (PX4: yaw, unused by a fixed wing).
+    """
+    return [
+        MissionItem(seq=seq, command=Command.DO_LAND_START, x=approach[0], y=approach[1], z=alt),
+        MissionItem(seq=seq + 1, command=Command.NAV_WAYPOINT, x=approach[0], y=approach[1], z=alt),
+        MissionItem(seq=seq + 2, command=Command.NAV_LAND, x=land[0], y=land[1], z=0.0),
+    ]
 
 
 def _quantised_geodetic(

@@ -231,9 +231,12 @@ class AutopilotProfile:
 
         PX4 takes commands without a position only in MAV_FRAME_MISSION
         (``parse_mavlink_mission_item``: RTL in a global frame is UNSUPPORTED),
-        so they go in frame 2; other items, and other autopilots, unchanged.
+        so they go in frame 2 (DO_LAND_START without the position ArduPilot keeps
+        with it); other items, and other autopilots, unchanged.
         """
         if self.name == "px4" and item.command in _PX4_FRAME_MISSION_COMMANDS:
+            if item.command in _PX4_DROP_POSITION:
+                return replace(item, frame=Frame.MISSION, x=0.0, y=0.0, z=0.0)
             return replace(item, frame=Frame.MISSION)
         return item
 
@@ -451,6 +454,10 @@ _AP_MISSION_RULES: dict[int, Rule] = {
         },
         lambda it: _uint_field(replace(it, param2=abs(it.param2)), "param2", "radius, m", 65535),
     ),
+    # DO_LAND_START: nothing in p1, but stored with its location (AP_Mission::
+    # stored_in_location; mavlink_int_to_mission_cmd "case MAV_CMD_DO_LAND_START: break",
+    # mission_cmd_to_mavlink_int gives params 0); jump_to_landing_sequence uses the location.
+    Command.DO_LAND_START: _ap_located(lambda it: {}),
     # DO_JUMP: target uint16 (param1), num_times int16 (param2); target 0 is an ERROR
     # (MissionItemProtocol_Waypoints::append_item).
     DO_JUMP: _ap_no_location(
@@ -648,7 +655,13 @@ def _ardupilot_rules(plane: bool) -> dict[tuple[int, int], Rule]:
 _PX4_GLOBAL = frozenset(
     {Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT}
 )
-_PX4_FRAME_MISSION_COMMANDS = frozenset({Command.NAV_RETURN_TO_LAUNCH, DO_JUMP, DO_CHANGE_SPEED})
+_PX4_FRAME_MISSION_COMMANDS = frozenset(
+    {Command.NAV_RETURN_TO_LAUNCH, DO_JUMP, DO_CHANGE_SPEED, Command.DO_LAND_START}
+)
+# ... of which these are sent without the position other autopilots store with them: in
+# MAV_FRAME_MISSION x/y are not a position (parse_mavlink_mission_item copies them into
+# params[4..5]), and PX4 locates DO_LAND_START by the landing after it.
+_PX4_DROP_POSITION = frozenset({Command.DO_LAND_START})
 
 
 def _deg_wrap(value: float) -> float:
@@ -752,6 +765,9 @@ def _px4_rules() -> dict[tuple[int, int], Rule]:
         # as integers.
         (m, Command.NAV_RETURN_TO_LAUNCH): _px4_frame_mission(),
         (m, DO_CHANGE_SPEED): _px4_frame_mission(),
+        # DO_LAND_START: MAV_FRAME_MISSION only; FeasibilityChecker::checkFixedWingLanding
+        # wants at most one, before the item before NAV_LAND.
+        (m, Command.DO_LAND_START): _px4_frame_mission(),
         (m, DO_JUMP): _px4_frame_mission(
             lambda it: {"param1": float(int(it.param1)), "param2": float(int(it.param2))}
         ),

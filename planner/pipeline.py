@@ -26,7 +26,9 @@ from planner.assignment.budget import check_time_limit
 from planner.assignment.objective import leg_lengths, objective_from_legs
 from planner.assignment.problem import Problem
 from planner.errors import PlanningError, UnreachableError
-from planner.paths import CostMatrix, cost_matrix, unreachable_message
+from planner.landing import approach_point
+from planner.paths import CostMatrix, PathPlanner, Route, cost_matrix, unreachable_message
+from planner.paths.path_planner import scenario_planner
 from planner.plan_result import PlanResult, VehiclePlan
 from planner.scenario import Scenario, Vehicle
 from planner.tracks.flight_check import check_flight
@@ -62,8 +64,10 @@ def plan_scenario(
         problem = Problem.from_scenario(scenario, matrix)  # with the turn model of its routes
         assignment = solve(problem, solver=solver, seed=seed, time_limit_s=time_limit_s)
     with clock.stage("smooth"):
+        # mission.end: land routes each way home to an approach waypoint off the grid of points
+        paths = scenario_planner(scenario) if scenario.mission.end == "land" else None
         plans = tuple(
-            _vehicle_plan(scenario, problem, matrix, i, assignment.routes[i])
+            _vehicle_plan(scenario, problem, matrix, i, assignment.routes[i], paths)
             for i in range(len(scenario.vehicles))
         )
     with clock.stage("fly"):
@@ -113,9 +117,14 @@ def _vehicle_plan(
     matrix: CostMatrix,
     i: int,
     route: tuple[int, ...],
+    paths: PathPlanner | None = None,
 ) -> VehiclePlan:
     """Vehicle i's plan along its assigned ``route`` (task indices): the predicted legs, the
-    flyable track and its waypoints (:func:`flyable_track`), and the objective flown."""
+    flyable track and its waypoints (:func:`flyable_track`), and the objective flown.
+
+    With ``mission.end: land`` the way home ends at the landing's approach waypoint
+    (:func:`planner.landing.approach_point`, routed by ``paths``) and the waypoints end with
+    the straight final leg from it to the start (the NAV_LAND item)."""
     vehicle = scenario.vehicles[i]
     if not route:
         start = np.array([vehicle.position], dtype=float)
@@ -129,10 +138,20 @@ def _vehicle_plan(
             waypoints=start,
         )
     flies_home = scenario.mission.flies_home
-    legs = _legs(scenario, matrix, i, route, flies_home)
+    final: Route | None = None
+    if scenario.mission.end == "land":
+        legs, final = _landing_legs(scenario, matrix, i, route, paths)
+    else:
+        legs = _legs(scenario, matrix, i, route, flies_home)
     predicted = float(sum(float(leg.length) for leg in legs))
     track, waypoints, on_task, _misses = flyable_track(scenario, vehicle, legs, flies_home, route)
     waypoints = np.asarray(waypoints, dtype=float)
+    track_length = float(track.length)
+    if final is not None:  # the final leg: approach waypoint -> home (NAV_LAND)
+        waypoints = np.vstack([waypoints, final.points[-1:]])
+        predicted += float(final.length)
+        track_length += float(final.length)
+        legs = [*legs, final]
     on_task = tuple(int(k) for k in on_task)
     if len(on_task) != len(route):
         raise PlanningError(
@@ -141,7 +160,7 @@ def _vehicle_plan(
         )
     along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(waypoints, axis=0).T))])
     flown_legs = np.diff(np.concatenate([[0.0], along[list(on_task)]]))
-    _check_range(vehicle, max(float(along[-1]), float(track.length)), predicted)
+    _check_range(vehicle, max(float(along[-1]), track_length), predicted)
     return VehiclePlan(
         vehicle=vehicle,
         task_indices=tuple(route),
@@ -170,6 +189,24 @@ def _legs(
     if flies_home:
         stops.append(i)
     return [matrix.route(a, b) for a, b in itertools.pairwise(stops)]
+
+
+def _landing_legs(
+    scenario: Scenario,
+    matrix: CostMatrix,
+    i: int,
+    route: tuple[int, ...],
+    paths: PathPlanner | None,
+) -> tuple[list, Route]:
+    """Vehicle i's legs for ``mission.end: land``: start -> each task of ``route`` -> the
+    approach waypoint (a safe route), and the straight final leg approach -> start."""
+    vehicle = scenario.vehicles[i]
+    last = scenario.tasks[route[-1]].position
+    approach = approach_point(scenario, vehicle, last)
+    planner = paths if paths is not None else scenario_planner(scenario)
+    legs = [*_legs(scenario, matrix, i, route, False), planner.route(last, approach)]
+    final = np.array([approach, vehicle.position], dtype=float)
+    return legs, Route(final, float(np.hypot(*(final[1] - final[0]))))
 
 
 def _check_range(vehicle: Vehicle, flown_length: float, predicted: float) -> None:

@@ -97,7 +97,7 @@ NameText = Annotated[str, Size(max=MAX_NAME_CHARS), Check(check_text)]
 IdText = Annotated[str, Size(min=1, max=MAX_ID_CHARS), Check(check_text)]
 Position = tuple[Coordinate, Coordinate]
 Point = tuple[float, float]
-EndAction = Literal["none", "rtl", "loiter"]
+EndAction = Literal["none", "rtl", "loiter", "land"]
 
 
 @dataclass(frozen=True)
@@ -118,13 +118,15 @@ class MissionSettings:
 
     @property
     def flies_home(self) -> bool:
-        """Whether each vehicle ends at its start: asked for, or implied by ``end: rtl``.
+        """Whether each vehicle ends at its start: asked for, or implied by ``end: rtl`` or
+        ``end: land``.
 
         An autopilot's RTL flies straight home, across any zone in the way, so
         mavplan plans that leg around the zones like any other and counts it
-        against the vehicle's range.
+        against the vehicle's range. A landing flies home through its approach
+        waypoint (:mod:`planner.landing`), planned the same way.
         """
-        return self.return_home or self.end == "rtl"
+        return self.return_home or self.end in ("rtl", "land")
 
 
 @dataclass(frozen=True)

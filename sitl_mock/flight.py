@@ -18,7 +18,13 @@ Items are sequenced as ArduPlane's mission does:
   RTL) fly home on ``AP_L1_Control::update_loiter`` and count as reached within
   WP_RADIUS of home or once circling (``Plane::verify_RTL``), then circle it;
 - NAV_LOITER_UNLIM circles its item (radius |param3|; ``update_loiter``) and
-  counts as reached once circling.
+  counts as reached once circling;
+- NAV_LAND is flown to along the line from the previous item and, once done, the
+  vehicle is down there: it stops and the mission is finished (ArduPlane's NAV_LAND
+  never completes, ``AP_Landing::type_slope_verify_land``: it flares, touches down
+  and disarms, ``disarm_if_autoland_complete``; the items after it are not flown).
+  DO_LAND_START, like every DO_ command, is passed at once (AP_Mission::start_command;
+  a DO_ command's position never becomes the previous waypoint).
 
 Loiter circles are never tighter than 1.05 r_min (ArduPlane's WP_LOITER_RAD
 default of 60 m is tighter than these vehicles can turn; the controller would
@@ -204,6 +210,7 @@ class Flight:
         self.reached: list[Reached] = []
         self.breaches: list[tuple[float, int]] = []  # (t, zone index)
         self.finished = False
+        self.landed = False  # down at a NAV_LAND: stopped
         self._index = 0  # into targets
         self._leg_start = (self.x, self.y)  # prev_WP_loc
         self._radius = -1.0  # acceptance distance of the current item (-1: not worked out)
@@ -264,6 +271,9 @@ class Flight:
     def step(self, dt: float) -> list[FlightEvent]:
         """Advance by dt seconds of simulated time; return what happened."""
         events: list[FlightEvent] = []
+        if self.landed:
+            self.t += dt
+            return events
         # Plane::verify_nav_wp: the controller's demand for this cycle comes first (from the
         # item current now), then the item is checked; a new item is steered for next cycle.
         demand = self._demand(dt)
@@ -342,6 +352,9 @@ class Flight:
             if nav_done or not self._waypoint_done(target):
                 return
             self._mark_reached(target, events)
+            if target.command == Command.NAV_LAND:
+                self._touch_down(events)
+                return
             self._next(events)
             nav_done = True  # AP_Mission: the next NAV item is verified from the next cycle
 
@@ -420,7 +433,7 @@ class Flight:
 
     def _next(self, events: list[FlightEvent]) -> None:
         target = self.current
-        if target is not None and target.has_position:
+        if target is not None and target.has_position and target.command < _NAV_COMMAND_MAX:
             self._leg_start = (target.x, target.y)  # Plane::set_next_WP: prev = next
         self._index += 1
         self._radius = -1.0
@@ -438,6 +451,14 @@ class Flight:
             last = next((t for t in reversed(self.targets) if t.has_position), None)
             cx, cy = (last.x, last.y) if last is not None else (self.x, self.y)
             self._start_loiter(cx, cy, 0.0)
+        self._finish(events)
+
+    def _touch_down(self, events: list[FlightEvent]) -> None:
+        """Down at the NAV_LAND just done: stopped there, the mission over (ArduPlane stays on
+        its NAV_LAND, which never completes, and disarms once landed)."""
+        self.landed = True
+        self._approach = None
+        self._index = len(self.targets)
         self._finish(events)
 
     def _finish(self, events: list[FlightEvent]) -> None:

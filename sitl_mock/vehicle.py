@@ -759,6 +759,8 @@ class SimVehicle:
                 f"BREACH: entered fence exclusion zone {event.zone} at t={event.t:.1f} s",
                 now,
             )
+        elif event.kind == "finished" and self.flight is not None and self.flight.landed:
+            self._landed(event, now)
         elif event.kind == "finished":
             text = b"Mission complete"
             if self.profile.name == "ardupilot-plane" and self._mode == "auto":
@@ -775,6 +777,24 @@ class SimVehicle:
                 f"{flight.track.length() / 1000:.1f} km flown",
                 now,
             )
+
+    def _landed(self, event, now: float) -> None:
+        """Down at the mission's NAV_LAND: disarmed where it stopped, still in AUTO (ArduPlane's
+        NAV_LAND never completes; Plane::disarm_if_autoland_complete disarms once landed and
+        says "Auto disarmed"; PX4's land detector disarms after COM_DISARM_LAND). The flight
+        is kept, so its track and reached items stay readable."""
+        self._armed = False
+        self._send(
+            mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, b"Auto disarmed"), now
+        )
+        flight = self.flight
+        self._emit(
+            "finished",
+            f"mission finished at t={event.t:.1f} s: landed, {len(flight.reached)} items "
+            f"reached, {flight.track.length() / 1000:.1f} km flown",
+            now,
+        )
+        self._emit("disarmed", "disarmed (landed)", now)
 
     # -- mission to flight ------------------------------------------------------------
 
@@ -923,7 +943,7 @@ class SimVehicle:
         return float(lat), float(lon), self.flight.heading, alt
 
     def _speed_now(self) -> float:
-        return self.config.speed if self.flight is not None else 0.0
+        return self.config.speed if self.flight is not None and not self.flight.landed else 0.0
 
     def _position(self):
         lat, lon, hdg, rel = self._position_ll()
