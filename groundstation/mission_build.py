@@ -6,9 +6,9 @@ to home) per sampled waypoint after the start, with ``param2`` = acceptance
 radius on the waypoints that sit on tasks; then the ``end`` item (RTL, or
 LOITER_UNLIM at the last waypoint, or nothing). With ``end: land`` the planner's
 waypoints end with the approach waypoint and home (:mod:`planner.landing`): those
-two become DO_LAND_START (at the approach waypoint), the approach NAV_WAYPOINT and
-NAV_LAND at home (altitude 0 relative), the landing pattern ArduPlane and PX4 both
-fly (see :func:`_landing_items`).
+two become the approach NAV_WAYPOINT and NAV_LAND at home (altitude 0 relative),
+the landing pattern ArduPlane and PX4 both fly (see :func:`_landing_items`), with
+a DO_LAND_START before them when ``mission.land_start``.
 """
 
 from __future__ import annotations
@@ -80,32 +80,45 @@ def build_mission(
         )
     if landing:
         approach = (float(lats[-2]), float(lons[-2]))
-        return [*items, *_landing_items(len(items), approach, (home.x, home.y), alt)]
+        pattern = _landing_items(len(items), approach, (home.x, home.y), alt, mission.land_start)
+        return [*items, *pattern]
     end = _end_item(mission.end, vehicle, len(items), float(lats[-1]), float(lons[-1]), alt)
     return items if end is None else [*items, end]
 
 
 def _landing_items(
-    seq: int, approach: tuple[float, float], land: tuple[float, float], alt: float
+    seq: int,
+    approach: tuple[float, float],
+    land: tuple[float, float],
+    alt: float,
+    land_start: bool,
 ) -> list[MissionItem]:
-    """DO_LAND_START, the approach NAV_WAYPOINT at ``alt`` and NAV_LAND at ``land`` (0 m
-    above home), numbered from ``seq``.
+    """The landing pattern, numbered from ``seq``: the approach NAV_WAYPOINT at ``alt`` and
+    NAV_LAND at ``land`` (0 m above home); with ``land_start`` a DO_LAND_START first.
 
-    - DO_LAND_START carries the approach waypoint's position as ArduPilot stores it
-      (AP_Mission::stored_in_location; ``jump_to_landing_sequence`` picks the one nearest
-      the vehicle); PX4 takes it only in MAV_FRAME_MISSION, without a position
-      (:meth:`mavproto.profiles.AutopilotProfile.to_send`). PX4's FeasibilityChecker
-      requires it before the approach waypoint (``checkFixedWingLanding``).
     - The approach waypoint is the item right before NAV_LAND: ArduPlane's glide slope
       runs from it (``AP_Landing::type_slope_setup_landing_glide_slope``) and PX4 checks
-      the slope from it against FW_LND_ANG (``checkFixedWindLandApproach``).
+      the slope from it against FW_LND_ANG (``FeasibilityChecker::checkFixedWindLandApproach``,
+      which makes the landing valid for MIS_TKO_LAND_REQ; no DO_LAND_START needed).
     - NAV_LAND param1 0: ArduPlane's abort altitude is then the takeoff altitude
       (``Plane::do_land``); param4 0 (PX4: yaw, unused by a fixed wing).
+    - DO_LAND_START (only with ``mission.land_start``: ArduPlane refuses to arm with one
+      while RTL_AUTOLAND is 0, its default, ``AP_Arming_Plane::mission_checks``) carries
+      the approach waypoint's position as ArduPilot stores it (AP_Mission::stored_in_location;
+      ``jump_to_landing_sequence`` picks the one nearest the vehicle); PX4 takes it only in
+      MAV_FRAME_MISSION without a position (:meth:`mavproto.profiles.AutopilotProfile.to_send`)
+      and wants it before the approach waypoint (``checkFixedWingLanding``).
     """
+    start = (
+        [MissionItem(seq=seq, command=Command.DO_LAND_START, x=approach[0], y=approach[1], z=alt)]
+        if land_start
+        else []
+    )
+    seq += len(start)
     return [
-        MissionItem(seq=seq, command=Command.DO_LAND_START, x=approach[0], y=approach[1], z=alt),
-        MissionItem(seq=seq + 1, command=Command.NAV_WAYPOINT, x=approach[0], y=approach[1], z=alt),
-        MissionItem(seq=seq + 2, command=Command.NAV_LAND, x=land[0], y=land[1], z=0.0),
+        *start,
+        MissionItem(seq=seq, command=Command.NAV_WAYPOINT, x=approach[0], y=approach[1], z=alt),
+        MissionItem(seq=seq + 1, command=Command.NAV_LAND, x=land[0], y=land[1], z=0.0),
     ]
 
 

@@ -115,6 +115,7 @@ class MissionSettings:
     end: EndAction = "none"
     return_home: Annotated[bool, Exact()] = False
     takeoff: Annotated[bool, Exact()] = False  # emit NAV_TAKEOFF after home
+    land_start: Annotated[bool, Exact()] = False  # end: land: DO_LAND_START before the approach
 
     @property
     def flies_home(self) -> bool:
