@@ -148,8 +148,8 @@ CASES = {
         "tasks[0].id: must be an integer or a string, got a boolean (true)",
     ),
     "bad end action": (
-        lambda d: d["mission"].update(end="land"),
-        "mission.end: input should be 'none', 'rtl' or 'loiter', got 'land'",
+        lambda d: d["mission"].update(end="glide"),
+        "mission.end: input should be 'none', 'rtl', 'loiter' or 'land', got 'glide'",
     ),
     "latitude out of range": (
         lambda d: d["origin"].update(lat=95),
