@@ -69,7 +69,9 @@ def vehicle_colours(scenario: Scenario) -> dict[str, str]:
 
 def home_label(scenario: Scenario) -> str:
     """What the leg after the last task is called: the autopilot's RTL flies it, or the plan."""
-    return "way home (RTL)" if scenario.mission.end == "rtl" else "way home"
+    return {"rtl": "way home (RTL)", "land": "way home (land)"}.get(
+        scenario.mission.end, "way home"
+    )
 
 
 def draw_plan(ax: Axes, scenario: Scenario, result: PlanResult | None = None) -> dict[str, str]:

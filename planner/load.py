@@ -636,14 +636,21 @@ def _points_near_zones(s: Scenario, polygons: list[tuple[int, NoFlyZone, Polygon
 
 
 def scenario_warnings(s: Scenario) -> list[str]:
-    """What is valid but probably not meant: tasks no vehicle is able to do."""
+    """What is valid but probably not meant: tasks no vehicle is able to do, a
+    ``mission.land_start`` without ``end: land`` (it has no landing to start)."""
     have = set().union(*(v.capabilities for v in s.vehicles))
-    return [
+    warnings = [
         f"tasks[{i}].requires: no vehicle has capability '{t.requires}'; task '{t.id}' "
         "will stay unassigned"
         for i, t in enumerate(s.tasks)
         if t.requires is not None and t.requires not in have
     ]
+    if s.mission.land_start and s.mission.end != "land":
+        warnings.append(
+            f"mission.land_start: ignored with end: {s.mission.end} (it marks the start of "
+            "the landing that end: land adds)"
+        )
+    return warnings
 
 
 def _where(reason: str, s: Scenario) -> str:

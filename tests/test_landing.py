@@ -285,3 +285,11 @@ def test_a_simulated_vehicle_disarms_once_landed(cmac: Scenario):
         land_seq = items[-1].seq - (0 if v.is_ardupilot else 1)
         assert v.reached[-1].seq == land_seq
         assert math.hypot(v.flight.x, v.flight.y) < 2 * p.vehicle.guidance.wp_radius
+
+
+def test_land_start_without_a_landing_is_warned_about(cmac: Scenario):
+    from planner.load import scenario_warnings
+
+    assert scenario_warnings(replace(cmac, mission=replace(cmac.mission, land_start=True))) == []
+    rtl = replace(cmac, mission=replace(cmac.mission, end="rtl", land_start=True))
+    assert [w for w in scenario_warnings(rtl) if w.startswith("mission.land_start")] != []
