@@ -293,3 +293,9 @@ def test_land_start_without_a_landing_is_warned_about(cmac: Scenario):
     assert scenario_warnings(replace(cmac, mission=replace(cmac.mission, land_start=True))) == []
     rtl = replace(cmac, mission=replace(cmac.mission, end="rtl", land_start=True))
     assert [w for w in scenario_warnings(rtl) if w.startswith("mission.land_start")] != []
+
+
+def test_a_vehicle_without_tasks_gets_no_landing(cmac: Scenario):
+    start = np.array([cmac.vehicles[0].position])
+    items = build_mission(cmac, cmac.vehicles[0], start, [])
+    assert [i.command for i in items] == [Command.NAV_WAYPOINT, Command.NAV_TAKEOFF]
