@@ -97,7 +97,7 @@ NameText = Annotated[str, Size(max=MAX_NAME_CHARS), Check(check_text)]
 IdText = Annotated[str, Size(min=1, max=MAX_ID_CHARS), Check(check_text)]
 Position = tuple[Coordinate, Coordinate]
 Point = tuple[float, float]
-EndAction = Literal["none", "rtl", "loiter"]
+EndAction = Literal["none", "rtl", "loiter", "land"]
 
 
 @dataclass(frozen=True)
@@ -115,16 +115,19 @@ class MissionSettings:
     end: EndAction = "none"
     return_home: Annotated[bool, Exact()] = False
     takeoff: Annotated[bool, Exact()] = False  # emit NAV_TAKEOFF after home
+    land_start: Annotated[bool, Exact()] = False  # end: land: DO_LAND_START before the approach
 
     @property
     def flies_home(self) -> bool:
-        """Whether each vehicle ends at its start: asked for, or implied by ``end: rtl``.
+        """Whether each vehicle ends at its start: asked for, or implied by ``end: rtl`` or
+        ``end: land``.
 
         An autopilot's RTL flies straight home, across any zone in the way, so
         mavplan plans that leg around the zones like any other and counts it
-        against the vehicle's range.
+        against the vehicle's range. A landing flies home through its approach
+        waypoint (:mod:`planner.landing`), planned the same way.
         """
-        return self.return_home or self.end == "rtl"
+        return self.return_home or self.end in ("rtl", "land")
 
 
 @dataclass(frozen=True)
