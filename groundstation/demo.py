@@ -150,6 +150,7 @@ class DemoReport:
     speedup: float
     seconds: dict[str, float] = field(default_factory=dict)
     flown_by: str = "simulated autopilots"
+    after: str = "RTL"  # what follows the last waypoint: the autopilot's RTL, or landing
 
     @property
     def ok(self) -> bool:
@@ -171,7 +172,8 @@ class DemoReport:
             )
             out.append(
                 f"  flown {v.flown_length_m / 1000:.1f} km (planned "
-                f"{v.planned_length_m / 1000:.1f} km) + {v.rtl_length_m / 1000:.1f} km RTL; "
+                f"{v.planned_length_m / 1000:.1f} km) + {v.rtl_length_m / 1000:.1f} km "
+                f"{self.after}; "
                 f"max turn rate {v.max_turn_rate:.2f} of {v.turn_rate_limit:g} deg/s"
             )
             out.append(f"  min clearance of the mission part: {clear}")
@@ -275,7 +277,8 @@ def run_demo(
     write_flown_png(out / "flown.png", scenario, result, reports, tracks, flown_by=flown_by)
     seconds["report"] = time.perf_counter() - t0
     seconds["total"] = time.perf_counter() - t_start
-    report = DemoReport(scenario.name, out, reports, speedup, seconds, flown_by)
+    after = "landing" if scenario.mission.end == "land" else "RTL"
+    report = DemoReport(scenario.name, out, reports, speedup, seconds, flown_by, after)
     _write_report_json(out / "report.json", report)
     return report
 

@@ -115,21 +115,26 @@ def fly_on_firmware(
 
 
 class _Goal:
-    """When one vehicle's flight is over: its last waypoint reached, then (RTL) home."""
+    """When one vehicle's flight is over: its last waypoint reached, then (RTL) home or
+    (land) on the ground, disarmed."""
 
     def __init__(self, scenario: Scenario, items, shift: int, home) -> None:
         seqs = [it.seq for it in items[1:] if it.command == Command.NAV_WAYPOINT]
         self.last = (seqs[-1] - shift) if seqs else -1
-        self.rtl = scenario.mission.end == "rtl"
+        self.end = scenario.mission.end
         self.home = scenario.frame.to_local(home[0], home[1])
         self.scenario = scenario
 
     def done(self, rec: Recording) -> bool:
+        if rec.disarmed_at is not None:  # landed (auto disarm) or never flew
+            return True
         t_last = rec.reached.get(self.last)
         if t_last is None:
             return False
-        if not self.rtl or rec.now - t_last >= RTL_SIM_S:
+        if self.end not in ("rtl", "land") or rec.now - t_last >= RTL_SIM_S:
             return True
+        if self.end == "land":
+            return False
         if not rec.t:
             return False
         x, y = self.scenario.frame.to_local(rec.lat[-1], rec.lon[-1])

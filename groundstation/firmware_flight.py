@@ -40,6 +40,7 @@ class Recording:
     reached: dict[int, float] = field(default_factory=dict)  # vehicle seq -> t
     current: int = -1
     armed_at: float | None = None
+    disarmed_at: float | None = None  # after having been armed (landed, or refused)
     texts: list[tuple[float, str]] = field(default_factory=list)
     now: float = 0.0
 
@@ -59,6 +60,9 @@ class Recording:
             {s: w for s, w in self.reached.items() if w <= t_end},
             self.current,
             self.armed_at,
+            self.disarmed_at
+            if self.disarmed_at is not None and self.disarmed_at <= t_end
+            else None,
             [(w, x) for w, x in self.texts if w <= t_end],
             min(self.now, t_end),
         )
@@ -128,8 +132,11 @@ class FlightRecorder:
         elif kind == "MISSION_CURRENT":
             rec.current = int(msg.seq)
         elif kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
-            if msg.base_mode & ARMED and rec.armed_at is None:
+            armed = bool(msg.base_mode & ARMED)
+            if armed and rec.armed_at is None:
                 rec.armed_at = rec.now
+            elif not armed and rec.armed_at is not None and rec.disarmed_at is None:
+                rec.disarmed_at = rec.now
         elif kind == "STATUSTEXT":
             rec.texts.append((rec.now, msg.text.rstrip("\0")))
 
@@ -148,6 +155,7 @@ class FlightRecorder:
                 dict(r.reached),
                 r.current,
                 r.armed_at,
+                r.disarmed_at,
                 list(r.texts),
                 r.now,
             )

@@ -47,6 +47,13 @@ HOST = "127.0.0.1"
 BOOT_SIM_S = 40.0  # simulated s a firmware may take to be armable (GPS, EKF): ~20 seen
 BOOT_WALL_S = 45.0  # wall s on top of it (process start, a busy machine)
 STOP_WAIT_S = 5.0  # SIGTERM, then SIGKILL after this
+# PX4's SITL startup (etc/init.d-posix/px4-rc.mavlink) streams attitude, positions and
+# servo outputs at 50 Hz and more on both links: ~2000 messages per wall second at x5, which
+# starves any Python ground station sharing two cores. Once ready, the fleet asks each link
+# for the loud ones at STREAM_HZ (MAV_CMD_SET_MESSAGE_INTERVAL, per link in PX4:
+# MavlinkReceiver::set_message_interval), as a telemetry radio's rates would be.
+STREAM_HZ = 4.0  # simulated Hz (GLOBAL_POSITION_INT 10 Hz on the second port)
+LISTEN_S = 0.5  # wall s of listening to find the loud streams
 PX4_GCS_RELAY = 18600  # + instance: our relay to PX4's ground-station link (18570 + N)
 PX4_CHECK_RELAY = 18700  # + instance: our relay to PX4's onboard link (14580 + N)
 MAX_INSTANCE = 99
@@ -196,6 +203,34 @@ def _px4_bin(firmware: Firmware, root: Path) -> Path:
     if alias.is_file():
         shutil.copy(alias, mine / "px4-alias.sh")
     return mine
+
+
+def _quiet_px4(v: FirmwareVehicle, speedup: float) -> None:
+    """Bring PX4's SITL stream rates down to a radio's on both links: every message heard
+    faster than twice STREAM_HZ (simulated) is asked for at STREAM_HZ; GLOBAL_POSITION_INT
+    at 10 Hz on the second port (telemetry)."""
+    from mavproto.mavlink2 import mavutil
+
+    for connection, fast in ((v.connection, ()), (v.check_connection, (33,))):
+        conn = mavutil.mavlink_connection(connection, source_system=255, source_component=190)
+        try:
+            conn.mav.heartbeat_send(6, 8, 0, 0, 0)
+            counts: dict[int, int] = {}
+            t_end = time.monotonic() + LISTEN_S
+            while time.monotonic() < t_end:
+                msg = conn.recv_match(blocking=True, timeout=0.05)
+                if msg is not None and msg.get_srcSystem() == v.spec.sysid:
+                    counts[msg.get_msgId()] = counts.get(msg.get_msgId(), 0) + 1
+            loud = [m for m, n in counts.items() if n / LISTEN_S > 2 * STREAM_HZ * speedup]
+            for _ in range(2):  # UDP: twice, the answers are not awaited
+                for msg_id in sorted({*loud, *fast}):
+                    hz = 10.0 if msg_id in fast else STREAM_HZ
+                    conn.mav.command_long_send(
+                        v.spec.sysid, 1, 511, 0, msg_id, int(1e6 / hz), 0, 0, 0, 0, 0
+                    )
+                time.sleep(0.05)
+        finally:
+            conn.close()
 
 
 def _die_with_parent() -> None:
@@ -412,4 +447,6 @@ class FirmwareFleet:
             raise FirmwareError(
                 f"{name} not ready to arm after {self.ready_timeout:.0f} s: {state.missing()}"
             )
+        if self.firmware.kind != ARDUPILOT:
+            _quiet_px4(v, self.speedup)
         self.on_status(f"{name}: ready to arm")

@@ -82,6 +82,9 @@ class LossyProxy:
 
     def _run(self) -> None:
         while not self._stop.is_set():
+            # sleep until a datagram comes or the next held one is due (not a fixed poll)
+            wait = self._queue[0][0] - time.monotonic() if self._queue else 0.05
+            self.sock.settimeout(min(max(wait, 0.0005), 0.05))
             try:
                 data, addr = self.sock.recvfrom(65536)
             except (TimeoutError, OSError):

@@ -9,7 +9,7 @@ mission:
   altitude: 100
   max_deviation: 10
   acceptance_radius: 40
-  end: rtl
+  end: land   # PX4 fixed wings arm only with a landing (MIS_TKO_LAND_REQ)
   takeoff: true
 vehicles:
   - {id: 1, position: [0, 0], heading: 0, speed: 20, max_turn_rate: 12, cost_weight: 0.01, range: 30000,
