@@ -756,15 +756,54 @@ def _px4_rules() -> dict[tuple[int, int], Rule]:
             lambda it: {"param1": float(int(it.param1)), "param2": float(int(it.param2))}
         ),
     }
-    # Fence polygon: vertex_count = (uint16_t)(param1 + 0.5f); circle: circle_radius float;
-    # return point and rally point: no params.
-    for cmd in _POLYGON:
-        rules[(f, cmd)] = _px4_located(lambda it: {"param1": float(_trunc_u(f32(it.param1 + 0.5)))})
-    for cmd in _CIRCLE:
-        rules[(f, cmd)] = _px4_located(lambda it: {"param1": it.param1})
-    rules[(f, Command.NAV_FENCE_RETURN_POINT)] = _px4_located(lambda it: {})
+    # Fence items: their own rule (stored as mission_fence_point_s, see _px4_fence).
+    for cmd in (*_POLYGON, *_CIRCLE, Command.NAV_FENCE_RETURN_POINT):
+        rules[(f, cmd)] = _px4_fence
+    # Rally point: stored as the whole mission_item_s (MavlinkMissionManager::handle_mission_item_both,
+    # MAV_MISSION_TYPE_RALLY), so it comes back through format_mavlink_mission_item like a
+    # mission item: frame 5 or 6 as sent, autocontinue as sent, no params (checked against
+    # PX4 SITL: frame 6 autocontinue 1 and frame 5 autocontinue 0 come back as sent).
     rules[(r, Command.NAV_RALLY_POINT)] = _px4_located(lambda it: {})
     return rules
+
+
+def _px4_fence(item: MissionItem) -> tuple[Problem | None, MissionItem]:
+    """A fence item on PX4. In: parse_mavlink_mission_item (global frames only;
+    vertex_count = (uint16_t)(param1 + 0.5f), circle_radius = param1), then
+    MavlinkMissionManager::handle_mission_item_both keeps only nav_cmd, lat, lon, alt,
+    frame and vertex_count or circle_radius in a mission_fence_point_s, and answers a
+    polygon vertex with vertex_count < 3 MAV_MISSION_ERROR ("Fence: too few vertices").
+    Out: MavlinkMissionManager::send_mission_item fills a zeroed mission_item_s from it, so
+    format_mavlink_mission_item hands back frame GLOBAL_INT (5) whatever was sent
+    (altitude_is_relative is 0), the altitude as sent, autocontinue 0, param1 the vertex
+    count or circle radius (0 for a return point), other params 0. PX4 SITL (v1.17, SIH)
+    hands back exactly this; ``autocontinue 1`` sent comes back 0."""
+    problem, _ = _px4_located(lambda it: {})(item)
+    if problem is None and item.command in _POLYGON:
+        count = _trunc_u(f32(item.param1 + 0.5)) if math.isfinite(item.param1) else 0
+        if count < 3:
+            problem = Problem(
+                f"param1 (vertex count) {item.param1:g} is below 3: PX4 answers "
+                "MAV_MISSION_ERROR (Fence: too few vertices)",
+                MissionResult.ERROR,
+            )
+    if item.command in _POLYGON:
+        p1 = float(_trunc_u(f32(item.param1 + 0.5))) if math.isfinite(item.param1) else 0.0
+    elif item.command in _CIRCLE:
+        p1 = f32(item.param1)
+    else:
+        p1 = 0.0  # the return point: format_mavlink_mission_item sets no param
+    out = replace(
+        item,
+        frame=Frame.GLOBAL_INT,
+        autocontinue=0,
+        param1=p1,
+        param2=0.0,
+        param3=0.0,
+        param4=0.0,
+        z=f32(item.z),
+    )
+    return problem, out
 
 
 # -- the profiles -----------------------------------------------------------------------

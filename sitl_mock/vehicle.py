@@ -579,6 +579,11 @@ class SimVehicle:
             entered = (self._is_plane or bool(self._targets()[0])) and self.set_mode("auto", now)
             if not entered and not (self._is_plane and not self.is_px4):
                 result = mavlink.MAV_RESULT_FAILED
+        elif cmd == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT and self.is_px4:
+            # PX4's Commander::handle_command has no case for it: "command 224 unsupported",
+            # COMMAND_ACK MAV_RESULT_UNSUPPORTED (PX4 SITL v1.17 answers so); the
+            # MISSION_SET_CURRENT message works.
+            result = mavlink.MAV_RESULT_UNSUPPORTED
         elif cmd == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
             result = self._do_set_mission_current(p1, p2, now)
             if result == mavlink.MAV_RESULT_ACCEPTED:

@@ -22,6 +22,7 @@ from mavproto.profiles import (
     get_profile,
     profile_for_heartbeat,
 )
+from mavproto.results import MissionResult
 
 M, F, R = MissionType.MISSION, MissionType.FENCE, MissionType.RALLY
 LAT, LON = -35.3632621, 149.1652374
@@ -133,8 +134,27 @@ ROUND_TRIPS = [
         M,
         (2, (0, 0, 0, 0), 0.0, 1),
     ),
-    (PX4, wp(5002, frame=Frame.GLOBAL, param1=3.6, mission_type=F), F, (5, (4, 0, 0, 0), 120.0, 1)),
+    # PX4 fence (MavlinkMissionManager::send_mission_item: a zeroed mission_item_s with the
+    # fence point's fields, then format_mavlink_mission_item): frame 5 whatever was sent,
+    # autocontinue 0, param1 the vertex count or radius. PX4 SITL v1.17 hands back the same.
+    (PX4, wp(5002, frame=Frame.GLOBAL, param1=3.6, mission_type=F), F, (5, (4, 0, 0, 0), 120.0, 0)),
+    (PX4, wp(5002, param1=4, param2=9, mission_type=F, z=0.0), F, (5, (4, 0, 0, 0), 0.0, 0)),
+    (
+        PX4,
+        wp(5003, frame=Frame.GLOBAL_INT, param1=5000, param2=7, mission_type=F, z=12.5),
+        F,
+        (5, (5000, 0, 0, 0), 12.5, 0),
+    ),
+    (PX4, wp(5000, param1=3, mission_type=F, z=50.0), F, (5, (0, 0, 0, 0), 50.0, 0)),
+    # PX4 rally: the whole mission_item_s is kept, autocontinue and frame as sent (SITL too)
     (PX4, wp(5100, mission_type=R, autocontinue=0), R, (6, (0, 0, 0, 0), 120.0, 0)),
+    (PX4, wp(5100, param1=1, param2=2, mission_type=R, z=80.0), R, (6, (0, 0, 0, 0), 80.0, 1)),
+    (
+        PX4,
+        wp(5100, frame=Frame.GLOBAL_INT, mission_type=R, autocontinue=0, z=680.0),
+        R,
+        (5, (0, 0, 0, 0), 680.0, 0),
+    ),
     # generic (MAVSDK MissionRawServer): as the wire carried it
     (
         GENERIC,
@@ -224,6 +244,17 @@ def test_fence_lists_need_whole_polygons():
     two = [wp(5002, seq=i, param1=2, mission_type=F) for i in range(2)]
     assert "3 or more" in ARDUPILOT_PLANE.sequence_refusal(two, F)
     assert GENERIC.sequence_refusal(two, F) is None
+
+
+def test_px4_answers_a_polygon_of_fewer_than_3_vertices_with_an_error():
+    # MavlinkMissionManager::handle_mission_item_both: "Fence: too few vertices"
+    two = wp(5002, param1=2, mission_type=F)
+    assert PX4.vehicle_result(two, F) == MissionResult.ERROR
+    assert "below 3" in PX4.refusal(two, F)
+    assert PX4.vehicle_result(wp(5002, param1=2.6, mission_type=F), F) == MissionResult.ACCEPTED
+    assert PX4.vehicle_result(
+        wp(5002, frame=Frame.GLOBAL_TERRAIN_ALT, param1=3, mission_type=F), F
+    ) == (MissionResult.UNSUPPORTED_FRAME)
 
 
 def test_px4_sends_frameless_commands_in_frame_mission():

@@ -98,6 +98,8 @@ def test_px4_heartbeat_and_seq0_is_the_first_item():
         assert (hb.autopilot, hb.custom_mode >> 16 & 0xFF) == (12, 4)  # PX4, AUTO main mode
         items = [replace(it, seq=i - 1, param2=0.0) for i, it in enumerate(waypoints(3))][1:]
         assert gcs.upload(items).type == 0
+        # PX4 SITL answers DO_SET_MISSION_CURRENT with MAV_RESULT_UNSUPPORTED
+        assert gcs.command(224, 1).result == 3
         gcs.collect("MISSION_CURRENT", 0.1)
         current = gcs.recv("MISSION_CURRENT", 30.0)
         assert current is not None and current.total == 2  # no home in PX4's count
