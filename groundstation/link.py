@@ -53,7 +53,8 @@ from groundstation.protocol.engine import (
     VehicleSession,
     mavlink,
 )
-from groundstation.protocol.results import LinkError
+from groundstation.protocol.results import LinkError, TransferRejected
+from groundstation.protocol.statustext import StatusTexts, said
 from mavproto import wire as mavlink_wire
 from mavproto.mavlink2 import mavutil
 from mavproto.signing import enable_signing, load_signing_key
@@ -87,6 +88,12 @@ SPIN_MIN_SHARE = 0.7
 SPIN_RETRY = 0.005  # per wait without spinning, added to the estimated share
 
 
+# A refusal's message carries the STATUSTEXTs the vehicle sent from TEXT_LEAD s before the
+# command or transfer began; after the refusal one is waited for up to REFUSAL_TEXT_WAIT s.
+TEXT_LEAD = 1.0
+REFUSAL_TEXT_WAIT = 0.5
+
+
 class _Running:
     """How many transfers are running in this process, over every Link."""
 
@@ -109,6 +116,7 @@ class _Vehicle:
     # the commands waiting for their COMMAND_ACK, and the event that wakes each one's caller
     commands: dict[CommandLong, threading.Event] = field(default_factory=dict)
     latest: dict[str, Any] = field(default_factory=dict)  # last HEARTBEAT, MISSION_CURRENT
+    texts: StatusTexts = field(default_factory=StatusTexts)  # what it said lately (STATUSTEXT)
 
 
 class Link:
@@ -211,6 +219,27 @@ class Link:
             v = self._vehicles.get(system_id)
             return None if v is None else v.latest.get(kind)
 
+    def vehicle_said(self, system_id: int, since: float, wait: float = REFUSAL_TEXT_WAIT) -> str:
+        """`` (vehicle said: "...")`` for the STATUSTEXTs ``system_id`` sent from ``since``
+        (time.monotonic()) on, "" if none: for the message of a refusal. Waits up to
+        ``wait`` s for one (PX4 explains a refused arming ~0.2 s after its COMMAND_ACK),
+        then a moment more for a text in chunks."""
+        deadline = time.monotonic() + wait
+        while True:
+            texts = self._texts_since(system_id, since)
+            if texts or time.monotonic() >= deadline:
+                break
+            time.sleep(0.02)
+        if texts:
+            time.sleep(0.1)
+            texts = self._texts_since(system_id, since)
+        return said(texts)
+
+    def _texts_since(self, system_id: int, since: float) -> list:
+        with self._lock:
+            v = self._vehicles.get(system_id)
+            return [] if v is None else v.texts.since(since, time.monotonic())
+
     def vehicles(self) -> list[VehicleInfo]:
         """Every vehicle heard on this link, in the order first heard."""
         with self._lock:
@@ -250,7 +279,8 @@ class Link:
             self._prepare(transfer)
             self._update_deadline()
         _Running.add(1)
-        limit = None if wait_limit is None else time.monotonic() + wait_limit
+        started = time.monotonic()
+        limit = None if wait_limit is None else started + wait_limit
         try:
             while not v.finished.wait(0.05):
                 if limit is not None and time.monotonic() > limit:
@@ -261,7 +291,11 @@ class Link:
             raise
         finally:
             _Running.add(-1)
-        return transfer.outcome()
+        try:
+            return transfer.outcome()
+        except TransferRejected as exc:  # an error MISSION_ACK: say what the vehicle said
+            exc.append(self.vehicle_said(transfer.target_system, started - TEXT_LEAD))
+            raise
 
     def cancel(self, system_id: int, reason: str = "by the operator") -> None:
         """Cancel the transfer running with ``system_id`` (sends OPERATION_CANCELLED)."""
@@ -485,6 +519,9 @@ class Link:
                 return
             v = self._vehicles.get(sid)
             if v is None:
+                return
+            if kind == "STATUSTEXT":
+                v.texts.receive(msg, now)
                 return
             if kind == "COMMAND_ACK":
                 for cmd, acked in v.commands.items():

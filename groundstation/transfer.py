@@ -27,7 +27,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
-from groundstation.link import Link, ProgressCallback, VehicleInfo
+from groundstation.link import TEXT_LEAD, Link, ProgressCallback, VehicleInfo
 from groundstation.protocol.engine import Clear, Download, Upload, check_items, mavlink
 from groundstation.protocol.results import (
     CommandFailed,
@@ -310,6 +310,7 @@ class _MissionStart:
         self.say = say
         self.timing = timing
         self.steps: list[str] = []
+        self.sent_at = time.monotonic()  # when the last command went out
 
     def done(self, text: str) -> None:
         self.steps.append(text)
@@ -318,13 +319,17 @@ class _MissionStart:
 
     def command(self, cmd: int, params: tuple[float, ...]) -> int | None:
         """The command's MAV_RESULT; None if the vehicle never acknowledged it."""
+        self.sent_at = time.monotonic()
         try:
             return self.link.command_long(self.info, cmd, params, *self.timing)
         except CommandNotAcked:
             return None
 
     def refused(self, what: str, result: int) -> CommandFailed:
-        return CommandFailed(f"{self.who}: {what} refused: {_mav_result(result)}")
+        """The error for a refused command, with what the vehicle said about it (STATUSTEXT:
+        ArduPilot's "PreArm: ...", PX4's "Arming denied: ...")."""
+        said = self.link.vehicle_said(self.sysid, self.sent_at - TEXT_LEAD)
+        return CommandFailed(f"{self.who}: {what} refused: {_mav_result(result)}{said}")
 
     def set_current(self, first: int) -> None:
         """1. The first real item current (MISSION_SET_CURRENT if the command is not taken)."""

@@ -759,10 +759,11 @@ def _px4_rules() -> dict[tuple[int, int], Rule]:
     # Fence items: their own rule (stored as mission_fence_point_s, see _px4_fence).
     for cmd in (*_POLYGON, *_CIRCLE, Command.NAV_FENCE_RETURN_POINT):
         rules[(f, cmd)] = _px4_fence
-    # Rally point: stored as the whole mission_item_s (MavlinkMissionManager::handle_mission_item_both,
-    # MAV_MISSION_TYPE_RALLY), so it comes back through format_mavlink_mission_item like a
-    # mission item: frame 5 or 6 as sent, autocontinue as sent, no params (checked against
-    # PX4 SITL: frame 6 autocontinue 1 and frame 5 autocontinue 0 come back as sent).
+    # Rally point: stored as the whole mission_item_s
+    # (MavlinkMissionManager::handle_mission_item_both, MAV_MISSION_TYPE_RALLY), so it comes
+    # back through format_mavlink_mission_item like a mission item: frame 5 or 6 as sent,
+    # autocontinue as sent, no params (PX4 SITL: frame 6 autocontinue 1 and frame 5
+    # autocontinue 0 come back as sent).
     rules[(r, Command.NAV_RALLY_POINT)] = _px4_located(lambda it: {})
     return rules
 

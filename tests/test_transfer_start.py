@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from types import SimpleNamespace
 
 import pytest
@@ -17,8 +18,10 @@ ARMED = 128
 class FakeLink:
     """Answers COMMAND_LONG from a table (None: never ACKed) and acts on messages sent."""
 
-    def __init__(self, answers: dict[int, int | None], *, armed=False, mode=0, obey=True):
+    def __init__(self, answers: dict[int, int | None], *, armed=False, mode=0, obey=True, said=""):
         self.answers = answers
+        self.said = said  # what vehicle_said returns (the link collects STATUSTEXT)
+        self.said_since: list[float] = []
         self.info = VehicleInfo(1, 1, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 1)
         self.base_mode, self.mode, self.current = (ARMED if armed else 0), mode, 0
         self.obey = obey  # whether SET_MODE / MISSION_SET_CURRENT take effect
@@ -39,6 +42,10 @@ class FakeLink:
             if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
                 self.base_mode |= ARMED
         return result
+
+    def vehicle_said(self, system_id, since, wait=0.5):
+        self.said_since.append(since)
+        return self.said
 
     def send(self, msg):
         self.sent.append(msg.get_type())
@@ -106,6 +113,21 @@ def test_a_refusal_is_an_error_not_a_fallback():
     with pytest.raises(CommandFailed, match="ARM_DISARM \\(arm\\) refused: MAV_RESULT_DENIED"):
         start_mission(link, 1, REPORT)
     assert mavlink.MAV_CMD_MISSION_START not in link.commands
+
+
+def test_a_refusal_says_what_the_vehicle_said():
+    said = ' (vehicle said: "Arming denied: Resolve system health failures first")'
+    link = FakeLink({mavlink.MAV_CMD_COMPONENT_ARM_DISARM: 1}, said=said)
+    t0 = time.monotonic()
+    with pytest.raises(CommandFailed) as err:
+        start_mission(link, 1, REPORT)
+    assert str(err.value) == (
+        "vehicle 1 (sysid 1): MAV_CMD_COMPONENT_ARM_DISARM (arm) refused: "
+        'MAV_RESULT_TEMPORARILY_REJECTED (vehicle said: "Arming denied: Resolve system '
+        'health failures first")'
+    )
+    # the texts asked for are those from just before the arming command on
+    assert len(link.said_since) == 1 and t0 - 1.5 < link.said_since[0] <= time.monotonic()
 
 
 def test_px4_gets_its_main_and_sub_mode():

@@ -44,6 +44,12 @@ class TransferError(MavplanError):
             f"{operation} {detail}"
         )
 
+    def append(self, text: str) -> None:
+        """Add ``text`` to the end of the message (e.g. what the vehicle said)."""
+        if text:
+            self.detail += text
+            self.args = (str(self) + text, *self.args[1:])
+
 
 class TransferTimeout(TransferError):
     """The vehicle stopped answering and every retry ran out."""
