@@ -53,6 +53,7 @@ from groundstation.protocol.engine import (
     VehicleSession,
     mavlink,
 )
+from groundstation.protocol.param import ParamRead
 from groundstation.protocol.results import LinkError, TransferRejected
 from groundstation.protocol.statustext import StatusTexts, said
 from mavproto import wire as mavlink_wire
@@ -115,6 +116,7 @@ class _Vehicle:
     progress_at: float = -math.inf  # when on_progress was last called
     # the commands waiting for their COMMAND_ACK, and the event that wakes each one's caller
     commands: dict[CommandLong, threading.Event] = field(default_factory=dict)
+    reads: dict[ParamRead, threading.Event] = field(default_factory=dict)  # PARAM_REQUEST_READ
     latest: dict[str, Any] = field(default_factory=dict)  # last HEARTBEAT, MISSION_CURRENT
     texts: StatusTexts = field(default_factory=StatusTexts)  # what it said lately (STATUSTEXT)
 
@@ -352,6 +354,46 @@ class Link:
                 v.commands.pop(cmd, None)
         return cmd.outcome()
 
+    def param_read(
+        self,
+        info: VehicleInfo,
+        name: str,
+        *,
+        bytewise: bool = False,
+        timeout: float = 0.5,
+        retries: int = 2,
+    ) -> float | None:
+        """The value of parameter ``name`` (PARAM_REQUEST_READ), None if it never came.
+
+        ``bytewise``: the vehicle copies an integer's bytes into PARAM_VALUE (PX4). The
+        resends and the giving up are :class:`ParamRead`'s; this only does the I/O.
+        """
+        read = ParamRead(
+            info.system_id,
+            info.component_id,
+            name,
+            bytewise=bytewise,
+            timeout=timeout,
+            retries=retries,
+        )
+        answered = threading.Event()
+        with self._lock:
+            v = self._vehicle(info.system_id)
+            v.reads[read] = answered
+            self._send_all(read.start(time.monotonic()))
+        try:
+            while True:
+                with self._lock:
+                    self._send_all(read.poll(time.monotonic()))
+                    if read.done:
+                        break
+                    left = (read.deadline or 0.0) - time.monotonic()
+                answered.wait(max(0.0, min(left, 0.05)))
+        finally:
+            with self._lock:
+                v.reads.pop(read, None)
+        return read.value
+
     def send(self, msg: Any) -> None:
         """Send one message now (signed if the link signs)."""
         with self._lock:
@@ -522,6 +564,12 @@ class Link:
                 return
             if kind == "STATUSTEXT":
                 v.texts.receive(msg, now)
+                return
+            if kind == "PARAM_VALUE":
+                for read, answered in v.reads.items():
+                    read.receive(msg, now)
+                    if read.done:
+                        answered.set()
                 return
             if kind == "COMMAND_ACK":
                 for cmd, acked in v.commands.items():

@@ -24,9 +24,16 @@ from dataclasses import dataclass, field
 
 from groundstation.link import LinkPool
 from groundstation.protocol.results import LinkError, VehicleNotFound
+from groundstation.takeoff_landing import MissionNotFlyable, check_takeoff_landing
 from groundstation.targets import UploadOptions, UploadTarget
 from groundstation.transaction import Interrupt, TransactionReport, upload_transactionally
-from groundstation.transfer import TransferReport, check_upload, start_mission
+from groundstation.transfer import (
+    TransferReport,
+    check_upload,
+    items_for_autopilot,
+    resolve_profile,
+    start_mission,
+)
 from mavproto.items import MissionType
 from planner.errors import MavplanError
 
@@ -76,6 +83,7 @@ class VehicleOutcome:
     error: str | None = None
     seconds: float = 0.0
     transaction: TransactionReport | None = None  # what was kept or restored (our backend)
+    warnings: list[str] = field(default_factory=list)  # e.g. PX4 will not arm with it
 
     @property
     def ok(self) -> bool:
@@ -183,6 +191,15 @@ def _run_ours(
             check_upload(
                 items, info, mission_type, vehicle=target.vehicle, autopilot=options.autopilot
             )
+        # PX4 stores a mission MIS_TKO_LAND_REQ rules out, then will not arm with it
+        profile = resolve_profile(info, options.autopilot)
+        to_send, _ = items_for_autopilot(target.items, profile, MissionType.MISSION)
+        check = check_takeoff_landing(link, info, to_send, profile)
+        if check is not None and check.problem is not None:
+            text = check.message(f"vehicle {target.vehicle} (sysid {info.system_id})")
+            if options.start:
+                raise MissionNotFlyable(text)
+            outcome.warnings.append(text)
 
     done = outcome.transaction = upload_transactionally(
         link,

@@ -41,7 +41,9 @@ from mavproto.modes import (
     PX4_MAIN_MANUAL,
     px4_custom_mode,
 )
+from mavproto.param_encoding import decode_value, encode_value
 from mavproto.profiles import AutopilotProfile, get_profile
+from mavproto.px4_feasibility import default_requirement, requirement_problem
 from planner.errors import MavplanError
 from planner.frame import LocalFrame
 from planner.tracks.flight import NAV_DT, Guidance
@@ -143,6 +145,10 @@ def _parameters(config: VehicleConfig, sysid: int) -> dict[str, _Param]:
             "FW_L1_PERIOD": _Param(period, real),
             "FW_L1_DAMPING": _Param(damping, real),
             "FW_AIRSPD_TRIM": _Param(config.speed, real),
+            # rc.fw_defaults: param set-default MIS_TKO_LAND_REQ 2 (the simulator is a plane)
+            "MIS_TKO_LAND_REQ": _Param(
+                default_requirement(config.profile.vehicle_type), mavlink.MAV_PARAM_TYPE_INT32
+            ),
         }
     params = {
         "SYSID_THISMAV": _Param(sysid, i16, read_only=True),
@@ -265,7 +271,15 @@ class SimVehicle:
             problem = None if force else self._arming_problem()
             if problem is not None:
                 self._emit("arming", f"arming refused: {problem}", now)
-                self._send(_statustext(f"PreArm: {problem}"), now)
+                if self.is_px4:
+                    # Commander: "Arming denied: Resolve system health failures first", a
+                    # 51-character text, so two STATUSTEXT chunks (PX4 SITL sends them so)
+                    for chunk in _statustext_chunks(
+                        "Arming denied: Resolve system health failures first\t", 1
+                    ):
+                        self._send(chunk, now)
+                else:
+                    self._send(_statustext(f"PreArm: {problem}"), now)
                 return False
             self._armed = True
             self._emit("armed", "armed", now)
@@ -415,6 +429,7 @@ class SimVehicle:
         self._last_current = now
         self._mode = "loiter" if self.is_px4 else ("manual" if self._is_plane else "stabilize")
         self._armed = False
+        self._mission_rejected: str | None = None  # PX4: why its mission check failed
         self._current_seq = 0 if self.is_px4 else 1
         self._home_ll = self.config.home
         self._param_queue: list[str] = []
@@ -452,7 +467,10 @@ class SimVehicle:
 
     def _arming_problem(self) -> str | None:
         """AP_Arming::pre_arm_checks, simplified: the simulated sensors are always healthy
-        and the mission checks (ARMING_MIS_ITEMS) are off by default."""
+        and the mission checks (ARMING_MIS_ITEMS) are off by default. PX4: a mission its
+        feasibility check rejected (MIS_TKO_LAND_REQ) fails the health and arming checks."""
+        if self.is_px4 and getattr(self, "_mission_rejected", None):
+            return f"Mission rejected: {self._mission_rejected}"
         return None
 
     def _mission_running(self) -> bool:
@@ -480,6 +498,24 @@ class SimVehicle:
             self._emit(event.kind, event.text, now)
 
     def _on_stored(self, mission_type: int) -> None:
+        if self.is_px4 and mission_type == MissionType.MISSION:
+            # navigator checks a mission when it changes (FeasibilityChecker), with the
+            # parameter as it is then; arming in mission mode is refused while it fails
+            params = getattr(self, "params", {})
+            req = params.get("MIS_TKO_LAND_REQ")
+            self._mission_rejected = (
+                None
+                if req is None
+                else requirement_problem(
+                    self.server.stores[MissionType.MISSION],
+                    int(req.value),
+                    self.profile.vehicle_type,
+                    landed=not self._armed,
+                )
+            )
+        self._replace_flown_mission(mission_type)
+
+    def _replace_flown_mission(self, mission_type: int) -> None:
         # ArduPilot changes the mission in place as items arrive; a flight in progress
         # whose list is replaced goes home rather than fly half of each.
         if mission_type == MissionType.MISSION and self.flight and not self.flight.finished:
@@ -526,8 +562,10 @@ class SimVehicle:
     def _param_value(self, name: str):
         p = self.params[name]
         index = list(self.params).index(name)
+        # PX4 copies an integer's bytes into the float (bytewise), ArduPilot casts it
+        wire = encode_value(p.value, p.param_type, bytewise=self.is_px4)
         return mavlink.MAVLink_param_value_message(
-            name.encode(), float(p.value), p.param_type, len(self.params), index
+            name.encode(), wire, p.param_type, len(self.params), index
         )
 
     def _param_set(self, msg, now: float) -> None:
@@ -536,7 +574,7 @@ class SimVehicle:
         p = self.params.get(name)
         if p is None or p.read_only or not math.isfinite(msg.param_value):
             return
-        value = float(msg.param_value)
+        value = decode_value(msg.param_value, p.param_type, bytewise=self.is_px4)
         if p.param_type != mavlink.MAV_PARAM_TYPE_REAL32:
             value = float(round(value))
         p.value = value
@@ -616,6 +654,9 @@ class SimVehicle:
         force = p2 == _FORCE_ARM_DISARM
         if p1 == 1.0:
             ok = self.arm(now, force=force)
+            if not ok and self.is_px4:
+                # Commander::arm: a failed arming check is TEMPORARILY_REJECTED
+                return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
         elif p1 == 0.0:
             ok = self.disarm(now, force=force)
         else:
@@ -1025,6 +1066,19 @@ def _param_id(raw) -> str:
 
 def _statustext(text: str):
     return mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_CRITICAL, text.encode()[:50])
+
+
+def _statustext_chunks(text: str, ident: int) -> list:
+    """``text`` as STATUSTEXT chunks of 50 bytes with ``id`` ``ident`` (MAVLink 2), the
+    last one shorter."""
+    raw = text.encode()
+    parts = [raw[i : i + 50] for i in range(0, len(raw), 50)] or [b""]
+    if len(parts[-1]) == 50:
+        parts.append(b"")
+    return [
+        mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_CRITICAL, p, ident, k)
+        for k, p in enumerate(parts)
+    ]
 
 
 def _single_v2_packet(data: bytes) -> bool:

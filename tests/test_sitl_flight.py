@@ -137,6 +137,7 @@ def test_ardupilot_seq0_is_home_and_px4_seq0_is_flown():
     ardu = SimVehicle(1, VehicleConfig(**slow), now=0.0)
     ardu.store([home_item, *geodetic_items(points[1:])])
     px4 = SimVehicle(2, VehicleConfig(autopilot="px4", **slow), now=0.0)
+    px4.params["MIS_TKO_LAND_REQ"].value = 0  # the plane's 2 asks for a landing
     px4.store(geodetic_items(points[1:]))
     for v in (ardu, px4):
         assert v.start_mission(0.0)

@@ -100,6 +100,8 @@ def print_notes(console: Console, outcomes: Sequence[VehicleOutcome]) -> None:
                 )
             for note in report.notes:
                 console.print(plain(f"vehicle {vid}: {what}: {note}"), highlight=False)
+        for warning in o.warnings:
+            console.print(plain(f"warning: {warning}"), highlight=False)
         for step in o.start_steps:
             console.print(plain(f"vehicle {vid}: start: {step}"), highlight=False)
 
