@@ -40,23 +40,36 @@ def chunks(t: str, ident: int, severity: int = CRITICAL) -> list:
     return [text(p, severity, ident, k) for k, p in enumerate(parts)]
 
 
-def test_chunks_are_joined_and_the_tab_dropped():
+@pytest.mark.parametrize("ident", [7, 0])  # PX4 chunks its text number 0 too
+def test_chunks_are_joined_and_the_tab_dropped(ident):
     log = StatusTexts()
-    first, second = chunks(DENIED, ident=7)
+    first, second = chunks(DENIED, ident=ident)
     log.receive(first, 1.0)
-    assert log.since(0.0) == []  # not complete yet
+    assert [t.text for t in log.since(0.0)] == [DENIED[:50]]  # as far as it came
     log.receive(second, 1.01)
     [got] = log.since(0.0)
     assert got.text == "Arming denied: Resolve system health failures first"
     assert got.time == 1.01 and got.severity == CRITICAL
 
 
-def test_a_chunk_whose_end_never_comes_is_taken_as_it_is_after_a_second():
+def test_texts_of_id_0_under_50_characters_stand_alone():
+    log = StatusTexts()
+    log.receive(text("PreArm: Throttle below failsafe"), 1.0)
+    log.receive(text("PreArm: Hardware safety switch"), 1.1)
+    assert [t.text for t in log.since(0.0)] == [
+        "PreArm: Throttle below failsafe",
+        "PreArm: Hardware safety switch",
+    ]
+
+
+def test_a_chunk_whose_end_never_comes_is_taken_as_it_is():
     log = StatusTexts()
     log.receive(chunks(DENIED, ident=3)[0], 1.0)
-    assert log.since(0.0, now=1.5) == []
-    [got] = log.since(0.0, now=2.1)
-    assert got.text == DENIED[:50]
+    log.receive(text("next one", ident=3), 1.2)  # chunk 0 of a new text 3: the old one ended
+    assert [t.text for t in log.since(0.0)] == [DENIED[:50], "next one"]
+    log.receive(chunks(DENIED, ident=4)[0], 2.0)
+    [late] = log.since(1.5, now=3.1)  # after CHUNK_TIMEOUT without its end
+    assert late.text == DENIED[:50] and late.time == 2.0
 
 
 def test_info_chatter_is_not_kept_and_the_window_starts_where_asked():

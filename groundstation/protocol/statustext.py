@@ -7,9 +7,10 @@ texts of one vehicle; :func:`said` formats the ones around a refusal for an erro
 message. Pure: fed the messages and the time, like the transfers.
 
 MAVLink 2 STATUSTEXT carries at most 50 characters; a longer text comes as chunks with
-the same non-zero ``id`` and ``chunk_seq`` counting up, the last one shorter than 50
-(PX4 splits "Arming denied: Resolve system health failures first" so). Chunks are
-joined here. PX4 ends texts that it also sends as events with a tab; it is dropped.
+the same ``id`` and ``chunk_seq`` counting up, the last one shorter than 50 (PX4 splits
+"Arming denied: Resolve system health failures first" so, and numbers its texts from 0,
+so id 0 is chunked too, against the spec's "0: not chunked"). Chunks are joined here.
+PX4 ends texts that it also sends as events with a tab; it is dropped.
 """
 
 from __future__ import annotations
@@ -44,28 +45,41 @@ class StatusTexts:
             return
         severity = int(msg.severity)
         raw = _text(msg.text)
+        # PX4 numbers its texts from 0 and chunks text 0 too, so ``id`` 0 is a key like
+        # any other: a text of 50 characters may go on in the next chunk
         ident = int(getattr(msg, "id", 0) or 0)
+        chunk = int(getattr(msg, "chunk_seq", 0) or 0)
         self._expire(now)
-        if ident == 0:
-            self._add(now, severity, raw)
-            return
-        _, _, parts = self._chunks.setdefault(ident, (now, severity, []))
-        parts.append(raw)
+        pending = self._chunks.pop(ident, None)
+        if pending is not None and chunk == 0:
+            self._add(pending[0], pending[1], "".join(pending[2]))  # a new text: the old one ends
+            pending = None
+        if pending is None:
+            pending = (now, severity, [])
+        pending[2].append(raw)
         if len(raw) < MAX_TEXT:
-            del self._chunks[ident]
-            self._add(now, severity, "".join(parts))
+            self._add(now, severity, "".join(pending[2]))
+        else:
+            self._chunks[ident] = pending
 
     def since(self, t0: float, now: float | None = None) -> list[StatusText]:
-        """The texts that arrived at ``t0`` or later (chunks overdue by ``now`` included)."""
+        """The texts that arrived at ``t0`` or later, a text whose chunks are still coming
+        as far as it came."""
         if now is not None:
             self._expire(now)
-        return [t for t in self.texts if t.time >= t0]
+        partial = [
+            StatusText(t, severity, "".join(parts).strip())
+            for t, severity, parts in self._chunks.values()
+            if severity <= MAV_SEVERITY_NOTICE
+        ]
+        texts = [t for t in [*self.texts, *partial] if t.time >= t0]
+        return sorted(texts, key=lambda t: t.time)
 
     def _expire(self, now: float) -> None:
         for ident, (t, severity, parts) in list(self._chunks.items()):
             if now - t > CHUNK_TIMEOUT:
                 del self._chunks[ident]
-                self._add(now, severity, "".join(parts))
+                self._add(t, severity, "".join(parts))
 
     def _add(self, now: float, severity: int, text: str) -> None:
         text = text.strip()
