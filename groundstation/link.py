@@ -296,7 +296,8 @@ class Link:
         try:
             return transfer.outcome()
         except TransferRejected as exc:  # an error MISSION_ACK: say what the vehicle said
-            exc.append(self.vehicle_said(transfer.target_system, started - TEXT_LEAD))
+            # both autopilots send their STATUSTEXT before the MISSION_ACK: no long wait
+            exc.append(self.vehicle_said(transfer.target_system, started - TEXT_LEAD, 0.1))
             raise
 
     def cancel(self, system_id: int, reason: str = "by the operator") -> None:

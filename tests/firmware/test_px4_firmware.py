@@ -54,7 +54,11 @@ pytestmark = pytest.mark.timeout(240)
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "missions" / "cmac-2x6-firmware.yaml"
-SPEEDUP = 5.0  # PX4 times its mission protocol in simulated time (5 s): x10 is too tight here
+# PX4 drops a mission transfer after 5 simulated s without an item
+# (MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT): on a busy machine x5 leaves 1 s of wall time,
+# too little (it then ACKs a resent item ACCEPTED); the transfer tests run at x2, the
+# flight at x5.
+SPEEDUP, FLIGHT_SPEEDUP = 2.0, 5.0
 DENIED = "Arming denied: Resolve system health failures first"  # PX4 Commander's STATUSTEXT
 
 
@@ -83,10 +87,12 @@ def px4_dir():
 
 
 @contextlib.contextmanager
-def px4(firmware, spec: VehicleSpec) -> Iterator[tuple[object, LossyProxy, Tap]]:
+def px4(
+    firmware, spec: VehicleSpec, speedup: float = SPEEDUP
+) -> Iterator[tuple[object, LossyProxy, Tap]]:
     """One PX4 vehicle, ready to arm, behind a relay that taps what it sends."""
     try:
-        fleet = FirmwareFleet(firmware, [spec], speedup=SPEEDUP).__enter__()
+        fleet = FirmwareFleet(firmware, [spec], speedup=speedup).__enter__()
     except FirmwareError as exc:
         _unavailable(str(exc))
     try:
@@ -170,7 +176,8 @@ def planned(tmp_path_factory) -> tuple[Path, Path]:
 
 def upload(relay: LossyProxy, path: Path, *flags: str):
     return CliRunner(env={"COLUMNS": "250"}).invoke(
-        main, ["upload", str(path), "--to", f"1=udpout:127.0.0.1:{relay.port}", *flags]
+        main,
+        ["upload", str(path), "--to", f"1=udpout:127.0.0.1:{relay.port}", "--timeout", "3", *flags],
     )
 
 
@@ -244,7 +251,7 @@ def test_with_mis_tko_land_req_0_the_plan_flies_through_every_task(px4_dir, plan
     radius = {t["id"]: t["radius_m"] for t in tasks}
     spec = airplane(scenario, px4_dir, MIS_TKO_LAND_REQ=0)
     t0 = time.monotonic()
-    with px4(px4_dir, spec) as (_vehicle, relay, tap):
+    with px4(px4_dir, spec, FLIGHT_SPEEDUP) as (_vehicle, relay, tap):
         res = upload(relay, plan, "--fence", "--start")
         assert res.exit_code == 0, res.output
         assert "warning" not in res.output
