@@ -230,7 +230,8 @@ def test_fence_verifies_and_a_mission_px4_will_not_arm_with_is_told(px4_dir, pla
                 start_mission(link, 1, report)
     message = str(err.value)
     assert "MAV_CMD_COMPONENT_ARM_DISARM (arm) refused: MAV_RESULT_TEMPORARILY_REJECTED" in message
-    assert f'vehicle said: "{DENIED}"' in message
+    # (PX4 may have said other things in that second too, e.g. "RTL: unsupported MAV_FRAME")
+    assert "(vehicle said: " in message and f'"{DENIED}"' in message
 
 
 def test_our_px4_answers_do_set_mission_current_as_the_firmware_does():
