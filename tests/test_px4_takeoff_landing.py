@@ -171,3 +171,25 @@ def test_with_the_parameter_at_0_the_same_upload_starts(tmp_path):
         assert "warning" not in res.output
         assert f.wait_for(lambda fl: fl.vehicle(1).flying, 30)
         assert [int(it.command) for it in f.vehicle(1).items(MissionType.MISSION)] == [16] * 4
+
+
+def test_a_vehicle_that_does_not_answer_is_taken_at_px4s_default_for_its_type():
+    from groundstation.takeoff_landing import check_takeoff_landing
+    from mavproto.profiles import PX4
+    from tests.test_statustext import RefusingVehicle  # a PX4 plane that has no parameters
+
+    vehicle = RefusingVehicle()
+    try:
+        with Link(f"udpout:127.0.0.1:{vehicle.port}") as link:
+            info = link.wait_heartbeat(1, 5)
+            check = check_takeoff_landing(link, info, [TAKEOFF, WP, RTL], PX4, read_timeout=0.2)
+    finally:
+        vehicle.close()
+    assert (check.value, check.read, check.problem) == (
+        2,
+        False,
+        "Landing waypoint/pattern required",
+    )
+    assert "MIS_TKO_LAND_REQ is 2 (require a landing, PX4's default for this vehicle type)" in (
+        check.message("vehicle 1 (sysid 1)")
+    )
