@@ -22,6 +22,7 @@ module is skipped (with env CI set it fails).
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import math
 import os
@@ -109,16 +110,16 @@ def px4(
 
 # The GCS link's 50 Hz streams (px4-rc.mavlink) that no test here reads, x5 in wall time:
 # ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW, RC_CHANNELS,
-# ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED, OPTICAL_FLOW_RAD. GLOBAL_POSITION_INT 10 Hz.
+# ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED, OPTICAL_FLOW_RAD. GLOBAL_POSITION_INT 20 Hz.
 _UNREAD_STREAMS = (30, 31, 32, 36, 65, 83, 85, 106)
 
 
 def quiet_streams(relay: LossyProxy, port: int, sysid: int) -> None:
     """MAV_CMD_SET_MESSAGE_INTERVAL from the relay's socket (the link's partner): the
-    streams nobody reads off, GLOBAL_POSITION_INT at 10 Hz."""
+    streams nobody reads off, GLOBAL_POSITION_INT at 20 Hz."""
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
     for _ in range(2):
-        for msg_id, interval in [(m, -1) for m in _UNREAD_STREAMS] + [(33, 100_000)]:
+        for msg_id, interval in [(m, -1) for m in _UNREAD_STREAMS] + [(33, 50_000)]:
             cmd = mavlink.MAVLink_command_long_message(
                 sysid, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, interval, 0, 0, 0, 0, 0
             )
@@ -189,12 +190,22 @@ def airplane(scenario: Path, firmware, **params: float) -> VehicleSpec:
     return VehicleSpec(spec.vehicle, spec.sysid, spec.home, spec.heading, "airplane", params)
 
 
-def distance_m(a: tuple[float, float], b: tuple[float, float]) -> float:
-    """Equirectangular distance, good to well under a metre over a few km."""
-    lat = math.radians((a[0] + b[0]) / 2)
-    dn = math.radians(a[0] - b[0]) * 6371000.0
-    de = math.radians(a[1] - b[1]) * 6371000.0 * math.cos(lat)
-    return math.hypot(dn, de)
+def track_distance_m(track: list[tuple[float, float, float]], point: tuple[float, float]) -> float:
+    """The closest the track (GLOBAL_POSITION_INT fixes, consecutive ones joined by a
+    straight line) came to ``point``, in metres (equirectangular about the point)."""
+    k = math.cos(math.radians(point[0]))
+    xy = [
+        (math.radians(lon - point[1]) * 6371000.0 * k, math.radians(lat - point[0]) * 6371000.0)
+        for lat, lon, _ in track
+    ]
+    best = min((math.hypot(x, y) for x, y in xy), default=math.inf)
+    for (x0, y0), (x1, y1) in itertools.pairwise(xy):
+        dx, dy = x1 - x0, y1 - y0
+        if not 0 < math.hypot(dx, dy) <= 20.0:  # fixes ~1 m apart; a gap is not joined
+            continue
+        t = max(0.0, min(1.0, -(x0 * dx + y0 * dy) / (dx * dx + dy * dy)))
+        best = min(best, math.hypot(x0 + t * dx, y0 + t * dy))
+    return best
 
 
 def test_fence_verifies_and_a_mission_px4_will_not_arm_with_is_told(px4_dir, planned):
@@ -264,7 +275,7 @@ def test_with_mis_tko_land_req_0_the_plan_flies_through_every_task(px4_dir, plan
             with tap.lock:
                 track = list(tap.positions)
             for k in closest:
-                closest[k] = min([closest[k], *(distance_m(p[:2], where[k]) for p in track[-400:])])
+                closest[k] = min(closest[k], track_distance_m(track[-400:], where[k]))
         flown = time.monotonic() - t0
     assert all(closest[k] <= radius[k] for k in closest), (closest, radius, flown)
     print(f"PX4 airplane: closest to each task {closest} m (radius {radius}), {flown:.0f} s wall")
