@@ -53,7 +53,9 @@ from groundstation.protocol.engine import (
     VehicleSession,
     mavlink,
 )
-from groundstation.protocol.results import LinkError
+from groundstation.protocol.param import ParamRead
+from groundstation.protocol.results import LinkError, TransferRejected
+from groundstation.protocol.statustext import StatusTexts, said
 from mavproto import wire as mavlink_wire
 from mavproto.mavlink2 import mavutil
 from mavproto.signing import enable_signing, load_signing_key
@@ -87,6 +89,12 @@ SPIN_MIN_SHARE = 0.7
 SPIN_RETRY = 0.005  # per wait without spinning, added to the estimated share
 
 
+# A refusal's message carries the STATUSTEXTs the vehicle sent from TEXT_LEAD s before the
+# command or transfer began; after the refusal one is waited for up to REFUSAL_TEXT_WAIT s.
+TEXT_LEAD = 1.0
+REFUSAL_TEXT_WAIT = 0.5
+
+
 class _Running:
     """How many transfers are running in this process, over every Link."""
 
@@ -108,7 +116,9 @@ class _Vehicle:
     progress_at: float = -math.inf  # when on_progress was last called
     # the commands waiting for their COMMAND_ACK, and the event that wakes each one's caller
     commands: dict[CommandLong, threading.Event] = field(default_factory=dict)
+    reads: dict[ParamRead, threading.Event] = field(default_factory=dict)  # PARAM_REQUEST_READ
     latest: dict[str, Any] = field(default_factory=dict)  # last HEARTBEAT, MISSION_CURRENT
+    texts: StatusTexts = field(default_factory=StatusTexts)  # what it said lately (STATUSTEXT)
 
 
 class Link:
@@ -211,6 +221,27 @@ class Link:
             v = self._vehicles.get(system_id)
             return None if v is None else v.latest.get(kind)
 
+    def vehicle_said(self, system_id: int, since: float, wait: float = REFUSAL_TEXT_WAIT) -> str:
+        """`` (vehicle said: "...")`` for the STATUSTEXTs ``system_id`` sent from ``since``
+        (time.monotonic()) on, "" if none: for the message of a refusal. Waits up to
+        ``wait`` s for one (PX4 explains a refused arming ~0.2 s after its COMMAND_ACK),
+        then a moment more for a text in chunks."""
+        deadline = time.monotonic() + wait
+        while True:
+            texts = self._texts_since(system_id, since)
+            if texts or time.monotonic() >= deadline:
+                break
+            time.sleep(0.02)
+        if texts:
+            time.sleep(0.1)
+            texts = self._texts_since(system_id, since)
+        return said(texts)
+
+    def _texts_since(self, system_id: int, since: float) -> list:
+        with self._lock:
+            v = self._vehicles.get(system_id)
+            return [] if v is None else v.texts.since(since, time.monotonic())
+
     def vehicles(self) -> list[VehicleInfo]:
         """Every vehicle heard on this link, in the order first heard."""
         with self._lock:
@@ -250,7 +281,8 @@ class Link:
             self._prepare(transfer)
             self._update_deadline()
         _Running.add(1)
-        limit = None if wait_limit is None else time.monotonic() + wait_limit
+        started = time.monotonic()
+        limit = None if wait_limit is None else started + wait_limit
         try:
             while not v.finished.wait(0.05):
                 if limit is not None and time.monotonic() > limit:
@@ -261,7 +293,12 @@ class Link:
             raise
         finally:
             _Running.add(-1)
-        return transfer.outcome()
+        try:
+            return transfer.outcome()
+        except TransferRejected as exc:  # an error MISSION_ACK: say what the vehicle said
+            # both autopilots send their STATUSTEXT before the MISSION_ACK: no long wait
+            exc.append(self.vehicle_said(transfer.target_system, started - TEXT_LEAD, 0.1))
+            raise
 
     def cancel(self, system_id: int, reason: str = "by the operator") -> None:
         """Cancel the transfer running with ``system_id`` (sends OPERATION_CANCELLED)."""
@@ -317,6 +354,46 @@ class Link:
             with self._lock:
                 v.commands.pop(cmd, None)
         return cmd.outcome()
+
+    def param_read(
+        self,
+        info: VehicleInfo,
+        name: str,
+        *,
+        bytewise: bool = False,
+        timeout: float = 0.5,
+        retries: int = 2,
+    ) -> float | None:
+        """The value of parameter ``name`` (PARAM_REQUEST_READ), None if it never came.
+
+        ``bytewise``: the vehicle copies an integer's bytes into PARAM_VALUE (PX4). The
+        resends and the giving up are :class:`ParamRead`'s; this only does the I/O.
+        """
+        read = ParamRead(
+            info.system_id,
+            info.component_id,
+            name,
+            bytewise=bytewise,
+            timeout=timeout,
+            retries=retries,
+        )
+        answered = threading.Event()
+        with self._lock:
+            v = self._vehicle(info.system_id)
+            v.reads[read] = answered
+            self._send_all(read.start(time.monotonic()))
+        try:
+            while True:
+                with self._lock:
+                    self._send_all(read.poll(time.monotonic()))
+                    if read.done:
+                        break
+                    left = (read.deadline or 0.0) - time.monotonic()
+                answered.wait(max(0.0, min(left, 0.05)))
+        finally:
+            with self._lock:
+                v.reads.pop(read, None)
+        return read.value
 
     def send(self, msg: Any) -> None:
         """Send one message now (signed if the link signs)."""
@@ -485,6 +562,15 @@ class Link:
                 return
             v = self._vehicles.get(sid)
             if v is None:
+                return
+            if kind == "STATUSTEXT":
+                v.texts.receive(msg, now)
+                return
+            if kind == "PARAM_VALUE":
+                for read, answered in v.reads.items():
+                    read.receive(msg, now)
+                    if read.done:
+                        answered.set()
                 return
             if kind == "COMMAND_ACK":
                 for cmd, acked in v.commands.items():
