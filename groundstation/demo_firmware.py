@@ -31,7 +31,11 @@ from sitl_firmware import FirmwareFleet, find_firmware
 from sitl_firmware.detect import ARDUPILOT
 from sitl_firmware.scenario import scenario_specs
 
-DEFAULT_SPEEDUP = 10.0
+# ArduPilot's mission protocol times out in wall-clock-like steps (1 s re-request, 8 s
+# cancel) that SITL scales: x10 leaves 0.1 s / 0.8 s. PX4 drops a transfer after 5
+# simulated seconds and re-requests every 0.25 (MavlinkMissionManager), which at x8 on two
+# busy cores lost every upload here (x4: none in 6): PX4 flies at x4.
+DEFAULT_SPEEDUP = {"ardupilot": 10.0, "px4": 4.0}
 TAKEOFF_SIM_S = 120.0  # simulated s a takeoff and climb may add to the plan's flight
 HOME_RADIUS_M = 250.0  # RTL followed until this close to home (ArduPlane loiters there)
 RTL_SIM_S = 180.0  # ... or this long after the last waypoint
@@ -58,7 +62,7 @@ def fly_on_firmware(
     from groundstation.demo import _upload
 
     firmware = find_firmware(firmware_dir)
-    speedup = DEFAULT_SPEEDUP if speedup is None else speedup
+    speedup = DEFAULT_SPEEDUP[firmware.kind] if speedup is None else speedup
     planned = {p.vehicle.id for p in plans}
     specs = [s for s in scenario_specs(scenario, firmware) if s.vehicle in planned]
     by_id = {p.vehicle.id: p for p in plans}

@@ -10,14 +10,10 @@ fleet never collides with another firmware already running:
   5763+10N. A vehicle may instead send SERIAL0 to a UDP port
   (``VehicleSpec.serial0 = "udpclient:127.0.0.1:P"``; the ground station then
   listens with ``udpin:127.0.0.1:P``).
-- PX4 ``-i N``: the ground-station link on UDP 18570+N and the onboard link on 14580+N.
-  A PX4 UDP link answers only the first address that spoke to it, for the life of the
-  process (``MavlinkReceiver::run``: ``set_client_source_initialized`` once, never reset),
-  so a second ``mavplan`` command, from another port, would never be answered. The fleet
-  therefore speaks to each link from one socket of its own, a relay
-  (:class:`sitl_mock.relay.LossyProxy`, lossless) that any number of ground stations can
-  dial one after another: ``udpout:127.0.0.1:18600+N`` (the ground-station link) and
-  ``udpout:127.0.0.1:18700+N`` (the onboard link, for the readiness check and telemetry).
+- PX4 ``-i N``: the ground-station link on UDP 18570+N, reached through a hub of the
+  fleet's (:mod:`sitl_firmware.relay`) at ``udpout:127.0.0.1:18600+N``, which any number
+  of ground stations share (a PX4 UDP link answers only its first partner); the second
+  port is the same hub.
 
 The parameters derived from the scenario (:mod:`sitl_firmware.params`) go to
 ArduPilot as a second ``--defaults`` file and to PX4 as ``PX4_PARAM_<NAME>``
@@ -42,6 +38,7 @@ from pathlib import Path
 
 from sitl_firmware.detect import ARDUPILOT, Firmware, FirmwareError
 from sitl_firmware.ready import Readiness, wait_ready
+from sitl_firmware.relay import Hub
 
 HOST = "127.0.0.1"
 BOOT_SIM_S = 40.0  # simulated s a firmware may take to be armable (GPS, EKF): ~20 seen
@@ -52,10 +49,9 @@ STOP_WAIT_S = 5.0  # SIGTERM, then SIGKILL after this
 # starves any Python ground station sharing two cores. Once ready, the fleet asks each link
 # for the loud ones at STREAM_HZ (MAV_CMD_SET_MESSAGE_INTERVAL, per link in PX4:
 # MavlinkReceiver::set_message_interval), as a telemetry radio's rates would be.
-STREAM_HZ = 4.0  # simulated Hz (GLOBAL_POSITION_INT 10 Hz on the second port)
+STREAM_HZ = 4.0  # simulated Hz (GLOBAL_POSITION_INT 10 Hz)
 LISTEN_S = 0.5  # wall s of listening to find the loud streams
-PX4_GCS_RELAY = 18600  # + instance: our relay to PX4's ground-station link (18570 + N)
-PX4_CHECK_RELAY = 18700  # + instance: our relay to PX4's onboard link (14580 + N)
+PX4_GCS_RELAY = 18600  # + instance: our hub in front of PX4's ground-station link (18570+N)
 MAX_INSTANCE = 99
 
 
@@ -83,7 +79,7 @@ class FirmwareVehicle:
     connection: str  # what `mavplan upload --to` takes
     check_connection: str  # a second port, for the readiness check and telemetry
     readiness: Readiness | None = None
-    relays: list = field(default_factory=list)  # PX4: our sockets in front of its links
+    relays: list = field(default_factory=list)  # PX4: our hub in front of its link
 
     @property
     def pid(self) -> int:
@@ -136,7 +132,7 @@ class _InstanceLock:
 def _instance_ports(kind: str, n: int) -> list[tuple[int, int]]:
     if kind == ARDUPILOT:
         return [(5760 + 10 * n + k, socket.SOCK_STREAM) for k in (0, 2, 3)]
-    ports = (18570, 14580, 14280, 13030, 19450, PX4_GCS_RELAY, PX4_CHECK_RELAY)
+    ports = (18570, 14580, 14280, 13030, 19450, PX4_GCS_RELAY)
     return [(p + n, socket.SOCK_DGRAM) for p in ports]
 
 
@@ -208,10 +204,10 @@ def _px4_bin(firmware: Firmware, root: Path) -> Path:
 def _quiet_px4(v: FirmwareVehicle, speedup: float) -> None:
     """Bring PX4's SITL stream rates down to a radio's on both links: every message heard
     faster than twice STREAM_HZ (simulated) is asked for at STREAM_HZ; GLOBAL_POSITION_INT
-    at 10 Hz on the second port (telemetry)."""
+    at 10 Hz (telemetry)."""
     from mavproto.mavlink2 import mavutil
 
-    for connection, fast in ((v.connection, ()), (v.check_connection, (33,))):
+    for connection, fast in ((v.connection, (33,)),):
         conn = mavutil.mavlink_connection(connection, source_system=255, source_component=190)
         try:
             conn.mav.heartbeat_send(6, 8, 0, 0, 0)
@@ -358,12 +354,7 @@ class FirmwareFleet:
         self.on_status(f"vehicle {spec.vehicle}: started {Path(argv[0]).name} pid {process.pid}")
         vehicle = FirmwareVehicle(spec, n, process, workdir, connection, check)
         if self.firmware.kind != ARDUPILOT:
-            from sitl_mock.relay import LossyProxy
-
-            vehicle.relays = [
-                LossyProxy(18570 + n, port=PX4_GCS_RELAY + n),
-                LossyProxy(14580 + n, port=PX4_CHECK_RELAY + n),
-            ]
+            vehicle.relays = [Hub(18570 + n, PX4_GCS_RELAY + n)]
         return vehicle
 
     def _ardupilot_argv(self, spec: VehicleSpec, n: int, workdir: Path):
@@ -426,7 +417,7 @@ class FirmwareFleet:
         assert self.firmware.etc is not None
         argv = [str(bindir / "px4"), "-d", "-i", str(n), str(self.firmware.etc)]
         connection = f"udpout:{HOST}:{PX4_GCS_RELAY + n}"
-        return argv, connection, f"udpout:{HOST}:{PX4_CHECK_RELAY + n}"
+        return argv, connection, connection  # the hub serves both
 
     def _wait(self, v: FirmwareVehicle) -> None:
         name = f"vehicle {v.spec.vehicle} ({self.firmware.label()} instance {v.instance})"

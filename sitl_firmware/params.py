@@ -2,8 +2,8 @@
 
 - ``speed``: ArduPlane AIRSPEED_CRUISE, PX4 FW_AIRSPD_TRIM (the minimum and maximum
   airspeeds widened to hold it).
-- ``max_turn_rate``: the bank of a level turn at that rate, atan(V w / g): ArduPlane
-  ROLL_LIMIT_DEG, PX4 FW_R_LIM.
+- ``max_turn_rate``: the bank of a level turn at TURN_RATE_FRACTION of that rate,
+  atan(V 0.85 w / g): ArduPlane ROLL_LIMIT_DEG, PX4 FW_R_LIM.
 - ``guidance.period`` / ``damping``: ArduPlane NAVL1_PERIOD / NAVL1_DAMPING; PX4 flies
   NPFG, not L1: NPFG_PERIOD / NPFG_DAMPING.
 - ``guidance.wp_radius``: ArduPlane WP_RADIUS, PX4 NAV_ACC_RAD.
@@ -23,6 +23,11 @@ import math
 from planner.scenario import Vehicle
 
 G = 9.80665  # m/s^2
+# The firmware limits bank, not turn rate; the same bank turns faster as the airspeed dips in
+# a turn, and the roll loop overshoots its demand. Measured on ArduPlane 4.5.7 at 13 m/s with
+# the bank of the full rate: up to 1.22 x the rate. The bank limit is that of this fraction
+# of the scenario's rate, so the flown rate stays near the plan's.
+TURN_RATE_FRACTION = 0.85
 
 # ArduPlane's ROLL_LIMIT_DEG range (Parameters.cpp: 0..90) and PX4's FW_R_LIM (35..90).
 _AP_ROLL = (10.0, 65.0)
@@ -33,6 +38,10 @@ def bank_for_turn_rate(speed: float, turn_rate_deg: float) -> float:
     """Bank angle (deg) of a coordinated level turn at ``turn_rate_deg`` and ``speed``:
     w = g tan(phi) / V."""
     return math.degrees(math.atan(speed * math.radians(turn_rate_deg) / G))
+
+
+def _bank(vehicle: Vehicle) -> float:
+    return bank_for_turn_rate(vehicle.speed, TURN_RATE_FRACTION * vehicle.max_turn_rate)
 
 
 def _clip(value: float, bounds: tuple[float, float]) -> float:
@@ -48,9 +57,9 @@ def ardupilot_params(vehicle: Vehicle, frame: str = "plane") -> dict[str, float]
     v = vehicle.speed
     return {
         "AIRSPEED_CRUISE": v,
-        "AIRSPEED_MIN": min(10.0, round(0.6 * v, 1)),
+        "AIRSPEED_MIN": min(10.0, round(0.75 * v, 1)),
         "AIRSPEED_MAX": max(30.0, round(1.4 * v, 1)),
-        "ROLL_LIMIT_DEG": round(_clip(bank_for_turn_rate(v, vehicle.max_turn_rate), _AP_ROLL), 1),
+        "ROLL_LIMIT_DEG": round(_clip(_bank(vehicle), _AP_ROLL), 1),
         "NAVL1_PERIOD": g.period,
         "NAVL1_DAMPING": g.damping,
         "WP_RADIUS": g.wp_radius,
@@ -65,9 +74,9 @@ def px4_params(vehicle: Vehicle, frame: str = "airplane") -> dict[str, float]:
     v = vehicle.speed
     return {
         "FW_AIRSPD_TRIM": v,
-        "FW_AIRSPD_MIN": min(10.0, round(0.6 * v, 1)),
+        "FW_AIRSPD_MIN": min(10.0, round(0.75 * v, 1)),
         "FW_AIRSPD_MAX": max(20.0, round(1.4 * v, 1)),
-        "FW_R_LIM": round(_clip(bank_for_turn_rate(v, vehicle.max_turn_rate), _PX4_ROLL), 1),
+        "FW_R_LIM": round(_clip(_bank(vehicle), _PX4_ROLL), 1),
         "NPFG_PERIOD": g.period,
         "NPFG_DAMPING": g.damping,
         "NAV_ACC_RAD": g.wp_radius,

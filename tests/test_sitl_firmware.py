@@ -16,7 +16,12 @@ from planner.load import load_scenario
 from sitl_firmware import FirmwareError, FirmwareFleet, find_firmware
 from sitl_firmware.detect import ARDUPILOT, PX4
 from sitl_firmware.fleet import free_instances
-from sitl_firmware.params import ardupilot_params, bank_for_turn_rate, px4_params
+from sitl_firmware.params import (
+    TURN_RATE_FRACTION,
+    ardupilot_params,
+    bank_for_turn_rate,
+    px4_params,
+)
 from sitl_firmware.scenario import count_specs, scenario_specs
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,20 +64,22 @@ def test_a_directory_without_firmware_says_what_was_looked_for(tmp_path):
         find_firmware(tmp_path / "missing")
 
 
-def test_the_bank_limit_is_that_of_a_level_turn_at_the_planned_rate():
+def test_the_bank_limit_is_that_of_a_level_turn_below_the_planned_rate():
     # w = g tan(phi) / V: 20 m/s at 12 deg/s banks atan(20 * 0.2094 / 9.80665) = 23.1 deg
     assert bank_for_turn_rate(20.0, 12.0) == pytest.approx(23.13, abs=0.01)
     v = load_scenario(SCENARIO).vehicles[0]
+    assert (v.speed, v.max_turn_rate) == (13.0, 12.0)
     ap = ardupilot_params(v)
-    assert ap["AIRSPEED_CRUISE"] == 20.0
-    assert ap["ROLL_LIMIT_DEG"] == pytest.approx(23.1)
+    assert ap["AIRSPEED_CRUISE"] == 13.0
     assert (ap["NAVL1_PERIOD"], ap["NAVL1_DAMPING"], ap["WP_RADIUS"]) == (15.0, 0.75, 50.0)
-    assert ap["AIRSPEED_MIN"] < 20.0 < ap["AIRSPEED_MAX"]
+    assert ap["AIRSPEED_MIN"] < 13.0 < ap["AIRSPEED_MAX"]
+    # the bank of TURN_RATE_FRACTION of the rate: the flown rate, higher at a lower airspeed
+    # or a roll overshoot, stays near the plan's
+    turn = math.degrees(9.80665 * math.tan(math.radians(ap["ROLL_LIMIT_DEG"])) / 13.0)
+    assert turn == pytest.approx(TURN_RATE_FRACTION * 12.0, abs=0.05)
     px = px4_params(v)
-    assert px["FW_AIRSPD_TRIM"] == 20.0 and px["NAV_ACC_RAD"] == 50.0
+    assert px["FW_AIRSPD_TRIM"] == 13.0 and px["NAV_ACC_RAD"] == 50.0
     assert px["FW_R_LIM"] == 35.0  # PX4's FW_R_LIM has a minimum of 35 deg
-    turn = math.degrees(9.80665 * math.tan(math.radians(ap["ROLL_LIMIT_DEG"])) / 20.0)
-    assert turn == pytest.approx(12.0, abs=0.05)
 
 
 def test_scenario_vehicles_start_at_their_start_with_their_heading_and_system_id(tmp_path):

@@ -1,5 +1,6 @@
-# A scenario the SITL firmware's airframes can fly (ArduPlane's and PX4's SIH plane,
-# about 20 m/s): 2 vehicles, 6 tasks, 2 zones, a few km around ArduPilot's CMAC test field.
+# A scenario the SITL firmware's airframes can fly (ArduPlane's plane model and PX4's SIH
+# airplane, which tops out near 14 m/s): 2 vehicles at 13 m/s, 6 tasks, 2 zones, a few km
+# around ArduPilot's CMAC test field.
 # `mavplan demo --firmware DIR` flies it; `mavplan sitl --firmware DIR --scenario` starts it.
 name: cmac-2x6-firmware
 origin: {lat: -35.363261, lon: 149.165230, alt: 584}
@@ -12,9 +13,9 @@ mission:
   end: land   # PX4 fixed wings arm only with a landing (MIS_TKO_LAND_REQ)
   takeoff: true
 vehicles:
-  - {id: 1, position: [0, 0], heading: 0, speed: 20, max_turn_rate: 12, cost_weight: 0.01, range: 30000,
+  - {id: 1, position: [0, 0], heading: 0, speed: 13, max_turn_rate: 12, cost_weight: 0.01, range: 30000,
      guidance: {period: 15, damping: 0.75, wp_radius: 50}}
-  - {id: 2, position: [300, 0], heading: 0, speed: 20, max_turn_rate: 12, cost_weight: 0.01, range: 30000,
+  - {id: 2, position: [300, 0], heading: 0, speed: 13, max_turn_rate: 12, cost_weight: 0.01, range: 30000,
      guidance: {period: 15, damping: 0.75, wp_radius: 50}}
 tasks:
   - {id: t1, position: [-900, 1800], score: 50, discount: 0.001}
