@@ -220,8 +220,12 @@ def _vehicle_report(scenario: Scenario, plan, rec: Recording, items, shift: int)
         if len(inside) and inside[0]:
             breaches.append(Breach(z.id, FlightPart.MISSION, float(t[0])))
     rate = turn_rate(t, np.asarray(rec.course))
-    moving = np.asarray(rec.speed) > 0.5 * plan.vehicle.speed
-    mission_rate = np.abs(rate[:split][moving[:split]]) if len(rate) else np.zeros(0)
+    # The turn rate is the planned track's: judged from the first waypoint after NAV_TAKEOFF
+    # (a runway roll, the climb-out and the turn back onto the track are the autopilot's own:
+    # the planner does not model them) to the last waypoint, at half the cruise speed or more.
+    joined = reached.get(2, math.inf) if scenario.mission.takeoff else 0.0
+    flying = (np.asarray(rec.speed) > 0.5 * plan.vehicle.speed) & (t >= joined)
+    mission_rate = np.abs(rate[:split][flying[:split]]) if len(rate) else np.zeros(0)
     report = VehicleReport(
         vehicle=plan.vehicle.id,
         system_id=rec.sysid,
@@ -242,7 +246,8 @@ def _vehicle_report(scenario: Scenario, plan, rec: Recording, items, shift: int)
         turn_rate_margin=TURN_RATE_MARGIN,
     )
     t_split = float(t_last) if t_last is not None else float(t[-1]) if len(t) else 0.0
-    flown = FlownTrack(plan.vehicle.id, mission_xy, rtl_xy, t_split, t, rate)
+    shown = np.where(np.asarray(rec.speed) > 0.5 * plan.vehicle.speed, rate, np.nan)
+    flown = FlownTrack(plan.vehicle.id, mission_xy, rtl_xy, t_split, t, shown)
     return report, flown
 
 
