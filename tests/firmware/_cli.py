@@ -1,0 +1,68 @@
+"""mavplan's own commands, as an operator runs them, for the firmware tests."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+
+from click.testing import CliRunner, Result
+
+from groundstation.cli import main
+from groundstation.link import Link
+from groundstation.protocol.timing import Timeouts
+from groundstation.transfer import download_mission
+from mavproto.items import MissionItem, MissionType
+from mavproto.profiles import AutopilotProfile
+
+
+def mavplan(*args: str) -> Result:
+    """``mavplan ARGS`` in this process (click's runner), wide enough not to wrap errors."""
+    return CliRunner(env={"COLUMNS": "300"}).invoke(main, list(args))
+
+
+def words(result: Result) -> str:
+    """The output on one line, whitespace collapsed (a table cell may wrap)."""
+    return " ".join(result.output.split())
+
+
+def held(
+    connection: str,
+    mission_type: int = MissionType.MISSION,
+    *,
+    system_id: int | None = None,
+    signing_key: bytes | None = None,
+) -> list[MissionItem]:
+    """What the firmware holds of ``mission_type``, read by download over ``connection``
+    (the vehicle's second port in these tests, never the link under test)."""
+    with Link(connection, signing_key=signing_key) as link:
+        items, _ = download_mission(
+            link,
+            mission_type,
+            system_id=system_id,
+            timeouts=Timeouts(ack=1.0, item=0.25, retries=5),
+            heartbeat_timeout=10,
+        )
+    return items
+
+
+def same_as_stored(
+    sent: Sequence[MissionItem],
+    got: Sequence[MissionItem],
+    profile: AutopilotProfile,
+    mission_type: int = MissionType.MISSION,
+    *,
+    home: bool = True,
+) -> str | None:
+    """None if ``got`` is ``sent`` as ``profile`` stores it (item by item, as on the wire,
+    seq and current aside);
+    else the first difference. With ``home`` item 0 is the vehicle's own home: its
+    command and frame must match, not its position."""
+    if len(sent) != len(got):
+        return f"{len(sent)} items sent, {len(got)} held"
+    for i, (a, b) in enumerate(zip(sent, got, strict=True)):
+        want = profile.stored(replace(a, mission_type=int(mission_type)), MissionType(mission_type))
+        if home and i == 0:
+            want = replace(want, x=b.x, y=b.y, z=b.z)
+        if not want.same_on_wire(b):
+            return f"item {i}: {want.wire_difference(b)}"
+    return None
