@@ -87,8 +87,10 @@ class FleetStarter:
         try:
             fleet.start()
         except FirmwareError as exc:
-            pytest.fail(f"{firmware.label()} firmware did not start: {exc}", pytrace=False)
-        return fleet
+            why = str(exc)
+        else:
+            return fleet
+        pytest.fail(f"{firmware.label()} firmware did not start: {why}", pytrace=False)
 
     def stop_all(self) -> None:
         while self.fleets:
