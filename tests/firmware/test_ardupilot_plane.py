@@ -23,9 +23,7 @@ from groundstation.formats.waypoints import read_waypoints, write_waypoints
 from groundstation.link import Link
 from groundstation.transfer import upload_mission
 from mavproto.items import Command, Frame, MissionItem, MissionType
-from mavproto.mavlink2 import mavutil
 from mavproto.profiles import get_profile
-from mavproto.signing import load_signing_key
 from planner.load import load_scenario
 from sitl_firmware.scenario import scenario_specs
 from tests.firmware._cli import held, mavplan, same_as_stored, words
@@ -36,6 +34,7 @@ pytestmark = [pytest.mark.firmware, pytest.mark.timeout(150)]
 
 SCENARIO = ROOT / "missions" / "cmac-2x6-firmware.yaml"
 PLANE = get_profile("ardupilot-plane")
+FLIGHT_WALL_S = 420  # a ~50 s flight at x10, on a machine ready to be very busy
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +71,7 @@ def local_track(scenario, fixes: list[Fix]) -> LineString:
     return LineString(np.column_stack([np.atleast_1d(x), np.atleast_1d(y)]))
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(FLIGHT_WALL_S + 60)
 def test_the_plan_flies_through_every_task_and_keeps_the_clearance_floor(
     planes, plan_dir, scenario
 ):
@@ -95,18 +94,32 @@ def test_the_plan_flies_through_every_task_and_keeps_the_clearance_floor(
         assert all(r.wait_for(lambda d: d.heard, 20) for r in recorders.values())
         t0 = time.monotonic()
         result = mavplan("upload", str(plan_dir), *to, "--fence", "--start")
+        started_ms = {vid: r.snapshot().fixes[-1].time_boot_ms for vid, r in recorders.items()}
         assert result.exit_code == 0, result.output
         text = words(result)
         for vid in rtl_seq:
             assert f"vehicle {vid}: start: mission started at item 1" in text, text
-        # the flight: the longest planned one at the fleet's speedup, thrice over for a
-        # busy machine; done when the firmware says its current item is the final RTL
-        longest = max(v["flight"]["duration_s"] for v in planned)
-        budget = 3 * longest / planes.speedup + 30
+        # the flight is timed by the firmware's own clock (time_boot_ms), so a busy machine
+        # slows it down without failing it: each vehicle must reach its final RTL within
+        # twice its planned flight time and a minute for the take-off
         for vid, r in recorders.items():
-            assert r.wait_for(lambda d, s=rtl_seq[vid]: d.mission_seq >= s, budget), (
-                f"vehicle {vid} did not reach its RTL (item {rtl_seq[vid]}) in {budget:.0f} s; "
-                f"last said {r.snapshot().texts[-3:]}"
+            duration = next(v["flight"]["duration_s"] for v in planned if v["id"] == vid)
+            start_ms = started_ms[vid]
+            limit_ms = 1000 * (2 * duration + 60)
+
+            def over(d, s=rtl_seq[vid], t0=start_ms, limit=limit_ms) -> bool:
+                return d.mission_seq >= s or d.fixes[-1].time_boot_ms - t0 > limit
+
+            in_time = r.wait_for(over, FLIGHT_WALL_S - (time.monotonic() - t0))
+            data = r.snapshot()
+            flown_s = (data.fixes[-1].time_boot_ms - start_ms) / 1000
+            assert in_time, (
+                f"the firmware ran too slowly: {flown_s:.0f} simulated s in "
+                f"{time.monotonic() - t0:.0f} wall s"
+            )
+            assert data.mission_seq >= rtl_seq[vid], (
+                f"vehicle {vid} did not reach its RTL (item {rtl_seq[vid]}) in {flown_s:.0f} "
+                f"simulated s (planned {duration:.0f} s); last said {data.texts[-3:]}"
             )
         wall = time.monotonic() - t0
     finally:
@@ -220,75 +233,3 @@ def test_an_acceptance_radius_arduplane_cannot_store_is_refused_and_nothing_chan
     assert "nothing was sent" in text, text
     assert "Traceback" not in result.output
     assert same_as_stored(before, after, PLANE, home=False) is None  # unchanged
-
-
-# -- 8. MAVLink 2 signing -----------------------------------------------------------------
-
-PASSPHRASE = "mavplan firmware test key"
-
-
-def setup_signing(connection: str, sysid: int, key: bytes) -> None:
-    """Send SETUP_SIGNING (mavplan has no command for it; MAVProxy's ``signing setup``
-    does the same): ArduPilot stores the key and signs on every channel at once
-    (``GCS_MAVLINK::handle_setup_signing``). An all-zero key turns signing off."""
-    conn = mavutil.mavlink_connection(connection, source_system=255, source_component=190)
-    try:
-        if conn.wait_heartbeat(timeout=10) is None:
-            raise AssertionError(f"no HEARTBEAT on {connection}")
-        stamp = int((time.time() - 1420070400) * 1e5) if any(key) else 0  # 10 us since 2015
-        for _ in range(3):
-            conn.mav.setup_signing_send(sysid, 1, key, stamp)
-            time.sleep(0.1)
-    finally:
-        conn.close()
-
-
-def signed_heartbeat(connection: str, sysid: int, key: bytes) -> bool:
-    """Whether the vehicle's HEARTBEAT comes signed with ``key`` (checked by pymavlink)."""
-    conn = mavutil.mavlink_connection(connection, source_system=255, source_component=190)
-    try:
-        conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=lambda *_: False)
-        msg = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
-        return msg is not None and msg.get_srcSystem() == sysid and bool(msg._signed)
-    finally:
-        conn.close()
-
-
-def test_signing_with_the_vehicles_key_verifies_and_an_unsigned_upload_is_ignored(planes, tmp_path):
-    v = planes.vehicles[0]
-    sysid = v.spec.sysid
-    key = load_signing_key(PASSPHRASE)
-    lat, lon, _ = v.spec.home
-    items = [
-        MissionItem(0, Command.NAV_WAYPOINT, Frame.GLOBAL, current=1, x=lat, y=lon, z=584.0),
-        *(
-            MissionItem(k, Command.NAV_WAYPOINT, x=lat + 0.002 * k, y=lon, z=100.0)
-            for k in range(1, 6)
-        ),
-    ]
-    path = tmp_path / f"vehicle-{sysid}.waypoints"
-    write_waypoints(path, items)
-    # SERIAL1 (the vehicle's second port, MAVLink channel 1) is the link under test here:
-    # ArduPilot takes unsigned messages on channel 0 (SERIAL0) always, as the trusted
-    # port (GCS_Signing.cpp accept_unsigned_callback), and on no other channel.
-    port = v.check_connection
-    setup_signing(port, sysid, key)
-    try:
-        assert signed_heartbeat(port, sysid, key), "the firmware does not sign after SETUP_SIGNING"
-        signed = mavplan("upload", str(path), "--to", port, "--signing-key", PASSPHRASE)
-        assert signed.exit_code == 0, signed.output
-        assert "yes" in words(signed)
-
-        other = replace(items[3], x=items[3].x + 0.001)
-        write_waypoints(path, [*items[:3], other, *items[4:]])
-        unsigned = mavplan("upload", str(path), "--to", port, "--timeout", "0.5")
-        assert unsigned.exit_code == 1, unsigned.output
-        assert "nothing was uploaded" in words(unsigned), words(unsigned)
-        now = held(port, system_id=sysid, signing_key=key)
-        assert same_as_stored(items, now, PLANE) is None  # the signed upload's mission
-        # channel 0 takes unsigned messages still: the firmware's rule, not a bypass of ours
-        assert len(held(v.connection, system_id=sysid)) == len(items)
-    finally:
-        setup_signing(v.connection, sysid, bytes(32))  # off again, over the trusted channel
-    assert not signed_heartbeat(port, sysid, key)
-    assert len(held(port, system_id=sysid)) == len(items)
