@@ -54,3 +54,7 @@ class _Group(LazyGroup):
 )
 def main() -> None:
     """Multi-UAV mission planning and verified MAVLink mission upload."""
+
+
+if __name__ == "__main__":  # `python -m groundstation.cli`, as the tests' subprocesses run it
+    main()

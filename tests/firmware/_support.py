@@ -92,6 +92,17 @@ class FleetStarter:
             return fleet
         pytest.fail(f"{firmware.label()} firmware did not start: {why}", pytrace=False)
 
+    def exited(self) -> str:
+        """The vehicles whose process has ended, in words ("" while all run): a firmware
+        killed from outside or crashed shows here, not as a silent port."""
+        gone = [
+            f"vehicle {v.spec.vehicle} (pid {v.pid}) exited with code {v.process.returncode}"
+            for fleet in self.fleets
+            for v in fleet.vehicles
+            if v.process.poll() is not None
+        ]
+        return "; ".join(gone)
+
     def stop_all(self) -> None:
         while self.fleets:
             self.fleets.pop().stop()

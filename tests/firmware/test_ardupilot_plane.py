@@ -56,6 +56,15 @@ def planes(ardupilot_firmware, module_firmware_fleet, scenario):
     return module_firmware_fleet(ardupilot_firmware, scenario_specs(scenario, ardupilot_firmware))
 
 
+@pytest.fixture(autouse=True)
+def still_running(module_firmware_fleet):
+    """After each test: every firmware process of the module still runs (else say which
+    ended and how, rather than leave the next test facing a silent port)."""
+    yield
+    gone = module_firmware_fleet.exited()
+    assert not gone, gone
+
+
 def plan_index(plan_dir: Path) -> dict:
     return json.loads((plan_dir / "plan.json").read_text())
 
@@ -73,7 +82,7 @@ def local_track(scenario, fixes: list[Fix]) -> LineString:
 
 @pytest.mark.timeout(FLIGHT_WALL_S + 60)
 def test_the_plan_flies_through_every_task_and_keeps_the_clearance_floor(
-    planes, plan_dir, scenario
+    planes, plan_dir, scenario, module_firmware_fleet
 ):
     index = plan_index(plan_dir)
     vehicles = {str(v.spec.vehicle): v for v in planes.vehicles}
@@ -108,11 +117,13 @@ def test_the_plan_flies_through_every_task_and_keeps_the_clearance_floor(
             limit_ms = 1000 * (2 * duration + 60)
 
             def over(d, s=rtl_seq[vid], t0=start_ms, limit=limit_ms) -> bool:
-                return d.mission_seq >= s or d.fixes[-1].time_boot_ms - t0 > limit
+                done = d.mission_seq >= s or d.fixes[-1].time_boot_ms - t0 > limit
+                return done or bool(module_firmware_fleet.exited())
 
             in_time = r.wait_for(over, FLIGHT_WALL_S - (time.monotonic() - t0))
             data = r.snapshot()
             flown_s = (data.fixes[-1].time_boot_ms - start_ms) / 1000
+            assert not module_firmware_fleet.exited(), module_firmware_fleet.exited()
             assert in_time, (
                 f"the firmware ran too slowly: {flown_s:.0f} simulated s in "
                 f"{time.monotonic() - t0:.0f} wall s"
@@ -125,6 +136,9 @@ def test_the_plan_flies_through_every_task_and_keeps_the_clearance_floor(
     finally:
         for r in recorders.values():
             r.stop()
+    for v in planned:  # the zones went up as the FENCE, as the firmware holds it
+        fence = held(vehicles[v["id"]].check_connection, MissionType.FENCE)
+        assert len(fence) == sum(len(z.polygon) for z in scenario.zones), fence
     floor = scenario.safety_distance - scenario.mission.max_deviation
     tasks = {t.id: t for t in scenario.tasks}
     summary = []
@@ -204,8 +218,10 @@ def test_download_equals_upload_and_rally_points_verify_then_clear_all_empties_t
     cleared = mavplan("clear", v.connection, "--type", "all", "--system-id", str(sysid))
     assert cleared.exit_code == 0, cleared.output
     mission = held(v.check_connection, system_id=sysid)
-    # ArduPilot keeps home as seq 0 through a clear (AP_Mission::clear)
+    # a cleared ArduPilot mission reads back empty (AP_Mission::clear), or home alone once
+    # the firmware writes its home again (AP_Mission::write_home_to_storage)
     assert len(mission) <= 1, mission
+    assert all(it.command == Command.NAV_WAYPOINT and it.seq == 0 for it in mission), mission
     assert held(v.check_connection, MissionType.FENCE, system_id=sysid) == []
     assert held(v.check_connection, MissionType.RALLY, system_id=sysid) == []
 
@@ -232,4 +248,6 @@ def test_an_acceptance_radius_arduplane_cannot_store_is_refused_and_nothing_chan
     assert f"item {task.seq}" in text and "param2" in text, text
     assert "nothing was sent" in text, text
     assert "Traceback" not in result.output
-    assert same_as_stored(before, after, PLANE, home=False) is None  # unchanged
+    # unchanged (but the home, seq 0, which the vehicle itself moves as its altitude
+    # estimate settles)
+    assert same_as_stored(before, after, PLANE) is None
