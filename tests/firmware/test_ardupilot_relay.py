@@ -99,6 +99,7 @@ def put(relayed: Relayed, items: list[MissionItem], tmp_path, name: str, *extra:
     return result, read_waypoints(path)
 
 
+@pytest.mark.timeout(300)
 def test_a_100_item_mission_verifies_through_10_percent_loss_and_100_ms_each_way(link, tmp_path):
     v = link.vehicle
     items = mission(99)  # 100 on the wire: ArduPilot's home is seq 0
