@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from collections.abc import Sequence
 from dataclasses import replace
 
@@ -18,6 +21,17 @@ from mavproto.profiles import AutopilotProfile
 def mavplan(*args: str) -> Result:
     """``mavplan ARGS`` in this process (click's runner), wide enough not to wrap errors."""
     return CliRunner(env={"COLUMNS": "300"}).invoke(main, list(args))
+
+
+def mavplan_process(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    """``python -m groundstation.cli ARGS`` in a process of its own, as an operator runs it."""
+    return subprocess.run(
+        [sys.executable, "-m", "groundstation.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**os.environ, "COLUMNS": "300"},
+    )
 
 
 def words(result: Result) -> str:

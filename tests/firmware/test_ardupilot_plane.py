@@ -26,7 +26,7 @@ from mavproto.items import Command, Frame, MissionItem, MissionType
 from mavproto.profiles import get_profile
 from planner.load import load_scenario
 from sitl_firmware.scenario import scenario_specs
-from tests.firmware._cli import held, mavplan, same_as_stored, words
+from tests.firmware._cli import held, mavplan, mavplan_process, same_as_stored, words
 from tests.firmware._support import ROOT
 from tests.firmware._telemetry import Fix, Recorder
 
@@ -238,16 +238,21 @@ def test_an_acceptance_radius_arduplane_cannot_store_is_refused_and_nothing_chan
     items = read_waypoints(plan_dir / entry["file"])
     task = next(it for it in items if it.param2 > 0)  # a task's waypoint: its radius
     bad = [replace(it, param2=300.0) if it.seq == task.seq else it for it in items]
+    good = mavplan("upload", str(plan_dir / entry["file"]), "--to", v.connection)
+    assert good.exit_code == 0, good.output  # the vehicle holds a mission to keep
     path = tmp_path / f"vehicle-{sysid}.waypoints"
     write_waypoints(path, bad)
     before = held(v.check_connection, system_id=sysid)
-    result = mavplan("upload", str(path), "--to", v.connection)
+    assert len(before) == len(items)
+    result = mavplan_process("upload", str(path), "--to", v.connection)
     after = held(v.check_connection, system_id=sysid)
-    assert result.exit_code == 1, result.output
-    text = words(result)
+    assert result.returncode == 1, result.stdout + result.stderr
+    error = result.stderr.strip().splitlines()
+    assert error and error[-1].startswith("Error: "), result.stderr
+    text = error[-1]
     assert f"item {task.seq}" in text and "param2" in text, text
-    assert "nothing was sent" in text, text
-    assert "Traceback" not in result.output
+    assert "nothing was sent" in result.stdout + result.stderr
+    assert "Traceback" not in result.stderr
     # unchanged (but the home, seq 0, which the vehicle itself moves as its altitude
     # estimate settles)
     assert same_as_stored(before, after, PLANE) is None
