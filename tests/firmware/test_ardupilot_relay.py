@@ -162,8 +162,11 @@ def test_a_link_lost_for_good_mid_upload_ends_saying_what_the_vehicle_may_hold(l
     assert 1 < k < len(new), f"{k} of the new items held"
     assert len(now) == max(len(previous), k)
     assert same_as_stored(previous[k:], now[k:], PLANE, home=False) is None
+    # items 0..N-1 were requested after, so stored; N, and N+1 which a resend sends
+    # along (Upload._resend), may have reached the vehicle while its next request did not
     stalled = re.search(r"waiting for a request after item (\d+)", text)
-    assert stalled and k in (int(stalled[1]), int(stalled[1]) + 1), (k, text)
+    assert stalled, text
+    assert int(stalled[1]) <= k <= int(stalled[1]) + 2, (k, text)
     print(
         f"lost link: the vehicle holds new items 0..{k - 1} over the previous mission; "
         + text[-300:]
