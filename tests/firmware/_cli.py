@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import replace
 
@@ -12,6 +13,7 @@ from click.testing import CliRunner, Result
 
 from groundstation.cli import main
 from groundstation.link import Link
+from groundstation.protocol.results import VehicleNotFound
 from groundstation.protocol.timing import Timeouts
 from groundstation.transfer import download_mission
 from mavproto.items import MissionItem, MissionType
@@ -47,16 +49,28 @@ def held(
     signing_key: bytes | None = None,
 ) -> list[MissionItem]:
     """What the firmware holds of ``mission_type``, read by download over ``connection``
-    (the vehicle's second port in these tests, never the link under test)."""
-    with Link(connection, signing_key=signing_key) as link:
-        items, _ = download_mission(
-            link,
-            mission_type,
-            system_id=system_id,
-            timeouts=Timeouts(ack=1.0, item=0.25, retries=5),
-            heartbeat_timeout=10,
-        )
-    return items
+    (the vehicle's second port in these tests, never the link under test).
+
+    A SITL TCP port serves one client at a time and takes the next only once it has
+    read the last one's close (``UARTDriver::_check_connection``): a port just left by
+    another reader may stay silent a moment, so a silent port is tried once more.
+    """
+    for attempt in (1, 2):
+        try:
+            with Link(connection, signing_key=signing_key) as link:
+                items, _ = download_mission(
+                    link,
+                    mission_type,
+                    system_id=system_id,
+                    timeouts=Timeouts(ack=1.0, item=0.25, retries=5),
+                    heartbeat_timeout=10,
+                )
+            return items
+        except VehicleNotFound:
+            if attempt == 2:
+                raise
+            time.sleep(1.0)
+    raise AssertionError("unreachable")
 
 
 def same_as_stored(
