@@ -56,5 +56,5 @@ def main() -> None:
     """Multi-UAV mission planning and verified MAVLink mission upload."""
 
 
-if __name__ == "__main__":  # python -m groundstation.cli, as the installed mavplan
+if __name__ == "__main__":  # `python -m groundstation.cli`, as the tests' subprocesses run it
     main()
