@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from mavproto.mavlink2 import mavutil
 
 PREARM_CHECK = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
+ARDUPILOTMEGA = 3  # MAV_AUTOPILOT_ARDUPILOTMEGA
 
 
 @dataclass
@@ -78,6 +79,11 @@ def wait_ready(
             now = time.monotonic()
             if now >= next_beat:  # udpout: the vehicle hears of us only once we speak
                 conn.mav.heartbeat_send(6, 8, 0, 0, 0)
+                if state.autopilot == ARDUPILOTMEGA:
+                    # ArduCopter streams nothing but HEARTBEAT on a port whose SRn_ rates are
+                    # 0 (its defaults): ask for every stream at 4 Hz
+                    # (GCS_MAVLINK::handle_request_data_stream, MAV_DATA_STREAM_ALL)
+                    conn.mav.request_data_stream_send(sysid, 1, 0, 4, 1)
                 next_beat = now + 1.0
             msg = conn.recv_match(blocking=True, timeout=0.2)
             if msg is None or msg.get_srcSystem() != sysid:
