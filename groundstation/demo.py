@@ -115,6 +115,8 @@ class VehicleReport:
     planned_clearance_m: float = math.nan  # the plan's flight check: min over the zones
     # firmware limits bank, not turn rate: the fraction the limit is judged above it
     turn_rate_margin: float = 0.0
+    # why the turn rate is not judged (firmware that cannot be limited to it), or ""
+    turn_rate_unheld: str = ""
 
     @property
     def disagreement_m(self) -> float:
@@ -138,7 +140,10 @@ class VehicleReport:
             self.finished
             and self.all_tasks_reached
             and not self.mission_breaches
-            and self.max_turn_rate <= self.turn_rate_limit * (1 + self.turn_rate_margin) + 1e-6
+            and (
+                bool(self.turn_rate_unheld)
+                or self.max_turn_rate <= self.turn_rate_limit * (1 + self.turn_rate_margin) + 1e-6
+            )
         )
 
 
@@ -175,6 +180,7 @@ class DemoReport:
                 f"{v.planned_length_m / 1000:.1f} km) + {v.rtl_length_m / 1000:.1f} km "
                 f"{self.after}; "
                 f"max turn rate {v.max_turn_rate:.2f} of {v.turn_rate_limit:g} deg/s"
+                + (f" (not judged: {v.turn_rate_unheld})" if v.turn_rate_unheld else "")
             )
             out.append(f"  min clearance of the mission part: {clear}")
             out.append(

@@ -29,6 +29,7 @@ from mavproto.items import Command
 from planner.scenario import Scenario
 from sitl_firmware import FirmwareFleet, find_firmware
 from sitl_firmware.detect import ARDUPILOT
+from sitl_firmware.params import bank_limit_unheld
 from sitl_firmware.scenario import scenario_specs
 
 # ArduPilot's mission protocol times out in wall-clock-like steps (1 s re-request, 8 s
@@ -110,7 +111,12 @@ def fly_on_firmware(
             recordings = [r.stop() for r in recorders]
     flown = [
         _vehicle_report(
-            scenario, by_id[spec.vehicle], rec.until(end), missions[spec.vehicle], shift
+            scenario,
+            by_id[spec.vehicle],
+            rec.until(end),
+            missions[spec.vehicle],
+            shift,
+            firmware.kind,
         )
         # a fleet keeps the specs' order
         for spec, rec, end in zip(specs, recordings, done_at, strict=True)
@@ -181,7 +187,7 @@ def _wall_timeout(result, speedup: float) -> float:
 # -- the report, from the telemetry alone --------------------------------------------------
 
 
-def _vehicle_report(scenario: Scenario, plan, rec: Recording, items, shift: int):
+def _vehicle_report(scenario: Scenario, plan, rec: Recording, items, shift: int, kind: str):
     from groundstation.demo import (
         Breach,
         FlightPart,
@@ -244,6 +250,7 @@ def _vehicle_report(scenario: Scenario, plan, rec: Recording, items, shift: int)
         planned_flown_length_m=plan.flight.length_m if plan.flight is not None else math.nan,
         planned_clearance_m=plan.flight.clearance_m if plan.flight is not None else math.nan,
         turn_rate_margin=TURN_RATE_MARGIN,
+        turn_rate_unheld=bank_limit_unheld(plan.vehicle, kind) or "",
     )
     t_split = float(t_last) if t_last is not None else float(t[-1]) if len(t) else 0.0
     shown = np.where(np.asarray(rec.speed) > 0.5 * plan.vehicle.speed, rate, np.nan)

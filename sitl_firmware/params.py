@@ -40,6 +40,19 @@ def bank_for_turn_rate(speed: float, turn_rate_deg: float) -> float:
     return math.degrees(math.atan(speed * math.radians(turn_rate_deg) / G))
 
 
+def bank_limit_unheld(vehicle: Vehicle, kind: str) -> str | None:
+    """Why the firmware ``kind`` cannot hold ``vehicle``'s turn rate (its bank limit has a
+    floor above the bank that rate needs), or None when it can."""
+    floor = _AP_ROLL[0] if kind == "ardupilot" else _PX4_ROLL[0]
+    name = "ROLL_LIMIT_DEG" if kind == "ardupilot" else "FW_R_LIM"
+    if _bank(vehicle) >= floor:
+        return None
+    return (
+        f"{name} is at least {floor:g} deg, above the {_bank(vehicle):.1f} deg that "
+        f"{vehicle.max_turn_rate:g} deg/s at {vehicle.speed:g} m/s needs"
+    )
+
+
 def _bank(vehicle: Vehicle) -> float:
     return bank_for_turn_rate(vehicle.speed, TURN_RATE_FRACTION * vehicle.max_turn_rate)
 

@@ -174,3 +174,14 @@ def test_a_directory_without_firmware_is_one_line_and_exit_1(tmp_path):
     assert result.exit_code == 1
     assert result.output.strip().startswith("Error: --firmware ")
     assert "Traceback" not in result.output
+
+
+def test_a_turn_rate_the_firmware_cannot_hold_is_named():
+    from sitl_firmware.params import bank_limit_unheld
+
+    v = load_scenario(SCENARIO).vehicles[0]
+    assert bank_limit_unheld(v, "ardupilot") is None  # ROLL_LIMIT_DEG 13.3 is allowed
+    # PX4's FW_R_LIM has a floor of 35 deg: 13.3 deg cannot be set
+    assert bank_limit_unheld(v, "px4") == (
+        "FW_R_LIM is at least 35 deg, above the 13.3 deg that 12 deg/s at 13 m/s needs"
+    )
