@@ -57,8 +57,9 @@ from sitl_mock.vehicle import SimVehicle, VehicleConfig
 
 DEMO_DIR = "mavplan-demo"
 SCENARIO_FILE = "paper-4x12.yaml"
-FIRMWARE_SCENARIO_FILE = "cmac-2x6-firmware.yaml"  # 20 m/s: what SITL airframes can fly
+FIRMWARE_SCENARIO_FILE = "cmac-2x6-firmware.yaml"  # 13 m/s: what SITL airframes can fly
 WALL_FLIGHT_S = 4.0  # aim: the longest flight takes about this long on the wall clock
+LANDED_WITHIN_M = 300.0  # a landing ends this close to its NAV_LAND point (rolled out)
 
 
 class DemoFailed(MavplanError):
@@ -117,6 +118,8 @@ class VehicleReport:
     turn_rate_margin: float = 0.0
     # why the turn rate is not judged (firmware that cannot be limited to it), or ""
     turn_rate_unheld: str = ""
+    lands: bool = False  # the mission ends with a landing (mission.end: land)
+    landed_m: float = math.nan  # where it came to rest (disarmed): m from its landing point
 
     @property
     def disagreement_m(self) -> float:
@@ -138,6 +141,7 @@ class VehicleReport:
     def ok(self) -> bool:
         return (
             self.finished
+            and (not self.lands or self.landed_m <= LANDED_WITHIN_M)
             and self.all_tasks_reached
             and not self.mission_breaches
             and (
@@ -183,6 +187,12 @@ class DemoReport:
                 + (f" (not judged: {v.turn_rate_unheld})" if v.turn_rate_unheld else "")
             )
             out.append(f"  min clearance of the mission part: {clear}")
+            if v.lands:
+                out.append(
+                    f"  landed and disarmed {v.landed_m:.0f} m from its landing point"
+                    if math.isfinite(v.landed_m)
+                    else "  NOT landed (still armed)"
+                )
             out.append(
                 f"  plan's flight check: {v.planned_flown_length_m / 1000:.1f} km, closest "
                 f"approaches within {v.disagreement_m:.1f} m of the flight's"
@@ -443,10 +453,21 @@ def _vehicle_report(
         turn_rate_limit=plan.vehicle.max_turn_rate,
         planned_flown_length_m=plan.flight.length_m if plan.flight is not None else math.nan,
         planned_clearance_m=plan.flight.clearance_m if plan.flight is not None else math.nan,
+        lands=scenario.mission.end == "land",
+        landed_m=_sim_landed_m(scenario, vehicle, xy, items),
     )
     t_split = float(last.t) if last is not None else float(t[-1]) if len(t) else 0.0
     flown = FlownTrack(plan.vehicle.id, mission_xy, rtl_xy, t_split, t, track.turn_rate)
     return report, flown
+
+
+def _sim_landed_m(scenario: Scenario, vehicle: SimVehicle, xy: np.ndarray, items) -> float:
+    """The simulated vehicle's distance from its NAV_LAND point once it finished there."""
+    land = [it for it in items if it.command == Command.NAV_LAND]
+    if not land or not vehicle.finished or not len(xy):
+        return math.nan
+    x, y = scenario.frame.to_local(land[-1].x, land[-1].y)
+    return float(math.hypot(xy[-1][0] - float(x), xy[-1][1] - float(y)))
 
 
 def _visits(scenario: Scenario, plan, xy: np.ndarray, reached, items) -> list[TaskVisit]:

@@ -251,11 +251,22 @@ def _vehicle_report(scenario: Scenario, plan, rec: Recording, items, shift: int,
         planned_clearance_m=plan.flight.clearance_m if plan.flight is not None else math.nan,
         turn_rate_margin=TURN_RATE_MARGIN,
         turn_rate_unheld=bank_limit_unheld(plan.vehicle, kind) or "",
+        lands=scenario.mission.end == "land",
+        landed_m=_landed_m(rec, items, xy, scenario),
     )
     t_split = float(t_last) if t_last is not None else float(t[-1]) if len(t) else 0.0
     shown = np.where(np.asarray(rec.speed) > 0.5 * plan.vehicle.speed, rate, np.nan)
     flown = FlownTrack(plan.vehicle.id, mission_xy, rtl_xy, t_split, t, shown)
     return report, flown
+
+
+def _landed_m(rec: Recording, items, xy: np.ndarray, scenario: Scenario) -> float:
+    """How far from the NAV_LAND point the vehicle was when it disarmed (nan: it did not)."""
+    land = [it for it in items if it.command == Command.NAV_LAND]
+    if not land or rec.disarmed_at is None or not len(xy):
+        return math.nan
+    x, y = scenario.frame.to_local(land[-1].x, land[-1].y)
+    return float(math.hypot(xy[-1][0] - float(x), xy[-1][1] - float(y)))
 
 
 def _visits(scenario, plan, t, xy, reached, items, TaskVisit) -> list:

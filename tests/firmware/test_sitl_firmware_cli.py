@@ -118,6 +118,9 @@ def test_demo_on_ardupilot_firmware_flies_every_task_and_reports_from_its_teleme
     scenario_floor = 150 - 10  # safety_distance - max_deviation
     for v in report.vehicles:
         assert v.finished and v.in_order and not v.breaches
+        # the scenario ends with a landing: ArduPlane glides it, flares and disarms on the
+        # ground (Plane::disarm_if_autoland_complete), rolled out near its NAV_LAND point
+        assert v.lands and v.landed_m < 300.0
         assert all(t.reached and t.closest_m <= t.radius_m for t in v.visits)
         assert min(v.clearance_m.values()) >= scenario_floor
         assert v.flown_length_m > 0.9 * v.planned_length_m
@@ -158,3 +161,37 @@ def test_the_readme_sitl_firmware_examples_print_what_the_command_prints(
     assert proc.returncode == 0, err
     assert matches(example.expected, out), f"README:\n{example.expected}\nprinted:\n{out}"
     _assert_all_stopped(_pids(out))
+
+
+@pytest.mark.timeout(400)
+def test_demo_on_px4_firmware_flies_and_lands_a_one_vehicle_scenario(px4_firmware, tmp_path):
+    """PX4 at x4 (its 5 s transfer timeout): one vehicle, two tasks of the firmware scenario,
+    the fence verified, the landing PX4 requires to arm, the report from its telemetry."""
+    import yaml
+
+    doc = yaml.safe_load(SCENARIO.read_text())
+    doc["name"] = "cmac-1x2-px4"
+    doc["vehicles"] = [doc["vehicles"][1]]
+    doc["tasks"] = [t for t in doc["tasks"] if t["id"] in ("t5", "t6")]
+    doc["mission"]["altitude"] = 50  # a shorter climb and landing approach (14 x altitude)
+    scenario = tmp_path / "one.yaml"
+    scenario.write_text(yaml.safe_dump(doc))
+    lines: list[str] = []
+    report = run_demo(
+        tmp_path / "demo",
+        scenario_path=scenario,
+        firmware=px4_firmware.root,
+        echo=lines.append,
+        show_progress=False,
+    )
+    assert report.flown_by == "PX4 firmware" and report.speedup == 4
+    assert report.after == "landing"
+    assert report.ok, "\n".join(report.lines())
+    (v,) = report.vehicles
+    assert v.finished and v.in_order and not v.breaches
+    assert [t.task for t in v.visits] == ["t6", "t5"]
+    assert all(t.reached and t.closest_m <= t.radius_m for t in v.visits)
+    assert min(v.clearance_m.values()) >= 150 - 10
+    assert "FW_R_LIM is at least 35 deg" in v.turn_rate_unheld
+    assert v.lands and v.landed_m < 300.0  # landed and disarmed (PX4's COM_DISARM_LAND)
+    assert any("with a 8-item fence" in ln for ln in lines)
