@@ -132,8 +132,24 @@ def test_demo_on_ardupilot_firmware_flies_every_task_and_reports_from_its_teleme
     from tests.test_readme_examples import matches
 
     example = _readme_example("mavplan demo --firmware ../shared/ardupilot")
-    printed = "\n".join([*lines, *report.lines()])
+    printed = _as_on_a_quiet_machine("\n".join([*lines, *report.lines()]))
     assert matches(example.expected, printed), printed
+
+
+def _as_on_a_quiet_machine(text: str) -> str:
+    """``text`` with each vehicle's port numbered as if no other firmware ran here: the
+    README shows instances 0, 1, ... (another fleet on the machine shifts them)."""
+    for pattern, base, step in (
+        (r"tcp:127\.0\.0\.1:(\d+)", 5760, 10),
+        (r"udpout:127\.0\.0\.1:(186\d\d)", 18600, 1),
+    ):
+        ports: list[str] = []
+        for port in re.findall(pattern, text):
+            if port not in ports:
+                ports.append(port)
+        for k, port in enumerate(ports):
+            text = re.sub(rf":{port}\b", f":{base + step * k}", text)
+    return text
 
 
 def _readme_example(command_start: str):
@@ -159,6 +175,7 @@ def test_the_readme_sitl_firmware_examples_print_what_the_command_prints(
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 0, err
+    out = _as_on_a_quiet_machine(out)
     assert matches(example.expected, out), f"README:\n{example.expected}\nprinted:\n{out}"
     _assert_all_stopped(_pids(out))
 
