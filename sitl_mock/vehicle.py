@@ -480,11 +480,43 @@ class SimVehicle:
             self._emit(event.kind, event.text, now)
 
     def _on_stored(self, mission_type: int) -> None:
-        # ArduPilot changes the mission in place as items arrive; a flight in progress
-        # whose list is replaced goes home rather than fly half of each.
-        if mission_type == MissionType.MISSION and self.flight and not self.flight.finished:
-            self.flight.return_to_launch()
+        """A stored MISSION changed while flying it: do what the firmware does (measured
+        in tests/firmware/test_differential.py, session upload_in_flight), however
+        dangerous: no simulator kindness such as going home."""
+        flight = self.flight
+        if mission_type != MissionType.MISSION or flight is None or flight.finished:
+            return
+        if self._mode != "auto":
+            return  # RTL, loiter...: the mission is not being flown
+        targets = self._targets()[0]
+        if not targets:
+            # an emptied mission (count 0) in flight: not measured on the firmware; the
+            # vehicle goes home, as before
+            flight.return_to_launch()
             self._mode = "rtl"
+            return
+        if self.is_ardupilot:
+            # ArduPilot rewrites storage in place as items arrive (AP_Mission::replace_cmd,
+            # MissionItemProtocol_Waypoints::truncate) and keeps flying AUTO: the loaded
+            # _nav_cmd (the old item N) stays the target, MISSION_CURRENT keeps N, and
+            # AP_Mission::advance_current_nav_cmd then reads N+1 of the *new* mission.
+            current = flight.current
+            index = next((i for i, t in enumerate(flight.targets) if t is current), None)
+            if index is not None and index < len(targets):
+                targets[index] = current
+            flight.targets = targets
+            return
+        # PX4 switches the new mission in when it is complete (MavlinkMissionManager::
+        # update_active_mission); Navigator's Mission::onMissionUpdate restarts from the
+        # uploaded current item (0 here) and, airborne, skips the takeoff: MISSION_CURRENT
+        # 1 and flying to the new item 1 in AUTO.MISSION, as the firmware did.
+        items = self.server.stores[MissionType.MISSION]
+        first = next((it.seq for it in items if it.current == 1), 0)
+        while first < len(items) and items[first].command == Command.NAV_TAKEOFF:
+            first += 1
+        flight.targets = targets
+        flight.set_current(first)
+        self._current_seq = first
 
     def _handle(self, msg, now: float) -> None:
         kind = msg.get_type()
@@ -641,7 +673,10 @@ class SimVehicle:
         if not (p1 == -1.0 or p1 >= 0):
             return mavlink.MAV_RESULT_DENIED
         if p1 >= 0 and not self._set_current(int(p1)):
-            return mavlink.MAV_RESULT_FAILED
+            # ArduPlane 4.5.7 firmware answers DENIED to an index it does not hold
+            # (GCS_MAVLINK::handle_command_do_set_mission_current; seen in
+            # tests/firmware/test_differential.py, session set_current)
+            return mavlink.MAV_RESULT_DENIED if self.is_ardupilot else mavlink.MAV_RESULT_FAILED
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _mission_set_current(self, seq: int, now: float) -> None:

@@ -136,7 +136,8 @@ def test_auto_flies_only_when_armed_and_modes_are_acked():
         assert gcs.command(176, 0, 10).result == 2  # no CUSTOM_MODE flag: DENIED
         assert gcs.command(176, 1, 77).result == 4  # no such mode: FAILED
         assert gcs.command(224, 2).result == 0  # DO_SET_MISSION_CURRENT 2
-        assert gcs.command(224, 9).result == 4  # beyond the mission: FAILED
+        # beyond the mission: DENIED, as ArduPlane 4.5.7 (tests/firmware/test_differential.py)
+        assert gcs.command(224, 9).result == 2
         assert gcs.command(400, 1).result == 0  # arm: takes off in AUTO
         assert fleet.wait_for(lambda f: f.vehicle(1).flying, 30)
         assert gcs.command(400, 0).result == 4  # disarm in flight refused
