@@ -371,7 +371,7 @@ class SimVehicle:
             self._last_heartbeat = now
             self._send(self._heartbeat(), now)
             self._send(self._sys_status(), now)
-        for msg in self.server.tick(now):
+        for msg in self.server.tick(self._protocol_clock(now)):
             self._send(msg, now)
         self._drain_server_events(now)
         if self.flight is not None:
@@ -391,6 +391,14 @@ class SimVehicle:
         if self._silent or self.peer is None:
             return []
         return out
+
+    def _protocol_clock(self, now: float) -> float:
+        """The mission protocol's clock: simulated time, as in the firmware SITL builds
+        (ArduPilot's AP_HAL::millis() under --speedup, PX4's lockstep hrt_absolute_time).
+        At speedup S the 1 s re-request and 8 s upload timeout take 1/S and 8/S wall s,
+        as they do on the firmware at that speedup; at 1 (the default) they are a real
+        vehicle's."""
+        return now * self.config.speedup
 
     @property
     def busy(self) -> bool:
@@ -529,7 +537,7 @@ class SimVehicle:
         if kind == "MISSION_SET_CURRENT":
             self._mission_set_current(msg.seq, now)
         elif kind.startswith("MISSION_"):
-            for reply in self.server.handle(msg, sender, now):
+            for reply in self.server.handle(msg, sender, self._protocol_clock(now)):
                 self._send(reply, now)
             self._drain_server_events(now)
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):

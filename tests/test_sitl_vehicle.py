@@ -183,3 +183,21 @@ def test_scenario_gives_each_vehicle_its_start_speed_turn_rate_and_system_id(tmp
     assert configs[1].home[1] > 126.63 + 0.01  # 1 km east
     with Fleet(2, base_port=None, config=configs) as fleet, Gcs(fleet.connection(2), target=7) as g:
         assert g.hello() is not None  # the scenario's system id answers
+
+
+def test_protocol_timers_run_on_simulated_time_as_the_firmware_s():
+    """At --speedup 10 ArduPlane SITL re-requests every 0.1 s and gives up after 0.8 s wall
+    (its AP_HAL::millis() is simulated time); so does the simulator (issue 19: MAVSDK
+    over a lossy link fails with INVALID_SEQUENCE on both at x10, TIMEOUT on both at x1)."""
+    config = VehicleConfig(speedup=10.0)
+    with Fleet(1, base_port=None, config=config) as fleet, Gcs(fleet.connection(1)) as gcs:
+        assert gcs.hello() is not None
+        gcs.m.mav.mission_count_send(1, 1, 3, 0)
+        got = gcs.collect_until(
+            ["MISSION_REQUEST", "MISSION_ACK"],
+            lambda ms: any(m.get_type() == "MISSION_ACK" for m in ms),
+            5.0,
+        )
+    requests = [m for m in got if m.get_type() == "MISSION_REQUEST"]
+    assert len(requests) >= 4 and all(m.seq == 0 for m in requests)
+    assert got[-1].get_type() == "MISSION_ACK" and got[-1].type == 15  # OPERATION_CANCELLED
