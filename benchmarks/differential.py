@@ -38,7 +38,10 @@ from mavproto.items import Command, Frame, MissionItem, MissionType  # noqa: E40
 CMAC = (-35.363261, 149.165230, 584.0)
 GCS_SYSID, OTHER_SYSID = 255, 254
 SPEEDUP = 5.0  # firmware (and simulator) speed-up for the sessions
-WINDOW = 0.25  # wall s of answers collected after each scripted message
+WINDOW = 0.25  # wall s of answers collected by a fixed window
+FIRST = 0.6  # wall s a step waits for its first answer (3 s simulated at x5: < PX4's 5 s timeout)
+QUIET = 0.15  # then until this long passes without another
+MAX_STEP = 2.0  # wall s at most per step
 AUTOPILOTS = ("ardupilot-plane", "px4")
 RESULT_NAMES = {
     0: "ACCEPTED",
@@ -112,7 +115,7 @@ def sim_target(autopilot: str, speed: float = 20.0) -> Iterator[Target]:
 @contextlib.contextmanager
 def firmware_target(autopilot: str, directory: Path | None = None) -> Iterator[Target]:
     """One firmware vehicle at CMAC (FirmwareFleet; stopped by PID on exit)."""
-    from sitl_firmware import FirmwareFleet, VehicleSpec, find_firmware
+    from sitl_firmware import FirmwareError, FirmwareFleet, VehicleSpec, find_firmware
 
     directory = directory or firmware_dir(autopilot)
     if directory is None:
@@ -120,8 +123,22 @@ def firmware_target(autopilot: str, directory: Path | None = None) -> Iterator[T
     fw = find_firmware(directory)
     frame = "plane" if autopilot.startswith("ardupilot") else "airplane"
     spec = VehicleSpec("1", 1, CMAC, 0.0, frame, params=firmware_params(autopilot))
-    with FirmwareFleet(fw, [spec], speedup=SPEEDUP) as fleet:
+    fleet = None
+    for attempt in range(3):
+        fleet = FirmwareFleet(fw, [spec], speedup=SPEEDUP)
+        try:
+            fleet.start()
+            break
+        except FirmwareError:
+            # another user's firmware may have taken the same instance a moment ago
+            # ("PX4 server already running for instance 0"): try the next free one
+            if attempt == 2:
+                raise
+            time.sleep(2.0)
+    try:
         yield Target("firmware", autopilot, fleet.vehicles[0].connection)
+    finally:
+        fleet.stop()
 
 
 # -- one ground station, scripted --------------------------------------------------------
@@ -238,12 +255,24 @@ class Gcs:
         cmd = name.name.replace("MAV_CMD_", "") if name else str(msg.command)
         return f"COMMAND_ACK {cmd} {CMD_RESULT.get(msg.result, msg.result)}"
 
-    def collect(self, window: float = WINDOW, until: Callable[[object], bool] | None = None):
-        """Answers from the vehicle for ``window`` s (or until ``until(msg)``)."""
+    def collect(
+        self,
+        window: float = WINDOW,
+        until: Callable[[object], bool] | None = None,
+        first: float = 0.0,
+        quiet: float = QUIET,
+    ):
+        """Answers from the vehicle for ``window`` s (or until ``until(msg)``). With
+        ``first``: wait up to ``first`` s for a first answer, then until ``quiet`` s pass
+        without one (a loaded machine delays answers; they still land in their step)."""
         out: list[str] = []
-        deadline = time.monotonic() + window
+        start = last = time.monotonic()
+        deadline = start + window
         while True:
-            left = deadline - time.monotonic()
+            now = time.monotonic()
+            if first:
+                deadline = start + first if not out else min(last + quiet, start + MAX_STEP)
+            left = deadline - now
             if left <= 0:
                 return out
             msg = self.conn.recv_match(blocking=True, timeout=min(left, 0.05))
@@ -254,15 +283,17 @@ class Gcs:
             note = self._note(msg)
             if note is not None:
                 out.append(note)
+                last = time.monotonic()
             if until is not None and until(msg):
                 return out
 
-    def step(self, label: str, msg=None, sysid: int = GCS_SYSID, window: float = WINDOW):
-        """Send ``msg`` (if any) and record what comes back."""
+    def step(self, label: str, msg=None, sysid: int = GCS_SYSID, window: float | None = None):
+        """Send ``msg`` (if any) and record what comes back: everything until QUIET s pass
+        without an answer after the first, or FIRST s without any (or a fixed window)."""
         self._last_command_ack = None
         if msg is not None:
             self.send(msg, sysid)
-        answers = self.collect(window)
+        answers = self.collect(window) if window is not None else self.collect(first=FIRST)
         self.record.steps.append((label, answers))
         return answers
 
@@ -369,11 +400,11 @@ class Gcs:
                 else:
                     cancel = mavlink.MAVLink_mission_ack_message(self.target.sysid, 1, 15, mt)
                     self.send(cancel, sysid)
-        self.collect(0.2)
+        self.collect(first=FIRST, quiet=0.3)
         self.send(mavlink.MAVLink_mission_clear_all_message(self.target.sysid, 1, 0))
         self.send(mavlink.MAVLink_mission_clear_all_message(self.target.sysid, 1, 1))
         self.heartbeat()
-        self.collect(0.3)
+        self.collect(first=FIRST, quiet=0.3)
         self._last_request.clear()
 
 
@@ -503,7 +534,7 @@ def s_set_current(g: Gcs) -> None:
     sysid = g.target.sysid
     for seq in (2, 0, 99):
         g.send(mavlink.MAVLink_mission_set_current_message(sysid, 1, seq))
-        answers = g.collect(WINDOW)
+        answers = g.collect(first=0.5)  # no answer expected: a short wait
         g.record.steps.append((f"MISSION_SET_CURRENT {seq}", answers))
         g.note(f"MISSION_CURRENT after SET_CURRENT {seq}", f"seq {g.wait_current()}")
     for seq in (3, 99):

@@ -7,9 +7,9 @@ each task's closest approach and time are taken from GLOBAL_POSITION_INT:
 - firmware (FirmwareFleet): GLOBAL_POSITION_INT streamed on each vehicle's second
   port (``check_connection``) at 10 Hz of simulated time; times are its
   ``time_boot_ms`` (simulated) from the first sample moving faster than 2 m/s;
-- simulator (Fleet at ``sitl_mock.cli.scenario_configs``): the GLOBAL_POSITION_INT
-  message the vehicle sends (``SimVehicle._position``), sampled under the fleet's
-  lock at 50 Hz wall; times are the flight's simulated seconds from its start;
+- simulator (Fleet at ``sitl_mock.cli.scenario_configs``): the flight's track, every
+  simulated step (0.1 s), which its GLOBAL_POSITION_INT reports; times are the
+  flight's simulated seconds from its start;
 - the plan's own flight check (planner/tracks/flight.py), for reference.
 
 Closest approach is to the track as line segments between samples. Target: sim
@@ -116,21 +116,24 @@ def fly_sim(out: Path, speedup: float = SPEEDUP) -> dict[int, Track]:
     with Fleet(len(configs), base_port=None, config=configs) as fleet:
         conns = {v.sysid: fleet.connection(k + 1) for k, v in enumerate(fleet.vehicles)}
         upload(out, conns)
-        tracks = {v.sysid: Track() for v in fleet.vehicles}
         deadline = time.monotonic() + FLIGHT_LIMIT_S / speedup + 30
         while time.monotonic() < deadline:
             with fleet.lock:
-                busy = False
-                for v in fleet.vehicles:
-                    flight = v.flight
-                    if flight is None:
-                        continue
-                    msg = v._position()  # the GLOBAL_POSITION_INT it sends now
-                    tracks[v.sysid].samples.append((flight.t, msg.lat / 1e7, msg.lon / 1e7))
-                    busy = busy or not flight.finished
-            if not busy and all(v.flight is not None for v in fleet.vehicles):
-                break
-            time.sleep(0.02)
+                if all(v.flight is not None and v.flight.finished for v in fleet.vehicles):
+                    break
+            time.sleep(0.2)
+        with fleet.lock:
+            for v in fleet.vehicles:
+                if v.flight is None:
+                    continue
+                # the track its GLOBAL_POSITION_INT reports from, every simulated step
+                # (sampling the stream from outside the fleet's thread skips steps when
+                # the machine is loaded, and a chord between far samples cuts corners)
+                lat, lon = v.track_geodetic()
+                t = v.flight.track.t
+                tracks[v.sysid] = Track(
+                    [(float(a), float(b), float(c)) for a, b, c in zip(t, lat, lon, strict=True)]
+                )
     return tracks
 
 

@@ -87,7 +87,17 @@ def sitl(n: int):
             proc.kill()
 
 
-def mavsdk_upload(conn_port: int, items, repeats: int) -> list[float]:
+def _conn(target: str) -> str:
+    """A port number (the simulator through its relay: udpout) or a pymavlink connection."""
+    return f"udpout:127.0.0.1:{target}" if str(target).isdigit() else str(target)
+
+
+def _mavsdk_url(conn: str) -> str:
+    kind, host, port = conn.split(":")
+    return f"udpin://0.0.0.0:{port}" if kind == "udpin" else f"{kind}://{host}:{port}"
+
+
+def mavsdk_upload(conn_port: int | str, items, repeats: int) -> list[float]:
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.mission_raw import MissionRaw
 
@@ -95,7 +105,7 @@ def mavsdk_upload(conn_port: int, items, repeats: int) -> list[float]:
 
     drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     try:
-        drone.add_any_connection(f"udpout://127.0.0.1:{conn_port}")
+        drone.add_any_connection(_mavsdk_url(_conn(str(conn_port))))
         system = drone.first_autopilot(10.0)
         raw = MissionRaw(system)
         mission = items_to_mavsdk(items)
@@ -109,22 +119,28 @@ def mavsdk_upload(conn_port: int, items, repeats: int) -> list[float]:
         drone.destroy()
 
 
-def mavproxy_upload(port: int, path: Path, limit: float) -> tuple[float, float]:
+def mavproxy_upload(port: int | str, path: Path, limit: float) -> tuple[float, float]:
     """(MAVProxy's own 'Loaded N waypoints in X s', wall time start -> ACK line)."""
     t0 = time.perf_counter()
-    with (
-        tempfile.TemporaryDirectory() as state,
-        MavProxy(port, Path(state), f"wp load {path}") as mp,
-    ):
-        ack = mp.wait_for("MISSION_ACK", limit)
-        wall = time.perf_counter() - t0
-        if ack is None:
-            why = "exited" if mp.proc.poll() is not None else f"within {limit:g} s"
-            raise RuntimeError(f"MAVProxy: no MISSION_ACK ({why})")
-        if "ACCEPTED" not in ack:
-            raise RuntimeError(f"MAVProxy: {ack.strip()}")
-        m = re.search(r"Loaded \d+ waypoints in ([\d.]+)s", mp.output)
-        return (float(m.group(1)) if m else float("nan")), wall
+    with tempfile.TemporaryDirectory() as state:
+        mp = MavProxy(0, Path(state), f"wp load {path}")
+        mp.cmd = [
+            f"--master={_conn(str(port))}" if a.startswith("--master=") else a for a in mp.cmd
+        ]
+        with mp:
+            return _mavproxy_wait(mp, t0, limit)
+
+
+def _mavproxy_wait(mp: MavProxy, t0: float, limit: float) -> tuple[float, float]:
+    ack = mp.wait_for("MISSION_ACK", limit)
+    wall = time.perf_counter() - t0
+    if ack is None:
+        why = "exited" if mp.proc.poll() is not None else f"within {limit:g} s"
+        raise RuntimeError(f"MAVProxy: no MISSION_ACK ({why})")
+    if "ACCEPTED" not in ack:
+        raise RuntimeError(f"MAVProxy: {ack.strip()}")
+    m = re.search(r"Loaded \d+ waypoints in ([\d.]+)s", mp.output)
+    return (float(m.group(1)) if m else float("nan")), wall
 
 
 # -- the bad-link comparison (default) ---------------------------------------------
@@ -142,12 +158,13 @@ def bench_items(n: int) -> list:
     return [lines[0]] + [replace(it, z=100.0 + (i % 7) * 0.25) for i, it in enumerate(lines[1:])]
 
 
-def run_one(client: str, port: int, path: str) -> dict:
-    """One upload by ``client`` to 127.0.0.1:``port`` (in this process); a result dict."""
+def run_one(client: str, port: str, path: str) -> dict:
+    """One upload by ``client`` to 127.0.0.1:``port`` (or a connection string, e.g. the
+    udpin a firmware's relay dials) in this process; a result dict."""
     lines = read_waypoints(Path(path))
     try:
         if client == "mavplan":
-            with Link(f"udpout:127.0.0.1:{port}") as link:
+            with Link(_conn(port)) as link:
                 link.wait_heartbeat(timeout=15)
                 r = upload_mission(link, lines)
             return {
@@ -204,10 +221,14 @@ def relays(ports: list[int], seed: int):
             proc.kill()
 
 
-def client_runs(client: str, runs: int, parallel: int, path: Path, seed: int) -> list[dict]:
-    """``runs`` uploads by ``client``, each its own process, vehicle and relay."""
+def client_runs(
+    client: str, runs: int, parallel: int, path: Path, seed: int, check: bool = True
+) -> list[dict]:
+    """``runs`` uploads by ``client``, each its own process, vehicle and relay; ``check``:
+    then read back what each vehicle holds."""
     import json
 
+    lines = read_waypoints(path)
     results: list[dict] = []
     with sitl(runs) as base, relays([base + k for k in range(runs)], seed) as ports:
         pending = list(range(runs))
@@ -222,14 +243,136 @@ def client_runs(client: str, runs: int, parallel: int, path: Path, seed: int) ->
                 )
                 for k in batch
             ]
-            for proc in procs:
+            for k, proc in zip(batch, procs, strict=True):
                 try:
                     out, _ = proc.communicate(timeout=RUN_LIMIT + 30)
-                    results.append(json.loads(out.strip().splitlines()[-1]))
+                    result = json.loads(out.strip().splitlines()[-1])
                 except (subprocess.TimeoutExpired, ValueError, IndexError):
                     proc.kill()
                     proc.wait()
-                    results.append({"ok": False, "error": f"no result within {RUN_LIMIT:g} s"})
+                    result = {"ok": False, "error": f"no result within {RUN_LIMIT:g} s"}
+                if check:
+                    result["holds"] = holdings(f"udpout:127.0.0.1:{base + k}", lines)
+                results.append(result)
+    return results
+
+
+# -- what the vehicle holds afterwards ------------------------------------------------
+
+
+def holdings(conn: str, lines, patience: float = 15.0) -> str:
+    """complete / partial / empty: the vehicle's mission after a run, by a patient download
+    on a clean link (retried while an abandoned upload is still open on the vehicle)."""
+    from benchmarks.differential import Gcs, Target
+
+    deadline = time.monotonic() + patience
+    try:
+        g = Gcs(Target("bench", "ardupilot-plane", conn))
+    except TimeoutError:
+        return "unknown"
+    try:
+        while True:
+            got = g.download()
+            if got is not None or time.monotonic() > deadline:
+                break
+            time.sleep(1.0)
+        if got is None:
+            return "unknown"
+        if len(got) <= 1:  # ArduPilot keeps home at seq 0 whatever happened
+            return "empty"
+        same = len(got) == len(lines) and all(
+            msg.x == it.wire_x and msg.y == it.wire_y and msg.command == it.command
+            for msg, it in zip(got[1:], lines[1:], strict=True)
+        )
+        return "complete" if same else "partial"
+    finally:
+        g.close()
+
+
+def clear(conn: str) -> None:
+    """Clear the mission (retried while an upload is open), for the next run."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    from benchmarks.differential import Gcs, Target
+
+    g = Gcs(Target("bench", "ardupilot-plane", conn))
+    try:
+        for _ in range(15):
+            g.send(mavlink.MAVLink_mission_clear_all_message(1, 1, 0))
+            ack = g.conn.recv_match(type="MISSION_ACK", blocking=True, timeout=1.0)
+            if ack is not None and ack.type == 0:
+                return
+            time.sleep(0.5)
+    finally:
+        g.close()
+
+
+def _run_process(client: str, target: str, path: Path) -> dict:
+    import json
+
+    proc = subprocess.Popen(
+        [sys.executable, __file__, "--_run", client, target, str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        out, _ = proc.communicate(timeout=RUN_LIMIT + 30)
+        return json.loads(out.strip().splitlines()[-1])
+    except (subprocess.TimeoutExpired, ValueError, IndexError):
+        proc.kill()
+        proc.wait()
+        return {"ok": False, "error": f"no result within {RUN_LIMIT:g} s"}
+
+
+def firmware_runs(
+    client: str, runs: int, slots: int, path: Path, seed: int, directory: Path, speedup: float
+) -> list[dict]:
+    """``runs`` uploads by ``client`` to ArduPlane firmware: ``slots`` firmware vehicles,
+    each sending SERIAL0 through its own lossy relay (reseeded per run) to a udpin the
+    client listens on; after each run the mission is read back on SERIAL1 and cleared."""
+    import random
+    import threading
+
+    from sitl_firmware import FirmwareFleet, VehicleSpec, find_firmware
+    from sitl_firmware.scenario import CMAC
+
+    fw = find_firmware(directory)
+    listens = [free_base_port(1) for _ in range(slots)]
+    proxies = [LossyProxy(p, loss=BAD_LOSS, delay=BAD_DELAY, seed=seed) for p in listens]
+    specs = [
+        VehicleSpec("1", 1, CMAC, 0.0, "plane", serial0=f"udpclient:127.0.0.1:{px.port}")
+        for px in proxies
+    ]
+    lines = read_waypoints(path)
+    results: list[dict] = []
+    lock = threading.Lock()
+    pending = list(range(runs))
+    try:
+        with FirmwareFleet(fw, specs, speedup=speedup) as fleet:
+
+            def worker(slot: int) -> None:
+                vehicle, proxy = fleet.vehicles[slot], proxies[slot]
+                while True:
+                    with lock:
+                        if not pending:
+                            return
+                        k = pending.pop(0)
+                    clear(vehicle.check_connection)
+                    proxy.rng = random.Random(seed + k)
+                    result = _run_process(client, f"udpin:127.0.0.1:{listens[slot]}", path)
+                    result["holds"] = holdings(vehicle.check_connection, lines)
+                    with lock:
+                        results.append(result)
+
+            threads = [threading.Thread(target=worker, args=(k,)) for k in range(slots)]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join()
+    finally:
+        for px in proxies:
+            px.close()
     return results
 
 
@@ -250,11 +393,28 @@ def result_rows(stats: dict[str, list[dict]]) -> tuple[list[list], dict[str, flo
         medians[client] = med(r["time"] for r in ok) if ok else float("nan")
         errors = sorted({r.get("error", "") for r in res if not r.get("ok")})
         failures = "; ".join(errors)[:120]
-        rows.append([NAMES.get(client, client), f"{len(ok)}/{len(res)}", medians[client], failures])
+        holds = _holds(res)
+        rows.append(
+            [NAMES.get(client, client), f"{len(ok)}/{len(res)}", medians[client], holds, failures]
+        )
         if client == "mavplan" and ok:
             total = med(r["total"] for r in ok)
-            rows.append(["mavplan upload + verifying download", f"{len(ok)}/{len(res)}", total, ""])
+            rows.append(
+                ["mavplan upload + verifying download", f"{len(ok)}/{len(res)}", total, "", ""]
+            )
     return rows, medians
+
+
+def _holds(res: list[dict]) -> str:
+    """'18 complete, 2 partial': what the vehicles held after the runs."""
+    from collections import Counter
+
+    counts = Counter(r.get("holds", "not read") for r in res)
+    order = ["complete", "partial", "empty", "unknown", "not read"]
+    return ", ".join(f"{counts[k]} {k}" for k in order if counts[k])
+
+
+HEADERS = ["client", "succeeded", "median s", "vehicle holds afterwards", "failures"]
 
 
 def result_notes(args, stats: dict[str, list[dict]], medians: dict[str, float], elapsed: float):
@@ -288,6 +448,25 @@ def result_notes(args, stats: dict[str, list[dict]], medians: dict[str, float], 
     ]
 
 
+def firmware_notes(args, stats: dict[str, list[dict]], medians: dict[str, float], elapsed: float):
+    nan = float("nan")
+    ours = stats.get("mavplan", [])
+    peers = [c for c, res in stats.items() if c != "mavplan" and any(r.get("ok") for r in res)]
+    fastest = min((medians[c] for c in peers), default=nan)
+    runs = args.firmware_runs or args.runs
+    return [
+        f"- {runs} runs per client, {args.items} items, {BAD_LOSS:.0%} loss and "
+        f"{BAD_DELAY * 1e3:.0f} ms delay each way, ArduPlane firmware at speedup "
+        f"{args.firmware_speedup:g} ({args.firmware_slots} firmware processes, each through its "
+        f"own relay reseeded per run); whole target {elapsed:.0f} s.",
+        "- After each run the mission is downloaded on the firmware's second port (SERIAL1) "
+        "and compared with what was sent (complete / partial / empty), then cleared.",
+        f"- mavplan succeeded {sum(1 for r in ours if r.get('ok'))}/{len(ours)}; mavplan median / "
+        f"fastest peer that succeeded at least once: "
+        f"**{medians.get('mavplan', nan) / fastest:.2f}**.",
+    ]
+
+
 def main() -> None:
     import json
 
@@ -302,24 +481,55 @@ def main() -> None:
     ap.add_argument("--parallel", type=int, default=10, help="runs at a time (every client)")
     ap.add_argument("--items", type=int, default=100)
     ap.add_argument("--clients", default="mavplan,mavsdk,mavproxy")
+    ap.add_argument(
+        "--targets",
+        default="sim",
+        help="sim (the simulator), ardupilot (ArduPlane firmware, MAVPLAN_ARDUPILOT_DIR)",
+    )
+    ap.add_argument("--firmware-runs", type=int, help="runs per client on firmware (--runs)")
+    ap.add_argument("--firmware-slots", type=int, default=2, help="firmware processes at once")
+    ap.add_argument(
+        "--firmware-speedup",
+        type=float,
+        default=1.0,
+        help="1: a real vehicle's timing (the firmware's re-request timers run on simulated "
+        "time, so x10 re-requests every 0.1 s wall)",
+    )
     args = ap.parse_args()
     path = Path(tempfile.mkdtemp(prefix="mavplan-bench-")) / "mission.waypoints"
     write_waypoints(path, bench_items(args.items))
-    t_start = time.perf_counter()
-    stats: dict[str, list[dict]] = {}
-    for client in args.clients.split(","):
-        print(f"{client}: {args.runs} runs, {args.parallel} at a time ...", flush=True)
-        stats[client] = client_runs(client, args.runs, args.parallel, path, seed=101)
-    rows, medians = result_rows(stats)
-    body = table(["client", "succeeded", "median s", "failures"], rows)
-    notes = result_notes(args, stats, medians, time.perf_counter() - t_start)
-    print(body)
-    print("\n".join(notes))
-    write_section(
-        "transfer",
-        "Mission upload over a bad link (issue 10)",
-        body + "\n\n" + "\n".join(notes),
-    )
+    sections: list[str] = []
+    for target in args.targets.split(","):
+        t_start = time.perf_counter()
+        stats: dict[str, list[dict]] = {}
+        for client in args.clients.split(","):
+            if target == "sim":
+                print(f"{client}: {args.runs} runs, {args.parallel} at a time ...", flush=True)
+                stats[client] = client_runs(client, args.runs, args.parallel, path, seed=101)
+                continue
+            from benchmarks.differential import firmware_dir
+
+            directory = firmware_dir("ardupilot-plane")
+            if directory is None:
+                raise SystemExit("transfer: no ArduPilot firmware (set MAVPLAN_ARDUPILOT_DIR)")
+            runs = args.firmware_runs or args.runs
+            print(f"{client} -> ArduPlane firmware: {runs} runs ...", flush=True)
+            stats[client] = firmware_runs(
+                client, runs, args.firmware_slots, path, 101, directory, args.firmware_speedup
+            )
+        rows, medians = result_rows(stats)
+        body = table(HEADERS, rows)
+        elapsed = time.perf_counter() - t_start
+        if target == "sim":
+            notes = result_notes(args, stats, medians, elapsed)
+            title = "Simulator (`mavplan sitl`, ArduPlane profile)"
+        else:
+            notes = firmware_notes(args, stats, medians, elapsed)
+            title = "ArduPlane 4.5.7 firmware (SITL)"
+        print(body)
+        print("\n".join(notes))
+        sections.append(f"### {title}\n\n{body}\n\n" + "\n".join(notes))
+    write_section("transfer", "Mission upload over a bad link (issue 10)", "\n\n".join(sections))
 
 
 if __name__ == "__main__":
