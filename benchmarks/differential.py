@@ -37,9 +37,12 @@ from mavproto.items import Command, Frame, MissionItem, MissionType  # noqa: E40
 
 CMAC = (-35.363261, 149.165230, 584.0)
 GCS_SYSID, OTHER_SYSID = 255, 254
-SPEEDUP = 5.0  # firmware (and simulator) speed-up for the sessions
+# Firmware (and simulator) speed-up for the sessions. A scripted step waits up to FIRST
+# wall s for an answer; the gap between two messages must stay below the upload timeout
+# in wall s (ArduPilot 8 s, PX4 5 s simulated), also on an idle machine.
+SPEEDUPS = {"ardupilot-plane": 5.0, "px4": 2.0}
 WINDOW = 0.25  # wall s of answers collected by a fixed window
-FIRST = 0.6  # wall s a step waits for its first answer (3 s simulated at x5: < PX4's 5 s timeout)
+FIRST = 0.8  # wall s a step waits for its first answer (4 s simulated at x5, 1.6 at x2)
 QUIET = 0.15  # then until this long passes without another
 MAX_STEP = 2.0  # wall s at most per step
 AUTOPILOTS = ("ardupilot-plane", "px4")
@@ -107,7 +110,11 @@ def sim_target(autopilot: str, speed: float = 20.0) -> Iterator[Target]:
     from sitl_mock.fleet import Fleet
     from sitl_mock.vehicle import VehicleConfig
 
-    config = VehicleConfig(autopilot=autopilot, home=CMAC, speed=speed, speedup=SPEEDUP)
+    speedup = SPEEDUPS[autopilot]
+    # a plane's turn rate: ArduPlane / PX4 bank some 45 deg at 20 m/s (28 deg/s)
+    config = VehicleConfig(
+        autopilot=autopilot, home=CMAC, speed=speed, max_turn_rate=20.0, speedup=speedup
+    )
     with Fleet(1, base_port=None, config=config) as fleet:
         yield Target("sim", autopilot, fleet.connection(1))
 
@@ -125,7 +132,7 @@ def firmware_target(autopilot: str, directory: Path | None = None) -> Iterator[T
     spec = VehicleSpec("1", 1, CMAC, 0.0, frame, params=firmware_params(autopilot))
     fleet = None
     for attempt in range(3):
-        fleet = FirmwareFleet(fw, [spec], speedup=SPEEDUP)
+        fleet = FirmwareFleet(fw, [spec], speedup=SPEEDUPS[autopilot])
         try:
             fleet.start()
             break
@@ -310,10 +317,11 @@ class Gcs:
         msg = self.conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=timeout)
         return None if msg is None else (msg.lat / 1e7, msg.lon / 1e7)
 
-    def closing_on(self, old: MissionItem, new: MissionItem, seconds: float = 2.0) -> str:
-        """Which of two points the vehicle gets closer to over ``seconds`` wall."""
+    def closing_on(self, old: MissionItem, new: MissionItem, seconds: float = 12.0) -> str:
+        """Which of two points the vehicle gets closer to over ``seconds`` simulated (time
+        to turn toward either)."""
         a = self.position()
-        time.sleep(seconds)
+        time.sleep(seconds / SPEEDUPS[self.target.autopilot])
         self.conn.recv_match(blocking=False)
         while self.conn.recv_match(blocking=False) is not None:
             pass

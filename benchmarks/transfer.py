@@ -243,7 +243,8 @@ def client_runs(
                 )
                 for k in batch
             ]
-            for k, proc in zip(batch, procs, strict=True):
+            batch_results = []
+            for proc in procs:
                 try:
                     out, _ = proc.communicate(timeout=RUN_LIMIT + 30)
                     result = json.loads(out.strip().splitlines()[-1])
@@ -251,23 +252,31 @@ def client_runs(
                     proc.kill()
                     proc.wait()
                     result = {"ok": False, "error": f"no result within {RUN_LIMIT:g} s"}
-                if check:
-                    result["holds"] = holdings(f"udpout:127.0.0.1:{base + k}", lines)
-                results.append(result)
+                batch_results.append(result)
+            if check:  # at once: an abandoned upload holds a vehicle's download for 8 s
+                from concurrent.futures import ThreadPoolExecutor
+
+                with ThreadPoolExecutor(len(batch)) as pool:
+                    held = pool.map(
+                        lambda k: holdings(f"udpout:127.0.0.1:{base + k}", lines, k + 1), batch
+                    )
+                for result, holds in zip(batch_results, held, strict=True):
+                    result["holds"] = holds
+            results.extend(batch_results)
     return results
 
 
 # -- what the vehicle holds afterwards ------------------------------------------------
 
 
-def holdings(conn: str, lines, patience: float = 15.0) -> str:
+def holdings(conn: str, lines, sysid: int = 1, patience: float = 15.0) -> str:
     """complete / partial / empty: the vehicle's mission after a run, by a patient download
     on a clean link (retried while an abandoned upload is still open on the vehicle)."""
     from benchmarks.differential import Gcs, Target
 
     deadline = time.monotonic() + patience
     try:
-        g = Gcs(Target("bench", "ardupilot-plane", conn))
+        g = Gcs(Target("bench", "ardupilot-plane", conn, sysid=sysid))
     except TimeoutError:
         return "unknown"
     try:
