@@ -620,6 +620,15 @@ def run_sessions(target: Target, names: list[str]) -> dict[str, Record]:
         g.close()
 
 
+# Differences that are another branch's to fix (fw-px4: PX4 fence/rally items stored
+# with autocontinue 0, MAV_CMD_DO_SET_MISSION_CURRENT UNSUPPORTED on PX4). A step
+# listed here may differ until that branch is merged, and may then agree.
+PENDING: dict[tuple[str, str], tuple[str, ...]] = {
+    ("px4", "fence"): ("fence stored:",),
+    ("px4", "set_current"): ("DO_SET_MISSION_CURRENT", "MISSION_CURRENT after DO_SET"),
+}
+
+
 def differences(sim: Record, fw: Record) -> list[str]:
     """The steps whose answers differ: 'step: sim X | firmware Y'."""
     out = []
@@ -655,7 +664,13 @@ def main() -> None:
                     for a, b in zip(sim[name].lines(), fw[name].lines(), strict=False):
                         mark = "  " if a == b else "!="
                         print(f"{mark} sim {a}\n   fw  {b}" if a != b else f"   {a}")
-                rows.append([autopilot, name, len(fw[name].steps), "; ".join(diff) or "same"])
+                pending = PENDING.get((autopilot, name), ("\0",))
+                cells = [(d[:90] + " ...") if len(d) > 90 else d for d in diff]
+                cells = [
+                    c.replace(" | ", ", ") + (" (pending: fw-px4)" if d.startswith(pending) else "")
+                    for c, d in zip(cells, diff, strict=True)
+                ]
+                rows.append([autopilot, name, len(fw[name].steps), "; ".join(cells) or "same"])
         from benchmarks._results import table
 
         body.append(table(["autopilot", "session", "steps", "sim vs firmware"], rows))

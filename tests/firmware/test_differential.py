@@ -19,15 +19,6 @@ import pytest
 
 from benchmarks import differential as diff
 
-# Differences that are another branch's to fix (fw-px4: PX4 fence/rally items stored
-# with autocontinue 0, MAV_CMD_DO_SET_MISSION_CURRENT UNSUPPORTED on PX4). A step
-# listed here may differ until that branch is merged, and may then agree; any other
-# difference fails.
-PENDING: dict[tuple[str, str], tuple[str, ...]] = {
-    ("px4", "fence"): ("fence stored:",),
-    ("px4", "set_current"): ("DO_SET_MISSION_CURRENT", "MISSION_CURRENT after DO_SET"),
-}
-
 # What each session must show on the firmware, so that a session which went wrong on
 # both sides the same way (no answers, a failed download) cannot pass.
 EXPECT = {
@@ -94,7 +85,7 @@ def test_simulator_answers_like_firmware(autopilot: str, session: str) -> None:
     for needle in EXPECT[session]:
         assert needle in text, f"firmware session {session} went wrong:\n{text}"
     assert "download failed" not in text
-    pending = PENDING.get((autopilot, session), ())
+    pending = diff.PENDING.get((autopilot, session), ())
     unexplained = [d for d in diff.differences(sim, fw) if not d.startswith(pending or ("\0",))]
     assert not unexplained, "simulator differs from the firmware:\n" + "\n".join(unexplained)
 
