@@ -270,8 +270,8 @@ def client_runs(
 
 
 def holdings(conn: str, lines, sysid: int = 1, patience: float = 15.0) -> str:
-    """complete / partial / empty: the vehicle's mission after a run, by a patient download
-    on a clean link (retried while an abandoned upload is still open on the vehicle)."""
+    """complete / altered / partial / empty: the vehicle's mission after a run, by a
+    patient download on a clean link (retried while an abandoned upload is still open)."""
     from benchmarks.differential import Gcs, Target
 
     deadline = time.monotonic() + patience
@@ -289,11 +289,14 @@ def holdings(conn: str, lines, sysid: int = 1, patience: float = 15.0) -> str:
             return "unknown"
         if len(got) <= 1:  # ArduPilot keeps home at seq 0 whatever happened
             return "empty"
-        same = len(got) == len(lines) and all(
+        if len(got) != len(lines):
+            return "partial"
+        same = all(
             msg.x == it.wire_x and msg.y == it.wire_y and msg.command == it.command
             for msg, it in zip(got[1:], lines[1:], strict=True)
         )
-        return "complete" if same else "partial"
+        # altered: every item there, some not as sent (e.g. lat/lon through float32)
+        return "complete" if same else "altered"
     finally:
         g.close()
 
@@ -419,7 +422,7 @@ def _holds(res: list[dict]) -> str:
     from collections import Counter
 
     counts = Counter(r.get("holds", "not read") for r in res)
-    order = ["complete", "partial", "empty", "unknown", "not read"]
+    order = ["complete", "altered", "partial", "empty", "unknown", "not read"]
     return ", ".join(f"{counts[k]} {k}" for k in order if counts[k])
 
 
