@@ -51,7 +51,7 @@ from sitl_mock.fleet import Fleet
 from sitl_mock.relay import LossyProxy, mavlink2_msgid
 from sitl_mock.vehicle import VehicleConfig
 
-pytestmark = pytest.mark.timeout(240)
+pytestmark = [pytest.mark.firmware, pytest.mark.timeout(240)]
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "missions" / "cmac-2x6-firmware.yaml"
@@ -154,9 +154,12 @@ class Tap:
 
 
 def one_vehicle_scenario(tmp_path: Path) -> Path:
-    """cmac-2x6-firmware with vehicle 1 alone and its two nearest tasks (a 5 km round)."""
+    """cmac-2x6-firmware with vehicle 1 alone and its two nearest tasks (a 5 km round),
+    ending with an RTL instead of the scenario's landing: the mission PX4 will not arm with
+    by default (tests/firmware/test_sitl_firmware_cli.py flies the landing one)."""
     data = yaml.safe_load(SCENARIO.read_text())
     data["name"] = "cmac-1-firmware"
+    data["mission"]["end"] = "rtl"
     data["vehicles"] = data["vehicles"][:1]
     data["tasks"] = [t for t in data["tasks"] if t["id"] in ("t5", "t6")]
     path = tmp_path / "one.yaml"
