@@ -620,13 +620,10 @@ def run_sessions(target: Target, names: list[str]) -> dict[str, Record]:
         g.close()
 
 
-# Differences that are another branch's to fix (fw-px4: PX4 fence/rally items stored
-# with autocontinue 0, MAV_CMD_DO_SET_MISSION_CURRENT UNSUPPORTED on PX4). A step
-# listed here may differ until that branch is merged, and may then agree.
-PENDING: dict[tuple[str, str], tuple[str, ...]] = {
-    ("px4", "fence"): ("fence stored:",),
-    ("px4", "set_current"): ("DO_SET_MISSION_CURRENT", "MISSION_CURRENT after DO_SET"),
-}
+# Differences known and not yet fixed, by (autopilot, session): the step prefixes that may
+# differ. None today: PX4's fence items stored with autocontinue 0 and its UNSUPPORTED
+# MAV_CMD_DO_SET_MISSION_CURRENT are in the PX4 profile and our simulator.
+PENDING: dict[tuple[str, str], tuple[str, ...]] = {}
 
 
 def differences(sim: Record, fw: Record) -> list[str]:

@@ -1,7 +1,8 @@
 """Firmware parameters derived from a scenario vehicle, where the firmware has one.
 
-- ``speed``: ArduPlane AIRSPEED_CRUISE, PX4 FW_AIRSPD_TRIM (the minimum and maximum
-  airspeeds widened to hold it).
+- ``speed`` (true airspeed): ArduPlane AIRSPEED_CRUISE, PX4 FW_AIRSPD_TRIM, both as the
+  equivalent airspeed at the mission's altitude (the minimum and maximum airspeeds
+  widened to hold it).
 - ``max_turn_rate``: the bank of a level turn at TURN_RATE_FRACTION of that rate,
   atan(V 0.85 w / g): ArduPlane ROLL_LIMIT_DEG, PX4 FW_R_LIM.
 - ``guidance.period`` / ``damping``: ArduPlane NAVL1_PERIOD / NAVL1_DAMPING; PX4 flies
@@ -61,13 +62,24 @@ def _clip(value: float, bounds: tuple[float, float]) -> float:
     return min(max(value, bounds[0]), bounds[1])
 
 
-def ardupilot_params(vehicle: Vehicle, frame: str = "plane") -> dict[str, float]:
+def eas_for_tas(tas: float, altitude_amsl_m: float) -> float:
+    """The equivalent airspeed of ``tas`` at ``altitude_amsl_m`` in the ISA troposphere:
+    EAS = TAS sqrt(rho / rho0). Both autopilots take airspeed set-points as EAS
+    (ArduPlane's AIRSPEED_CRUISE through AP_AHRS::get_EAS2TAS, PX4's FW_AIRSPD_TRIM as
+    calibrated airspeed), while the planner's speed is the true one."""
+    sigma = (1.0 - 2.25577e-5 * max(altitude_amsl_m, 0.0)) ** 4.2559
+    return tas * math.sqrt(sigma)
+
+
+def ardupilot_params(
+    vehicle: Vehicle, frame: str = "plane", altitude_amsl_m: float = 0.0
+) -> dict[str, float]:
     """Parameters for an ArduPilot vehicle flying as ``vehicle`` plans."""
     g = vehicle.guidance
     if frame != "plane":
         # ArduCopter: WPNAV_RADIUS and WPNAV_SPEED in cm, cm/s (AC_WPNav::var_info)
         return {"WPNAV_RADIUS": g.wp_radius * 100.0, "WPNAV_SPEED": vehicle.speed * 100.0}
-    v = vehicle.speed
+    v = round(eas_for_tas(vehicle.speed, altitude_amsl_m), 2)
     return {
         "AIRSPEED_CRUISE": v,
         "AIRSPEED_MIN": min(10.0, round(0.75 * v, 1)),
@@ -79,12 +91,14 @@ def ardupilot_params(vehicle: Vehicle, frame: str = "plane") -> dict[str, float]
     }
 
 
-def px4_params(vehicle: Vehicle, frame: str = "airplane") -> dict[str, float]:
+def px4_params(
+    vehicle: Vehicle, frame: str = "airplane", altitude_amsl_m: float = 0.0
+) -> dict[str, float]:
     """Parameters for a PX4 vehicle flying as ``vehicle`` plans."""
     g = vehicle.guidance
     if frame != "airplane":
         return {"NAV_ACC_RAD": g.wp_radius, "MPC_XY_CRUISE": vehicle.speed}
-    v = vehicle.speed
+    v = round(eas_for_tas(vehicle.speed, altitude_amsl_m), 2)
     return {
         "FW_AIRSPD_TRIM": v,
         "FW_AIRSPD_MIN": min(10.0, round(0.75 * v, 1)),

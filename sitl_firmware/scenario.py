@@ -38,7 +38,7 @@ def scenario_specs(scenario: Scenario, firmware: Firmware, frame: str | None = N
                 home=(float(lat), float(lon), float(scenario.origin.alt)),
                 heading=float(v.heading or 0.0),
                 frame=frame,
-                params=derive(v, frame),
+                params=derive(v, frame, scenario.origin.alt + scenario.mission.altitude),
             )
         )
     return specs

@@ -69,7 +69,7 @@ def test_the_bank_limit_is_that_of_a_level_turn_below_the_planned_rate():
     assert bank_for_turn_rate(20.0, 12.0) == pytest.approx(23.13, abs=0.01)
     v = load_scenario(SCENARIO).vehicles[0]
     assert (v.speed, v.max_turn_rate) == (13.0, 12.0)
-    ap = ardupilot_params(v)
+    ap = ardupilot_params(v)  # at sea level the equivalent airspeed is the true one
     assert ap["AIRSPEED_CRUISE"] == 13.0
     assert (ap["NAVL1_PERIOD"], ap["NAVL1_DAMPING"], ap["WP_RADIUS"]) == (15.0, 0.75, 50.0)
     assert ap["AIRSPEED_MIN"] < 13.0 < ap["AIRSPEED_MAX"]
@@ -80,6 +80,10 @@ def test_the_bank_limit_is_that_of_a_level_turn_below_the_planned_rate():
     px = px4_params(v)
     assert px["FW_AIRSPD_TRIM"] == 13.0 and px["NAV_ACC_RAD"] == 50.0
     assert px["FW_R_LIM"] == 35.0  # PX4's FW_R_LIM has a minimum of 35 deg
+    # 684 m AMSL (CMAC 584 m + 100 m): ISA density ratio 0.9358, EAS = 0.9674 TAS
+    high = ardupilot_params(v, altitude_amsl_m=684.0)
+    assert high["AIRSPEED_CRUISE"] == pytest.approx(13.0 * 0.9674, abs=0.01)
+    assert px4_params(v, altitude_amsl_m=684.0)["FW_AIRSPD_TRIM"] == high["AIRSPEED_CRUISE"]
 
 
 def test_scenario_vehicles_start_at_their_start_with_their_heading_and_system_id(tmp_path):

@@ -77,7 +77,7 @@ def test_sitl_firmware_starts_the_scenario_prints_the_connections_and_stops_them
     for vid in ("1", "2"):
         assert re.search(rf"vehicle {vid}: {label} sysid {vid} pid \d+: --to {vid}={form}", out)
     if which == "ardupilot":
-        assert "AIRSPEED_CRUISE=13" in out and "ROLL_LIMIT_DEG=13.3" in out
+        assert "AIRSPEED_CRUISE=12.58" in out and "ROLL_LIMIT_DEG=13.3" in out
     assert "ready to arm" in out
     _assert_all_stopped(_pids(out))
 
