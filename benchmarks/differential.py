@@ -40,7 +40,7 @@ GCS_SYSID, OTHER_SYSID = 255, 254
 # Firmware (and simulator) speed-up for the sessions. A scripted step waits up to FIRST
 # wall s for an answer; the gap between two messages must stay below the upload timeout
 # in wall s (ArduPilot 8 s, PX4 5 s simulated), also on an idle machine.
-SPEEDUPS = {"ardupilot-plane": 5.0, "px4": 2.0}
+SPEEDUPS = {"ardupilot-plane": 5.0, "px4": 4.0}
 WINDOW = 0.25  # wall s of answers collected by a fixed window
 FIRST = 0.8  # wall s a step waits for its first answer (4 s simulated at x5, 1.6 at x2)
 QUIET = 0.15  # then until this long passes without another
@@ -116,6 +116,9 @@ def sim_target(autopilot: str, speed: float = 20.0) -> Iterator[Target]:
         autopilot=autopilot, home=CMAC, speed=speed, max_turn_rate=20.0, speedup=speedup
     )
     with Fleet(1, base_port=None, config=config) as fleet:
+        with fleet.lock:  # the parameters the firmware vehicle is started with
+            for name, value in firmware_params(autopilot).items():
+                fleet.vehicle(1).params[name].value = float(value)
         yield Target("sim", autopilot, fleet.connection(1))
 
 

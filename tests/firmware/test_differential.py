@@ -67,7 +67,7 @@ def _records(autopilot: str, kind: str) -> dict[str, diff.Record]:
         return diff.run_sessions(target, names)
 
 
-@pytest.mark.timeout(240)
+@pytest.mark.timeout(420)  # the first test of an autopilot runs all its sessions on both
 @pytest.mark.parametrize("autopilot", diff.AUTOPILOTS)
 @pytest.mark.parametrize("session", list(diff.SESSIONS))
 def test_simulator_answers_like_firmware(autopilot: str, session: str) -> None:

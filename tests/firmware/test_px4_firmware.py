@@ -6,8 +6,8 @@
 - the SIH airplane holds MIS_TKO_LAND_REQ 2 (rc.fw_defaults): ``upload`` warns and
   ``upload --start`` refuses before sending, naming the parameter, its value and the fix;
   armed anyway, PX4 refuses and the error carries PX4's own STATUSTEXT;
-- with MIS_TKO_LAND_REQ 0 the same plan flies, every task passed within its acceptance
-  radius as PX4's GLOBAL_POSITION_INT reports it (not our model);
+- (the flight through every task, measured from PX4's GLOBAL_POSITION_INT, is
+  tests/firmware/test_sitl_firmware_cli.py's PX4 demo, which lands as PX4 requires);
 - the quad (sihsim_quadx) takes a .plan file and flies it.
 
 PX4's ground-station UDP port answers only the first address that spoke to it
@@ -22,9 +22,6 @@ module is skipped (with env CI set it fails).
 from __future__ import annotations
 
 import contextlib
-import itertools
-import json
-import math
 import os
 import socket
 import threading
@@ -59,7 +56,7 @@ SCENARIO = ROOT / "missions" / "cmac-2x6-firmware.yaml"
 # (MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT): on a busy machine x5 leaves 1 s of wall time,
 # too little (it then ACKs a resent item ACCEPTED); the transfer tests run at x2, the
 # flight at x5.
-SPEEDUP, FLIGHT_SPEEDUP = 2.0, 5.0
+SPEEDUP = 2.0
 DENIED = "Arming denied: Resolve system health failures first"  # PX4 Commander's STATUSTEXT
 
 
@@ -193,24 +190,6 @@ def airplane(scenario: Path, firmware, **params: float) -> VehicleSpec:
     return VehicleSpec(spec.vehicle, spec.sysid, spec.home, spec.heading, "airplane", params)
 
 
-def track_distance_m(track: list[tuple[float, float, float]], point: tuple[float, float]) -> float:
-    """The closest the track (GLOBAL_POSITION_INT fixes, consecutive ones joined by a
-    straight line) came to ``point``, in metres (equirectangular about the point)."""
-    k = math.cos(math.radians(point[0]))
-    xy = [
-        (math.radians(lon - point[1]) * 6371000.0 * k, math.radians(lat - point[0]) * 6371000.0)
-        for lat, lon, _ in track
-    ]
-    best = min((math.hypot(x, y) for x, y in xy), default=math.inf)
-    for (x0, y0), (x1, y1) in itertools.pairwise(xy):
-        dx, dy = x1 - x0, y1 - y0
-        if not 0 < math.hypot(dx, dy) <= 20.0:  # fixes ~1 m apart; a gap is not joined
-            continue
-        t = max(0.0, min(1.0, -(x0 * dx + y0 * dy) / (dx * dx + dy * dy)))
-        best = min(best, math.hypot(x0 + t * dx, y0 + t * dy))
-    return best
-
-
 def test_fence_verifies_and_a_mission_px4_will_not_arm_with_is_told(px4_dir, planned):
     scenario, plan = planned
     with px4(px4_dir, airplane(scenario, px4_dir)) as (_vehicle, relay, _tap):
@@ -256,32 +235,6 @@ def test_our_px4_answers_do_set_mission_current_as_the_firmware_does():
         info = link.wait_heartbeat(1, 10)
         result = link.command_long(info, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, (0,))
     assert result == mavlink.MAV_RESULT_UNSUPPORTED  # as PX4 SITL answered above
-
-
-def test_with_mis_tko_land_req_0_the_plan_flies_through_every_task(px4_dir, planned):
-    scenario, plan = planned
-    tasks = json.loads((plan / "plan.json").read_text())["vehicles"][0]["flight"]["tasks"]
-    sc = load_scenario(scenario)
-    where = {t.id: tuple(float(c) for c in sc.frame.to_geodetic(*t.position)) for t in sc.tasks}
-    radius = {t["id"]: t["radius_m"] for t in tasks}
-    spec = airplane(scenario, px4_dir, MIS_TKO_LAND_REQ=0)
-    t0 = time.monotonic()
-    with px4(px4_dir, spec, FLIGHT_SPEEDUP) as (_vehicle, relay, tap):
-        res = upload(relay, plan, "--fence", "--start")
-        assert res.exit_code == 0, res.output
-        assert "warning" not in res.output
-        assert "MAV_CMD_DO_SET_MISSION_CURRENT unsupported; sent MISSION_SET_CURRENT" in res.output
-        closest = dict.fromkeys(radius, math.inf)
-        deadline = time.monotonic() + 120.0
-        while time.monotonic() < deadline and any(closest[k] > radius[k] for k in closest):
-            time.sleep(0.5)
-            with tap.lock:
-                track = list(tap.positions)
-            for k in closest:
-                closest[k] = min(closest[k], track_distance_m(track[-400:], where[k]))
-        flown = time.monotonic() - t0
-    assert all(closest[k] <= radius[k] for k in closest), (closest, radius, flown)
-    print(f"PX4 airplane: closest to each task {closest} m (radius {radius}), {flown:.0f} s wall")
 
 
 def test_the_quad_takes_a_plan_file_and_flies_it(px4_dir, planned):
