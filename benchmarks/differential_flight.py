@@ -209,8 +209,8 @@ def fly_firmware(
 
 def compare(autopilots: list[str]) -> tuple[list[list], list[str]]:
     """Rows (task, vehicle, plan miss/time, sim miss/time, firmware miss/time, verdict)."""
-    from benchmarks.differential import firmware_dir
     from planner.load import load_scenario
+    from sitl_firmware.differential import firmware_dir
 
     scenario = load_scenario(SCENARIO)
     notes: list[str] = []

@@ -272,7 +272,7 @@ def client_runs(
 def holdings(conn: str, lines, sysid: int = 1, patience: float = 15.0) -> str:
     """complete / altered / partial / empty: the vehicle's mission after a run, by a
     patient download on a clean link (retried while an abandoned upload is still open)."""
-    from benchmarks.differential import Gcs, Target
+    from sitl_firmware.differential import Gcs, Target
 
     deadline = time.monotonic() + patience
     try:
@@ -305,7 +305,7 @@ def clear(conn: str) -> None:
     """Clear the mission (retried while an upload is open), for the next run."""
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-    from benchmarks.differential import Gcs, Target
+    from sitl_firmware.differential import Gcs, Target
 
     g = Gcs(Target("bench", "ardupilot-plane", conn))
     try:
@@ -479,6 +479,27 @@ def firmware_notes(args, stats: dict[str, list[dict]], medians: dict[str, float]
     ]
 
 
+def _target_stats(target: str, args, path: Path) -> dict[str, list[dict]]:
+    """Every client's runs against one target: the simulator, or ArduPlane firmware."""
+    stats: dict[str, list[dict]] = {}
+    for client in args.clients.split(","):
+        if target == "sim":
+            print(f"{client}: {args.runs} runs, {args.parallel} at a time ...", flush=True)
+            stats[client] = client_runs(client, args.runs, args.parallel, path, seed=101)
+            continue
+        from sitl_firmware.differential import firmware_dir
+
+        directory = firmware_dir("ardupilot-plane")
+        if directory is None:
+            raise SystemExit("transfer: no ArduPilot firmware (set MAVPLAN_ARDUPILOT_DIR)")
+        runs = args.firmware_runs or args.runs
+        print(f"{client} -> ArduPlane firmware: {runs} runs ...", flush=True)
+        stats[client] = firmware_runs(
+            client, runs, args.firmware_slots, path, 101, directory, args.firmware_speedup
+        )
+    return stats
+
+
 def main() -> None:
     import json
 
@@ -513,22 +534,7 @@ def main() -> None:
     sections: list[str] = []
     for target in args.targets.split(","):
         t_start = time.perf_counter()
-        stats: dict[str, list[dict]] = {}
-        for client in args.clients.split(","):
-            if target == "sim":
-                print(f"{client}: {args.runs} runs, {args.parallel} at a time ...", flush=True)
-                stats[client] = client_runs(client, args.runs, args.parallel, path, seed=101)
-                continue
-            from benchmarks.differential import firmware_dir
-
-            directory = firmware_dir("ardupilot-plane")
-            if directory is None:
-                raise SystemExit("transfer: no ArduPilot firmware (set MAVPLAN_ARDUPILOT_DIR)")
-            runs = args.firmware_runs or args.runs
-            print(f"{client} -> ArduPlane firmware: {runs} runs ...", flush=True)
-            stats[client] = firmware_runs(
-                client, runs, args.firmware_slots, path, 101, directory, args.firmware_speedup
-            )
+        stats = _target_stats(target, args, path)
         rows, medians = result_rows(stats)
         body = table(HEADERS, rows)
         elapsed = time.perf_counter() - t_start

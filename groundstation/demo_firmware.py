@@ -20,6 +20,16 @@ from pathlib import Path
 import numpy as np
 from shapely import LineString, Point, Polygon, points
 
+from groundstation.demo_report import (
+    Breach,
+    FlightPart,
+    FlownTrack,
+    TaskVisit,
+    VehicleReport,
+    _flight_seconds,
+    _length,
+    _upload,
+)
 from groundstation.fence import fence_items
 from groundstation.firmware_flight import FlightRecorder, Recording, turn_rate
 from groundstation.plan_output import vehicle_missions, waypoints_name, zones_latlon
@@ -60,8 +70,6 @@ def fly_on_firmware(
 ):
     """Start, upload, start, fly and record; (reports, tracks, who flew) as the simulator's
     ``_fly`` returns them."""
-    from groundstation.demo import _upload
-
     firmware = find_firmware(firmware_dir)
     speedup = DEFAULT_SPEEDUP[firmware.kind] if speedup is None else speedup
     planned = {p.vehicle.id for p in plans}
@@ -80,33 +88,10 @@ def fly_on_firmware(
         )
         recorders = [FlightRecorder(v.check_connection, v.spec.sysid) for v in fleet.vehicles]
         try:
-            targets = [
-                UploadTarget(
-                    vehicle=v.spec.vehicle,
-                    connection=v.connection,
-                    items=tuple(missions[v.spec.vehicle]),
-                    system_id=v.spec.sysid,
-                    fence=fence or None,
-                    source=str(out / waypoints_name(v.spec.vehicle)),
-                )
-                for v in fleet.vehicles
-            ]
-            t0 = time.perf_counter()
-            raise_for_failures(_upload(targets, show_progress))
-            seconds["upload"] = time.perf_counter() - t0
-            echo(
-                f"uploaded and verified {len(targets)} missions with a {len(fence)}-item fence "
-                f"in {seconds['upload']:.2f} s; flying on the firmware at x{speedup:g}"
-            )
-            t0 = time.perf_counter()
-            goals = [
-                _Goal(scenario, missions[v.spec.vehicle], shift, v.spec.home)
-                for v in fleet.vehicles
-            ]
-            done_at = _wait_flown(
-                recorders, goals, _wall_timeout(result, speedup), echo, show_progress
-            )
-            seconds["fly"] = time.perf_counter() - t0
+            done_at = _upload_and_fly(
+                fleet, recorders, scenario, result, missions, fence, out, shift, speedup,
+                echo, seconds, show_progress,
+            )  # fmt: skip
         finally:
             recordings = [r.stop() for r in recorders]
     flown = [
@@ -122,6 +107,37 @@ def fly_on_firmware(
         for spec, rec, end in zip(specs, recordings, done_at, strict=True)
     ]
     return [r for r, _ in flown], [t for _, t in flown], f"{firmware.label()} firmware", speedup
+
+
+def _upload_and_fly(
+    fleet, recorders, scenario, result, missions, fence, out, shift, speedup, echo, seconds,
+    show_progress,
+) -> list:  # fmt: skip
+    """Upload with the fence, verified, and start every vehicle; wait until each is done
+    (the simulated time it was, per vehicle)."""
+    targets = [
+        UploadTarget(
+            vehicle=v.spec.vehicle,
+            connection=v.connection,
+            items=tuple(missions[v.spec.vehicle]),
+            system_id=v.spec.sysid,
+            fence=fence or None,
+            source=str(out / waypoints_name(v.spec.vehicle)),
+        )
+        for v in fleet.vehicles
+    ]
+    t0 = time.perf_counter()
+    raise_for_failures(_upload(targets, show_progress))
+    seconds["upload"] = time.perf_counter() - t0
+    echo(
+        f"uploaded and verified {len(targets)} missions with a {len(fence)}-item fence "
+        f"in {seconds['upload']:.2f} s; flying on the firmware at x{speedup:g}"
+    )
+    t0 = time.perf_counter()
+    goals = [_Goal(scenario, missions[v.spec.vehicle], shift, v.spec.home) for v in fleet.vehicles]
+    done_at = _wait_flown(recorders, goals, _wall_timeout(result, speedup), echo, show_progress)
+    seconds["fly"] = time.perf_counter() - t0
+    return done_at
 
 
 class _Goal:
@@ -175,8 +191,6 @@ def _wait_flown(recorders, goals, timeout: float, echo, show_progress: bool) -> 
 
 
 def _flight_sim_seconds(result) -> float:
-    from groundstation.demo import _flight_seconds
-
     return _flight_seconds(result) + TAKEOFF_SIM_S + RTL_SIM_S
 
 
@@ -188,15 +202,6 @@ def _wall_timeout(result, speedup: float) -> float:
 
 
 def _vehicle_report(scenario: Scenario, plan, rec: Recording, items, shift: int, kind: str):
-    from groundstation.demo import (
-        Breach,
-        FlightPart,
-        FlownTrack,
-        TaskVisit,
-        VehicleReport,
-        _length,
-    )
-
     t, lat, lon = rec.arrays()
     t0 = rec.armed_at if rec.armed_at is not None else (float(t[0]) if len(t) else 0.0)
     t = t - t0
@@ -217,14 +222,7 @@ def _vehicle_report(scenario: Scenario, plan, rec: Recording, items, shift: int,
         z.id: float(Polygon(z.polygon).distance(line)) if line is not None else math.nan
         for z in scenario.zones
     }
-    breaches = []
-    for z in scenario.zones:
-        inside = Polygon(z.polygon).contains(points(xy)) if len(xy) else np.zeros(0, bool)
-        for k in np.flatnonzero(inside[1:] & ~inside[:-1]) + 1 if len(inside) > 1 else []:
-            part = FlightPart.MISSION if t_last is None or t[k] <= t_last else FlightPart.RTL
-            breaches.append(Breach(z.id, part, float(t[k])))
-        if len(inside) and inside[0]:
-            breaches.append(Breach(z.id, FlightPart.MISSION, float(t[0])))
+    breaches = _breaches(scenario, t, xy, t_last)
     rate = turn_rate(t, np.asarray(rec.course))
     # The turn rate is the planned track's: judged from the first waypoint after NAV_TAKEOFF
     # (a runway roll, the climb-out and the turn back onto the track are the autopilot's own:
@@ -258,6 +256,20 @@ def _vehicle_report(scenario: Scenario, plan, rec: Recording, items, shift: int,
     shown = np.where(np.asarray(rec.speed) > 0.5 * plan.vehicle.speed, rate, np.nan)
     flown = FlownTrack(plan.vehicle.id, mission_xy, rtl_xy, t_split, t, shown)
     return report, flown
+
+
+def _breaches(scenario: Scenario, t: np.ndarray, xy: np.ndarray, t_last) -> list:
+    """Every entry into a zone seen in the telemetry (a sample inside it), typed by the part
+    of the flight: the mission up to its last waypoint, the way home or landing after."""
+    breaches = []
+    for z in scenario.zones:
+        inside = Polygon(z.polygon).contains(points(xy)) if len(xy) else np.zeros(0, bool)
+        for k in np.flatnonzero(inside[1:] & ~inside[:-1]) + 1 if len(inside) > 1 else []:
+            part = FlightPart.MISSION if t_last is None or t[k] <= t_last else FlightPart.RTL
+            breaches.append(Breach(z.id, part, float(t[k])))
+        if len(inside) and inside[0]:
+            breaches.append(Breach(z.id, FlightPart.MISSION, float(t[0])))
+    return breaches
 
 
 def _landed_m(rec: Recording, items, xy: np.ndarray, scenario: Scenario) -> float:

@@ -218,22 +218,25 @@ def _run_ours(
     outcome.fence = done.report(MissionType.FENCE)
     if not done.ok:
         outcome.error = done.error
-    elif options.start and interrupt is not None and interrupt.reason:
+    elif options.start:
+        _start(outcome, link, done.system_id, options, report, interrupt)
+
+
+def _start(outcome, link, system_id: int, options: UploadOptions, report, interrupt) -> None:
+    """Start a verified mission (--start), unless the upload was interrupted meanwhile."""
+    target = outcome.target
+    if interrupt is not None and interrupt.reason:
         outcome.error = (
             f"vehicle {target.vehicle}: new mission verified but not started "
             f"(cancelled {interrupt.reason})"
         )
-    elif options.start:
-        report("start", 0, 1)
-        outcome.start_steps = start_mission(
-            link,
-            done.system_id,
-            outcome.mission,
-            vehicle=target.vehicle,
-            autopilot=options.autopilot,
-        )
-        outcome.started = True
-        report("start", 1, 1)
+        return
+    report("start", 0, 1)
+    outcome.start_steps = start_mission(
+        link, system_id, outcome.mission, vehicle=target.vehicle, autopilot=options.autopilot
+    )
+    outcome.started = True
+    report("start", 1, 1)
 
 
 def raise_for_failures(outcomes: Sequence[VehicleOutcome]) -> None:

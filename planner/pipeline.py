@@ -127,16 +127,7 @@ def _vehicle_plan(
     the straight final leg from it to the start (the NAV_LAND item)."""
     vehicle = scenario.vehicles[i]
     if not route:
-        start = np.array([vehicle.position], dtype=float)
-        return VehiclePlan(
-            vehicle=vehicle,
-            task_indices=(),
-            task_ids=(),
-            route_points=start,
-            predicted_length=0.0,
-            predicted_objective=0.0,
-            waypoints=start,
-        )
+        return _idle_plan(vehicle)
     flies_home = scenario.mission.flies_home
     final: Route | None = None
     if scenario.mission.end == "land":
@@ -176,6 +167,20 @@ def _vehicle_plan(
         flown_leg_lengths=tuple(float(x) for x in flown_legs),
         flown_objective=objective_from_legs(problem, i, route, flown_legs),
         notes=tuple(track.notes),
+    )
+
+
+def _idle_plan(vehicle) -> VehiclePlan:
+    """The plan of a vehicle without tasks: it stays where it starts."""
+    start = np.array([vehicle.position], dtype=float)
+    return VehiclePlan(
+        vehicle=vehicle,
+        task_indices=(),
+        task_ids=(),
+        route_points=start,
+        predicted_length=0.0,
+        predicted_objective=0.0,
+        waypoints=start,
     )
 
 

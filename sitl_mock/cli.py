@@ -42,6 +42,28 @@ def scenario_configs(path: str, base: VehicleConfig) -> list[VehicleConfig]:
     return configs
 
 
+def _firmware_instead(vehicles, scenario, speedup, duration, firmware, defaults, frame) -> bool:
+    """Check the options that pick real firmware; run it (until stopped) if asked for:
+    True when it ran."""
+    ctx = click.get_current_context()
+    default = click.core.ParameterSource.DEFAULT
+    if scenario and ctx.get_parameter_source("vehicles") != default:
+        raise click.UsageError("--vehicles and --scenario exclude each other")
+    if firmware is None:
+        if defaults is not None or ctx.get_parameter_source("frame") != default:
+            raise click.UsageError("--defaults and --frame go with --firmware")
+        return False
+    from sitl_mock.firmware_cli import run_firmware, simulator_only_options
+
+    given = simulator_only_options(ctx)
+    if given:
+        raise click.UsageError(
+            f"{', '.join(given)} simulate(s) our autopilot model; not with --firmware"
+        )
+    run_firmware(firmware, vehicles, scenario, speedup, defaults, frame, duration)
+    return True
+
+
 def _print_event(event) -> None:
     click.echo(str(event))
     sys.stdout.flush()  # events come from the fleet's thread; show them as they happen
@@ -148,36 +170,14 @@ def command(
 
     With --firmware DIR, run real ArduPilot or PX4 SITL firmware instead, one process per
     vehicle, and print the --to connection of each."""
-    ctx = click.get_current_context()
-    if scenario and ctx.get_parameter_source("vehicles") != click.core.ParameterSource.DEFAULT:
-        raise click.UsageError("--vehicles and --scenario exclude each other")
-    if firmware is not None:
-        from sitl_mock.firmware_cli import run_firmware, simulator_only_options
-
-        given = simulator_only_options(ctx)
-        if given:
-            raise click.UsageError(
-                f"{', '.join(given)} simulate(s) our autopilot model; not with --firmware"
-            )
-        run_firmware(firmware, vehicles, scenario, speedup, defaults, frame, duration)
+    if _firmware_instead(vehicles, scenario, speedup, duration, firmware, defaults, frame):
         return
-    if (
-        defaults is not None
-        or ctx.get_parameter_source("frame") != click.core.ParameterSource.DEFAULT
-    ):
-        raise click.UsageError("--defaults and --frame go with --firmware")
     faults = Faults(
-        loss=loss,
-        delay=delay,
-        duplicate=duplicate,
-        reorder=reorder,
+        loss=loss, delay=delay, duplicate=duplicate, reorder=reorder, seed=seed,
         nack=parse_nack(nack) if nack else None,
-        silent=silent,
-        silent_after=silent_after,
-        reboot_after=reboot_after,
+        silent=silent, silent_after=silent_after, reboot_after=reboot_after,
         signing_key=load_signing_key(signing_key) if signing_key else None,
-        seed=seed,
-    )
+    )  # fmt: skip
     base = VehicleConfig(
         autopilot=autopilot_name(autopilot.lower()),
         speed=speed,

@@ -26,12 +26,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("planner", "groundstation", "mavproto", "sitl_mock", "benchmarks")
+PACKAGES = ("planner", "groundstation", "mavproto", "sitl_mock", "sitl_firmware", "benchmarks")
 MAX_FUNCTION_LINES = 60
 # What each package must never import (at any level), and why in one word each.
 FORBIDDEN = {
     "mavproto": ("groundstation", "sitl_mock", "planner", "benchmarks", "tests"),  # shared base
     "sitl_mock": ("groundstation", "benchmarks", "tests"),  # the simulator is no client
+    "sitl_firmware": ("groundstation", "benchmarks", "tests"),  # vehicles, like sitl_mock
     "planner": ("groundstation", "sitl_mock", "pymavlink", "benchmarks", "tests"),  # pure
     "groundstation": ("benchmarks", "tests"),
     "benchmarks": ("tests",),  # share through the package

@@ -17,7 +17,7 @@ from functools import cache
 
 import pytest
 
-from benchmarks import differential as diff
+from sitl_firmware import differential as diff
 
 # What each session must show on the firmware, so that a session which went wrong on
 # both sides the same way (no answers, a failed download) cannot pass.
