@@ -24,6 +24,7 @@ MAV_CMD_SET_MESSAGE_INTERVAL = 511
 GLOBAL_POSITION_INT = 33
 MISSION_CURRENT = 42
 ARMED = 128  # MAV_MODE_FLAG_SAFETY_ARMED
+SILENT_S = 3.0  # wall s without a message from the vehicle before the recorder redials
 
 
 @dataclass
@@ -96,10 +97,24 @@ class FlightRecorder:
         mav.request_data_stream_send(sysid, 1, 6, int(self.rate_hz), 1)  # MAV_DATA_STREAM_POSITION
         mav.request_data_stream_send(sysid, 1, 2, 2, 1)  # MAV_DATA_STREAM_EXTENDED_STATUS
 
+    def _redial(self) -> None:
+        """A new connection on the same port: ArduPilot SITL's TCP port, just left by the
+        readiness check, sometimes takes a new client without ever sending to it."""
+        with contextlib.suppress(OSError):
+            self._conn.close()
+        with contextlib.suppress(OSError):
+            self._conn = mavutil.mavlink_connection(
+                self.connection, source_system=255, source_component=191, autoreconnect=True
+            )
+
     def _run(self) -> None:
         next_request = 0.0
+        heard = time.monotonic()
         while not self._stop.is_set():
             now = time.monotonic()
+            if now - heard > SILENT_S:  # nothing from the vehicle: dial again
+                self._redial()
+                heard, next_request = now, 0.0
             if now >= next_request:  # again now and then: a stream request may be lost
                 with contextlib.suppress(OSError):
                     self._request()
@@ -110,6 +125,7 @@ class FlightRecorder:
                 msg = None
             if msg is None or msg.get_srcSystem() != self.recording.sysid:
                 continue
+            heard = time.monotonic()
             with self.lock:
                 self._take(msg)
 
